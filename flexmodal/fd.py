@@ -1,0 +1,115 @@
+r"""Finite-difference (method-of-lines) full model with the ghost-node closure (docs/model.md §5.1).
+
+The scheme is derived from a discrete Lagrangian, which makes M and K symmetric and the discrete
+energy exact. With nodes :math:`x_i = i\Delta x`, :math:`q = (\theta, y_1, \dots, y_N)`,
+trapezoid weights :math:`w_0 = w_N = \Delta x/2`, :math:`w_i = \Delta x`, and the curvatures
+
+.. math::
+
+    \kappa_0 = 2y_1/\Delta x^2 \;(\text{ghost } y_{-1} = y_1), \qquad
+    \kappa_i = (y_{i+1} - 2y_i + y_{i-1})/\Delta x^2, \qquad
+    \kappa_N = 0 \;(\text{ghost } y_{N+1} = 2y_N - y_{N-1}),
+
+.. math::
+
+    T = \tfrac12 I_m\dot\theta^2 + \tfrac12\sum_i w_i\rho\,(x_i\dot\theta + \dot y_i)^2
+        + \tfrac12 m (L\dot\theta + \dot y_N)^2, \qquad
+    V = \tfrac12 EI \sum_{i<N} w_i \kappa_i^2 .
+
+Its Euler-Lagrange equations are exactly the ghost-node stencils (interior
+:math:`\rho\ddot l_i = -EI\,\delta^4 y_i/\Delta x^4`, :math:`\delta^4 y_1 = y_3 - 4y_2 + 7y_1`), the
+tip node :math:`(m + \rho\Delta x/2)\ddot l_N = -(Kq)_N + F + p_2` and the hub
+:math:`I_m\ddot\theta = \tau + p_1 + EI\kappa_0`.
+
+Measurements: ``lxxx_L`` is the tip node's own force balance, :math:`-(Kq)_N/EI =
+-(y_N - 2y_{N-1} + y_{N-2})/\Delta x^3`; ``lxx_0`` is :math:`\kappa_0 = 2y_1/\Delta x^2`, the
+moment the discrete beam exerts on the hub (:math:`\sum_i x_i (Kq)_i = EI\kappa_0`).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.sparse as sp
+
+from .params import Manipulator
+from .system import SecondOrderSystem, check_count, input_matrix, mechanical_outputs
+
+__all__ = ["fd_model"]
+
+
+@dataclass(frozen=True)
+class NodalField:
+    """y(x) by linear interpolation of the nodal deflections (y_0 = 0)."""
+
+    L: float
+    n_segments: int
+
+    def __call__(self, x):
+        N = self.n_segments
+        s = np.clip(np.asarray(x, dtype=float) / self.L * N, 0, N)
+        i = np.minimum(np.floor(s).astype(int), N - 1)
+        f = s - i
+        Phi = np.zeros((s.size, N + 1))
+        rows = np.arange(s.size)
+        # node j is dof j (theta is dof 0 and node 0 is clamped: y_0 = 0 contributes nothing)
+        left = i
+        np.add.at(Phi, (rows[left > 0], left[left > 0]), (1 - f)[left > 0])
+        Phi[rows, i + 1] += f
+        return Phi
+
+
+def fd_model(p: Manipulator, n_segments: int = 100) -> SecondOrderSystem:
+    """Finite-difference full model on ``n_segments`` equal segments (docs/model.md eq. (D1)-(D4)).
+
+    Parameters
+    ----------
+    p : Manipulator
+    n_segments : int
+        Number of segments N >= 4; dx = L/N. Second-order accurate in dx.
+
+    Returns
+    -------
+    SecondOrderSystem
+        q = (theta, y_1, ..., y_N); M, K sparse symmetric.
+    """
+    N = check_count("n_segments", n_segments, 4)
+    dx = p.L / N
+    n = N + 1
+    x = np.arange(N + 1) * dx
+    w = np.full(N + 1, dx)
+    w[0] = w[-1] = dx / 2
+    # l_i = x_i theta + y_i, i = 0..N  (y_0 = 0)
+    P = sp.lil_matrix((N + 1, n))
+    P[:, 0] = x[:, None]
+    for i in range(1, N + 1):
+        P[i, i] = 1.0
+    P = P.tocsr()
+    lmass = p.rho * w
+    lmass[-1] += p.m
+    M = sp.csr_matrix(P.T @ sp.diags(lmass) @ P)
+    M[0, 0] += p.Im
+    # curvatures kappa_0..kappa_{N-1} as maps of q
+    G = sp.lil_matrix((N, n))
+    G[0, 1] = 2.0
+    for i in range(1, N):
+        G[i, i + 1] += 1.0
+        G[i, i] += -2.0
+        if i - 1 >= 1:
+            G[i, i - 1] += 1.0
+    G = G.tocsr() / dx**2
+    K = sp.csr_matrix(p.EI * (G.T @ sp.diags(w[:N]) @ G))
+    theta = np.zeros(n)
+    theta[0] = 1.0
+    yL = np.zeros(n)
+    yL[N] = 1.0
+    lxxx = -K[N].toarray().ravel() / p.EI
+    lxx0 = G[0].toarray().ravel()
+    outputs = mechanical_outputs(n, theta, yL, lxxx, lxx0, p.L)
+    B = input_matrix(n, theta, p.L * theta + yL)
+    return SecondOrderSystem(
+        M=M, D=sp.csr_matrix((n, n)), K=K, B=B, outputs=outputs, p=p, name=f"fd:{N}",
+        description=f"finite differences, ghost-node closure, {N} segments (dx = {dx:g} m)",
+        field_map=NodalField(p.L, N), tip_shear="flux",
+    )

@@ -1,0 +1,45 @@
+"""Model specifications as short strings, for the command line and studies: ``fd:100``, ``fem:40``."""
+
+from __future__ import annotations
+
+from .params import Manipulator
+
+__all__ = ["build_model", "parse_spec"]
+
+
+def parse_spec(spec: str) -> tuple[str, int, dict]:
+    """Split ``"kind:N[/option]"`` into (kind, N, options)."""
+    if not isinstance(spec, str) or ":" not in spec:
+        raise ValueError(f"model spec must look like 'fd:100', 'fem:40', 'amm:4', 'galerkin:6' or "
+                         f"'balanced:12', got {spec!r}")
+    kind, rest = spec.split(":", 1)
+    size, *opts = rest.split("/")
+    try:
+        n = int(size)
+    except ValueError:
+        raise ValueError(f"model spec {spec!r}: size {size!r} is not an integer") from None
+    return kind.strip().lower(), n, {"option": opts[0]} if opts else {}
+
+
+def build_model(spec: str, p: Manipulator):
+    """Build a model from a spec string (``fd:N``, ``fem:N[/element]``, ``amm:N[/basis]``,
+    ``galerkin:N``, ``balanced:N``)."""
+    kind, n, opts = parse_spec(spec)
+    opt = opts.get("option")
+    if kind == "fd":
+        from .fd import fd_model
+        return fd_model(p, n)
+    if kind == "fem":
+        from .fem import fem_model
+        return fem_model(p, n, tip_shear=opt or "flux")
+    if kind == "amm":
+        from .assumed_modes import assumed_modes
+        return assumed_modes(p, n, basis=opt or "clamped-free")
+    if kind == "galerkin":
+        from .galerkin import galerkin
+        return galerkin(p, n)
+    if kind == "balanced":
+        from .balanced import balanced
+        from .fem import fem_model
+        return balanced(fem_model(p, 40), n)
+    raise ValueError(f"unknown model kind {kind!r} in {spec!r}; use fd, fem, amm, galerkin or balanced")

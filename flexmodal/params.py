@@ -1,0 +1,107 @@
+"""Physical parameters of the flexible link (docs/model.md, Table 1)."""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from dataclasses import dataclass
+
+__all__ = ["Manipulator", "PAPER", "check_positive", "check_finite"]
+
+
+def check_finite(name: str, value) -> float:
+    """Return ``float(value)`` or raise ``ValueError`` naming the quantity."""
+    try:
+        v = float(value)
+    except (TypeError, ValueError):
+        raise ValueError(f"{name} must be a real number, got {value!r}") from None
+    if not math.isfinite(v):
+        raise ValueError(f"{name} must be finite, got {value!r}")
+    return v
+
+
+def check_positive(name: str, value, allow_zero: bool = False) -> float:
+    """Return ``float(value)`` if finite and > 0 (or >= 0), else raise ``ValueError``."""
+    v = check_finite(name, value)
+    if allow_zero and v < 0:
+        raise ValueError(f"{name} must be >= 0, got {value!r}")
+    if not allow_zero and v <= 0:
+        raise ValueError(f"{name} must be > 0, got {value!r}")
+    return v
+
+
+@dataclass(frozen=True)
+class Manipulator:
+    r"""Single flexible link on a rotating hub with a tip payload (SI units).
+
+    The model (docs/model.md, eq. (M1)-(M4)) is
+
+    .. math::
+
+        \rho (x\ddot\theta + y_{tt}) = -EI\, y_{xxxx}, \qquad 0 < x < L \\
+        I_m \ddot\theta - EI\, y_{xx}(0,t) = \tau + p_1 \\
+        m (L\ddot\theta + y_{tt}(L,t)) - EI\, y_{xxx}(L,t) = F + p_2 \\
+        y(0,t) = y_x(0,t) = 0, \quad y_{xx}(L,t) = 0
+
+    Parameters
+    ----------
+    EI : float
+        Flexural rigidity [N m^2], > 0.
+    rho : float
+        Mass per unit length [kg/m], > 0.
+    L : float
+        Link length [m], > 0.
+    Im : float
+        Hub inertia [kg m^2], >= 0.
+    m : float
+        Tip payload mass [kg], >= 0.
+    """
+
+    EI: float
+    rho: float
+    L: float
+    Im: float
+    m: float
+
+    def __post_init__(self):
+        for name in ("EI", "rho", "L"):
+            object.__setattr__(self, name, check_positive(name, getattr(self, name)))
+        for name in ("Im", "m"):
+            object.__setattr__(self, name, check_positive(name, getattr(self, name), allow_zero=True))
+
+    # derived quantities -------------------------------------------------
+    @property
+    def omega0(self) -> float:
+        """Frequency scale sqrt(EI / (rho L^4)) [rad/s]; omega = (beta L)^2 * omega0."""
+        return math.sqrt(self.EI / (self.rho * self.L**4))
+
+    @property
+    def mass_ratio(self) -> float:
+        """Tip-mass ratio mu = m / (rho L)."""
+        return self.m / (self.rho * self.L)
+
+    @property
+    def inertia_ratio(self) -> float:
+        """Hub-inertia ratio iota = Im / (rho L^3)."""
+        return self.Im / (self.rho * self.L**3)
+
+    @property
+    def J(self) -> float:
+        """Rigid-body inertia about the hub, Im + rho L^3/3 + m L^2 [kg m^2]."""
+        return self.Im + self.rho * self.L**3 / 3 + self.m * self.L**2
+
+    @property
+    def wave_speed(self) -> float:
+        """c = sqrt(EI/rho) [m^2/s], the coefficient of the beam's dispersion omega = c k^2."""
+        return math.sqrt(self.EI / self.rho)
+
+    def with_(self, **changes) -> "Manipulator":
+        """Return a validated copy with some fields changed (pyMOR style)."""
+        return dataclasses.replace(self, **changes)
+
+    def to_dict(self) -> dict:
+        return dataclasses.asdict(self)
+
+
+#: Table 1 of Pei et al. (2021): EI = 3 N m^2, rho = 0.21 kg/m, L = 1 m, Im = 0.1 kg m^2, m = 0.15 kg.
+PAPER = Manipulator(EI=3.0, rho=0.21, L=1.0, Im=0.1, m=0.15)

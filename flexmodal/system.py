@@ -1,0 +1,369 @@
+r"""The one system type every model is: linear dynamics with named inputs and measurements.
+
+Full models (finite differences, finite elements) and reductions (assumed modes, Galerkin) are
+:class:`SecondOrderSystem`
+
+.. math::  M\ddot q + D\dot q + K q = B u, \qquad u = (\tau, F, p_1, p_2)
+
+and balanced truncations are :class:`FirstOrderSystem` :math:`\dot x = Ax + Bu`. Both expose the
+same named measurements, each a linear map :math:`y = C x + D_u u` of the state (and, only for a
+tip shear defined by the payload's force balance, of the input), the same ``statespace()`` export
+to python-control, and ``first_order()``, which is what simulations and analyses consume. So no
+analysis or controller ever asks which discretization made its model.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass, field
+from typing import Callable, Mapping
+
+import numpy as np
+import scipy.linalg as sla
+import scipy.sparse as sp
+import scipy.sparse.linalg as spla
+
+from .exact import check_hub
+from .params import Manipulator
+
+__all__ = [
+    "INPUTS",
+    "MEASUREMENTS",
+    "Output",
+    "SecondOrderSystem",
+    "FirstOrderSystem",
+    "check_count",
+]
+
+#: Named inputs, in this order in every B matrix.
+INPUTS = ("tau", "F", "p1", "p2")
+
+#: Named measurements every model provides (docs/model.md §5).
+MEASUREMENTS = (
+    "theta",  # hub angle [rad]
+    "theta_t",  # hub rate [rad/s]
+    "yL",  # tip deflection y(L) [m]
+    "yL_t",  # tip deformation rate y_t(L) [m/s]
+    "lL",  # tip displacement l(L) = L theta + y(L) [m]
+    "lL_t",  # its rate [m/s]
+    "lxxx_L",  # tip shear l_xxx(L) = y_xxx(L) [1/m^2]: EI * lxxx_L is the force of the beam on the payload
+    "lxxx_L_t",  # its rate [1/(m^2 s)]
+    "lxx_0",  # hub curvature y_xx(0) [1/m]: EI * lxx_0 is the moment of the beam on the hub
+)
+
+
+def check_count(name: str, value, minimum: int) -> int:
+    """Validate an integer size argument (number of modes, segments, elements)."""
+    if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < minimum:
+        raise ValueError(f"{name} must be an integer >= {minimum}, got {value!r}")
+    return int(value)
+
+
+@dataclass(frozen=True)
+class Output:
+    """One measurement row: y = cq q + cv qdot + ca qddot + du u (ca, du usually zero)."""
+
+    cq: np.ndarray
+    cv: np.ndarray
+    ca: np.ndarray | None = None
+    du: np.ndarray | None = None
+
+
+def _dense(a) -> np.ndarray:
+    return a.toarray() if sp.issparse(a) else np.asarray(a, dtype=float)
+
+
+class _Signals:
+    """Shared behaviour of both system types: naming, python-control export, poles."""
+
+    inputs: tuple = INPUTS
+
+    def first_order(self) -> "FirstOrderSystem":  # pragma: no cover - abstract
+        raise NotImplementedError
+
+    def has(self, name: str) -> bool:
+        return name in self.output_names
+
+    def statespace(self, inputs=None, outputs=None):
+        """A ``control.StateSpace`` with the named inputs and measurements as labels.
+
+        Parameters
+        ----------
+        inputs, outputs : sequence of str, optional
+            Subsets of :data:`INPUTS` and of the model's measurements (default: all).
+        """
+        import control
+
+        fo = self.first_order()
+        inputs = list(INPUTS if inputs is None else inputs)
+        outputs = list(fo.output_names if outputs is None else outputs)
+        for nm in inputs:
+            if nm not in INPUTS:
+                raise ValueError(f"unknown input {nm!r}; inputs are {INPUTS}")
+        iu = [INPUTS.index(nm) for nm in inputs]
+        iy = [fo.index(nm) for nm in outputs]
+        return control.ss(fo.A, fo.B[:, iu], fo.C[iy], fo.D[np.ix_(iy, iu)], inputs=inputs,
+                          outputs=outputs, states=list(fo.state_names), name=fo.name)
+
+    def poles(self) -> np.ndarray:
+        """Open-loop eigenvalues of the first-order form."""
+        return np.linalg.eigvals(self.first_order().A)
+
+
+@dataclass(frozen=True, eq=False)
+class FirstOrderSystem(_Signals):
+    r"""Linear system :math:`\dot x = Ax + Bu`, :math:`y = Cx + Du` with named signals.
+
+    Attributes
+    ----------
+    A, B, C, D : numpy.ndarray
+        Dense matrices; B has the columns of :data:`INPUTS`.
+    output_names : tuple of str
+    p : Manipulator
+    name, description : str
+    field_rows : callable or None
+        ``field_rows(x)`` returns the matrix mapping the state to y at the positions x.
+    energy_matrix : numpy.ndarray or None
+        Q with energy = x'Qx/2 (kinetic plus potential), where the state has a physical meaning.
+    """
+
+    A: np.ndarray
+    B: np.ndarray
+    C: np.ndarray
+    D: np.ndarray
+    output_names: tuple
+    p: Manipulator
+    name: str = "model"
+    description: str = ""
+    field_rows: Callable | None = None
+    energy_matrix: np.ndarray | None = None
+    state_names: tuple = ()
+
+    def __post_init__(self):
+        n = self.A.shape[0]
+        if not self.state_names:
+            object.__setattr__(self, "state_names", tuple(f"x{i}" for i in range(n)))
+
+    @property
+    def n_states(self) -> int:
+        return self.A.shape[0]
+
+    def first_order(self) -> "FirstOrderSystem":
+        return self
+
+    def index(self, name: str) -> int:
+        try:
+            return self.output_names.index(name)
+        except ValueError:
+            raise KeyError(f"model {self.name!r} has no measurement {name!r}; it has {self.output_names}") from None
+
+    def row(self, name: str) -> tuple[np.ndarray, np.ndarray]:
+        """(C row, D row) of a measurement."""
+        i = self.index(name)
+        return self.C[i], self.D[i]
+
+    def field(self, x_state, x) -> np.ndarray:
+        """Deflection y at the positions x for state(s) ``x_state`` (n_states,) or (n_states, n_t)."""
+        if self.field_rows is None:
+            raise ValueError(f"model {self.name!r} has no field: its states have no shape "
+                             "(balanced truncation); reconstruct y(x, t) from a model with shapes")
+        return self.field_rows(np.atleast_1d(np.asarray(x, dtype=float))) @ np.asarray(x_state)
+
+    def energy(self, x_state) -> np.ndarray:
+        if self.energy_matrix is None:
+            raise ValueError(f"model {self.name!r} has no physical energy")
+        xs = np.asarray(x_state)
+        return 0.5 * np.einsum("i...,ij,j...->...", xs, self.energy_matrix, xs)
+
+    def natural_frequencies(self, n: int, hub: str = "free") -> np.ndarray:
+        """Nonzero open-loop frequencies |Im lambda| of A (rad/s), lowest first."""
+        check_count("n", n, 1)
+        if check_hub(hub) != "free":
+            raise ValueError("a first-order model has no clamped-hub variant")
+        lam = np.linalg.eigvals(self.A)
+        w = np.sort(np.abs(lam.imag[lam.imag > 0]))
+        return w[:n]
+
+
+@dataclass(frozen=True, eq=False)
+class SecondOrderSystem(_Signals):
+    r"""Linear mechanical model :math:`M\ddot q + D\dot q + Kq = Bu` with named signals.
+
+    Attributes
+    ----------
+    M, D, K : numpy.ndarray or scipy.sparse matrix
+        Symmetric; M positive definite, K positive semidefinite (one zero eigenvalue: the
+        hub's rigid mode).
+    B : numpy.ndarray
+        (n_dof, 4), the generalized forces of ``tau, F, p1, p2``.
+    outputs : mapping str -> Output
+        The named measurements as linear maps of (q, qdot[, qddot, u]).
+    p : Manipulator
+    name, description : str
+    field_map : callable
+        ``field_map(x)`` -> matrix Phi with y(x) = Phi q.
+    tip_shear : str
+        How ``lxxx_L`` is measured (see each model's docstring).
+    """
+
+    M: object
+    D: object
+    K: object
+    B: np.ndarray
+    outputs: Mapping[str, Output]
+    p: Manipulator
+    name: str = "model"
+    description: str = ""
+    field_map: Callable | None = None
+    tip_shear: str = "flux"
+    _cache: dict = field(default_factory=dict, repr=False, compare=False)
+
+    @property
+    def n_dof(self) -> int:
+        return self.M.shape[0]
+
+    @property
+    def output_names(self) -> tuple:
+        return tuple(self.outputs)
+
+    # --- evaluation ----------------------------------------------------------------------
+    def field(self, q, x) -> np.ndarray:
+        """Deflection y at positions ``x`` for q of shape (n_dof,) or (n_dof, n_t)."""
+        if self.field_map is None:
+            raise ValueError(f"model {self.name!r} has no field")
+        return self.field_map(np.atleast_1d(np.asarray(x, dtype=float))) @ np.asarray(q)
+
+    def energy(self, q, qdot) -> np.ndarray:
+        r"""Kinetic plus potential energy :math:`\tfrac12\dot q^T M\dot q + \tfrac12 q^T K q` [J]."""
+        q, qdot = np.asarray(q, dtype=float), np.asarray(qdot, dtype=float)
+        Mq, Kq = self.M @ qdot, self.K @ q
+        return 0.5 * (np.sum(qdot * Mq, axis=0) + np.sum(q * Kq, axis=0))
+
+    def measure(self, name: str, q, qdot) -> np.ndarray:
+        """A measurement from (q, qdot); only for measurements without acceleration/input terms."""
+        out = self.outputs[name]
+        if out.ca is not None or out.du is not None:
+            raise ValueError(f"{name!r} of {self.name!r} depends on the input; use first_order()")
+        return out.cq @ np.asarray(q) + out.cv @ np.asarray(qdot)
+
+    # --- eigenstructure --------------------------------------------------------------------
+    def _constrained(self, hub: str):
+        """(M, K) on the subspace theta = 0 for the clamped hub, else unchanged."""
+        if hub == "free":
+            return self.M, self.K
+        ctheta = self.outputs["theta"].cq
+        nz = np.flatnonzero(ctheta)
+        if len(nz) == 1:
+            keep = np.setdiff1d(np.arange(self.n_dof), nz)
+            sel = lambda a: a[keep][:, keep] if not sp.issparse(a) else sp.csr_matrix(a)[keep][:, keep]
+            return sel(self.M), sel(self.K)
+        T = sla.null_space(ctheta[None, :])
+        return T.T @ _dense(self.M) @ T, T.T @ _dense(self.K) @ T
+
+    def natural_frequencies(self, n: int, hub: str = "free") -> np.ndarray:
+        """The first ``n`` nonzero natural frequencies [rad/s] of the undamped model.
+
+        ``hub="clamped"`` constrains theta = 0. Dense ``eigh`` for small models, sparse
+        shift-invert ``eigsh`` for large ones.
+        """
+        n = check_count("n", n, 1)
+        M, K = self._constrained(check_hub(hub))
+        ndof = M.shape[0]
+        if n > ndof - (1 if hub == "free" else 0):
+            raise ValueError(f"n = {n} exceeds the {ndof} degrees of freedom of {self.name!r}")
+        scale = self.p.omega0**2
+        if ndof <= 300 or n + 2 >= ndof // 2:
+            lam = sla.eigh(_dense(K), _dense(M), eigvals_only=True)
+        else:
+            k = min(n + 1, ndof - 2)
+            lam = spla.eigsh(sp.csc_matrix(K), k=k, M=sp.csc_matrix(M), sigma=-1e-2 * scale,
+                             which="LM", return_eigenvectors=False)
+            lam = np.sort(lam)
+        lam = lam[lam > 1e-8 * scale]
+        return np.sqrt(lam[:n])
+
+    # --- first-order form ------------------------------------------------------------------
+    def first_order(self) -> FirstOrderSystem:
+        r"""The state-space form with :math:`x = (q, \dot q)`.
+
+        :math:`A = \begin{pmatrix}0 & I\\ -M^{-1}K & -M^{-1}D\end{pmatrix}`; accelerations in a
+        measurement are replaced by :math:`M^{-1}(Bu - D\dot q - Kq)`.
+        """
+        if "fo" in self._cache:
+            return self._cache["fo"]
+        n = self.n_dof
+        M, D, K = _dense(self.M), _dense(self.D), _dense(self.K)
+        cho = sla.cho_factor(M)
+        MiK, MiD, MiB = (sla.cho_solve(cho, a) for a in (K, D, self.B))
+        A = np.block([[np.zeros((n, n)), np.eye(n)], [-MiK, -MiD]])
+        Bx = np.vstack([np.zeros((n, len(INPUTS))), MiB])
+        names = tuple(self.outputs)
+        C = np.zeros((len(names), 2 * n))
+        Dm = np.zeros((len(names), len(INPUTS)))
+        for i, nm in enumerate(names):
+            o = self.outputs[nm]
+            C[i, :n], C[i, n:] = o.cq, o.cv
+            if o.ca is not None:
+                C[i, :n] -= o.ca @ MiK
+                C[i, n:] -= o.ca @ MiD
+                Dm[i] += o.ca @ MiB
+            if o.du is not None:
+                Dm[i] += o.du
+        fmap = self.field_map
+        rows = None if fmap is None else _PadField(fmap, n)
+        Q = sla.block_diag(K, M)
+        states = tuple(f"q{i}" for i in range(n)) + tuple(f"qd{i}" for i in range(n))
+        fo = FirstOrderSystem(A, Bx, C, Dm, names, self.p, self.name, self.description, rows, Q, states)
+        self._cache["fo"] = fo
+        return fo
+
+
+@dataclass(frozen=True)
+class _PadField:
+    """Field rows of a second-order model extended by zeros for the velocity half of the state."""
+
+    fmap: Callable
+    n: int
+
+    def __call__(self, x):
+        Phi = self.fmap(x)
+        return np.hstack([Phi, np.zeros_like(Phi)])
+
+
+def mechanical_outputs(n: int, theta: np.ndarray, yL: np.ndarray, lxxx: np.ndarray | None,
+                       lxx0: np.ndarray, L: float, shear_balance: dict | None = None) -> dict:
+    """The standard measurement set from the rows of theta, y(L), the shear and the hub curvature.
+
+    ``lxxx`` is a configuration row (lxxx_L = lxxx @ q, lxxx_L_t = lxxx @ qdot). Alternatively
+    ``shear_balance = {"ca": ..., "du": ...}`` defines the shear from the payload's force balance
+    (it then depends on the acceleration and the input, and has no rate measurement).
+    """
+    z = np.zeros(n)
+    lL = L * theta + yL
+    out = {
+        "theta": Output(theta, z),
+        "theta_t": Output(z, theta),
+        "yL": Output(yL, z),
+        "yL_t": Output(z, yL),
+        "lL": Output(lL, z),
+        "lL_t": Output(z, lL),
+    }
+    if shear_balance is None:
+        out["lxxx_L"] = Output(lxxx, z)
+        out["lxxx_L_t"] = Output(z, lxxx)
+    else:
+        out["lxxx_L"] = Output(z, z, shear_balance["ca"], shear_balance["du"])
+    out["lxx_0"] = Output(lxx0, z)
+    return out
+
+
+def input_matrix(n: int, theta: np.ndarray, lL: np.ndarray) -> np.ndarray:
+    """B with columns (tau, F, p1, p2): a hub torque works on theta, a tip force on l(L)."""
+    B = np.zeros((n, len(INPUTS)))
+    B[:, 0] = B[:, 2] = theta
+    B[:, 1] = B[:, 3] = lL
+    return B
+
+
+def with_(obj, **changes):
+    return dataclasses.replace(obj, **changes)
