@@ -38,7 +38,11 @@ def check_hub(hub: str) -> str:
 
 
 def _check_n(n) -> int:
-    if isinstance(n, bool) or int(n) != n or int(n) < 1:
+    try:
+        ok = not isinstance(n, (bool, str)) and int(n) == n and int(n) >= 1
+    except (TypeError, ValueError, OverflowError):  # None, nan, inf, arrays, objects
+        ok = False
+    if not ok:
         raise ValueError(f"n must be an integer >= 1, got {n!r}")
     return int(n)
 

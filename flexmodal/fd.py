@@ -75,6 +75,10 @@ def fd_model(p: Manipulator, n_segments: int = 100) -> SecondOrderSystem:
         q = (theta, y_1, ..., y_N); M, K sparse symmetric.
     """
     N = check_count("n_segments", n_segments, 4)
+    if p.Im == 0.0:
+        raise ValueError("fd_model needs Im > 0: the ghost-node grid carries no mass at the hub node, so "
+                         "with Im = 0 the motion theta = 1, y_i = -x_i has no kinetic energy and M is "
+                         "singular; use fem_model (which allows Im = 0) or a small positive Im")
     dx = p.L / N
     n = N + 1
     x = np.arange(N + 1) * dx

@@ -11,6 +11,8 @@ __all__ = ["Manipulator", "PAPER", "check_positive", "check_finite"]
 
 def check_finite(name: str, value) -> float:
     """Return ``float(value)`` or raise ``ValueError`` naming the quantity."""
+    if isinstance(value, (str, bytes, bool)) or value is None:
+        raise ValueError(f"{name} must be a real number, got {value!r}")
     try:
         v = float(value)
     except (TypeError, ValueError):
