@@ -64,6 +64,12 @@ def build_parser() -> argparse.ArgumentParser:
     m.add_argument("--json", action="store_true", help="print JSON instead of a table")
     _add_params(m)
     m.set_defaults(func=_cmd_modes)
+
+    from . import lyapunov
+
+    ly = sub.add_parser("lyapunov", help="Lyapunov gain conditions eps1-eps5 (printed and corrected)")
+    lyapunov.add_cli_arguments(ly)
+    ly.set_defaults(func=lyapunov.run_cli)
     return ap
 
 
