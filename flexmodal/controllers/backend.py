@@ -1,0 +1,87 @@
+"""Array backends for control laws: each law is written once and evaluated with numpy (in
+simulation, possibly batched over time as columns) or with casadi symbols (linearization)."""
+
+from __future__ import annotations
+
+import numpy as np
+
+__all__ = ["NUMPY", "CASADI", "Backend"]
+
+
+class Backend:
+    """The few operations a control law may use besides + - * /."""
+
+    name = "abstract"
+
+
+class _Numpy(Backend):
+    name = "numpy"
+    exp = staticmethod(np.exp)
+    tanh = staticmethod(np.tanh)
+
+    @staticmethod
+    def stack(items):
+        """Stack scalars (or equal-length rows) into a vector (or a matrix of columns)."""
+        return np.stack(np.broadcast_arrays(*[np.asarray(i, dtype=float) for i in items]))
+
+    @staticmethod
+    def sumsq(v):
+        v = np.asarray(v)
+        return np.sum(v * v, axis=0)
+
+    @staticmethod
+    def dot(a, b):
+        return np.sum(np.asarray(a) * np.asarray(b), axis=0)
+
+    @staticmethod
+    def where(cond, a, b):
+        return np.where(cond, a, b)
+
+    @staticmethod
+    def matvec(A, x):
+        return A @ x
+
+    @staticmethod
+    def dotrow(c, x):
+        """c' x for a constant row c."""
+        return c @ x
+
+    @staticmethod
+    def concat(parts, like):
+        """Concatenate vectors/scalars (or batched rows) into one state vector."""
+        if np.ndim(like) == 1:
+            return np.concatenate([np.atleast_1d(a) for a in parts])
+        return np.concatenate([np.atleast_2d(a) for a in parts])
+
+    @staticmethod
+    def column(v, like):
+        """A constant vector shaped to broadcast against ``like`` (k,) or (k, n_t)."""
+        v = np.asarray(v, dtype=float)
+        return v if np.ndim(like) == 1 else v[:, None]
+
+
+class _Casadi(Backend):
+    name = "casadi"
+
+    def __getattr__(self, item):  # lazy import: casadi only when used
+        import casadi as ca
+
+        table = {
+            "exp": ca.exp,
+            "tanh": ca.tanh,
+            "stack": lambda items: ca.vertcat(*items),
+            "sumsq": ca.sumsqr,
+            "dot": ca.dot,
+            "where": ca.if_else,
+            "matvec": lambda A, x: ca.mtimes(ca.DM(A), x),
+            "column": lambda v, like: ca.DM(np.asarray(v, dtype=float)),
+            "dotrow": lambda c, x: ca.mtimes(ca.DM(np.asarray(c, dtype=float)[None, :]), x),
+            "concat": lambda parts, like: ca.vertcat(*parts),
+        }
+        if item in table:
+            return table[item]
+        raise AttributeError(item)
+
+
+NUMPY = _Numpy()
+CASADI = _Casadi()

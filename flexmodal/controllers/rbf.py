@@ -1,0 +1,126 @@
+r"""The paper's proposed law: boundary PD plus an RBF-network disturbance compensator (spec §3).
+
+Network (docs/controllers.md eq. (C2)): input :math:`x_{nn} = (e, e_t, \theta_d, \dot\theta_d,
+\ddot\theta_d)`, five Gaussian neurons
+
+.. math::  \varphi_j = \exp\!\big(-\|x_{nn} - c_j\|^2 / (2b^2)\big), \qquad b = 0.5,
+
+outputs :math:`\hat p_i = \hat W_i^T\varphi`.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..params import Manipulator, check_finite
+from .backend import NUMPY
+from .boundary import BoundaryPD
+
+__all__ = ["RBF_CENTRES", "rbf_features", "BoundaryPDRBF"]
+
+#: Centre matrix: row i belongs to input i, column j is the centre of neuron j (spec §3).
+RBF_CENTRES = np.array([
+    [-2.5, -1.5, 0.0, 1.5, 2.5],
+    [-2.0, -1.0, 0.0, 1.0, 2.0],
+    [-1.5, -0.75, 0.0, 0.75, 1.5],
+    [-1.0, -0.5, 0.0, 0.5, 1.0],
+    [-0.5, -0.25, 0.0, 0.25, 0.5],
+])
+
+
+def rbf_features(x_nn, centres=RBF_CENTRES, width=0.5, xp=NUMPY):
+    """Gaussian features phi_j(x_nn), j = 1..5 (eq. (C2)); x_nn is a list of 5 scalars/rows."""
+    phis = []
+    for j in range(centres.shape[1]):
+        d2 = 0.0
+        for i, xi in enumerate(x_nn):
+            d2 = d2 + (xi - centres[i, j]) ** 2
+        phis.append(xp.exp(-d2 / (2.0 * width**2)))
+    return phis
+
+
+@dataclass(frozen=True)
+class BoundaryPDRBF(BoundaryPD):
+    r"""Boundary PD with RBF compensator (spec §3; docs/controllers.md eq. (C3)-(C4)).
+
+    Consistent sign (default, ``paper_sign=False``):
+
+    .. math::
+
+        \tau = -k_p e - k_d e_t - \hat p_1, \qquad
+        F = -k u_\alpha + m\,l_{xxxt}(L) - \hat p_2, \\
+        \dot{\hat W}_1 = \lambda\,[\varphi\,(e_t + \alpha e) - \sigma\hat W_1], \qquad
+        \dot{\hat W}_2 = \lambda\,[\varphi\,u_\alpha - \sigma\hat W_2]
+
+    ``paper_sign=True`` gives the printed law :math:`\tau = \dots + \hat p_1`,
+    :math:`F = \dots + \hat p_2` with the update law's sign flipped (the network then estimates
+    :math:`-p_i`; spec §3 "sign inconsistency").
+
+    Parameters
+    ----------
+    kp, kd, k : float
+        PD gains (Table 1: 60, 30, 20).
+    learning_rate : float
+        lambda = 200 (spec §2: the paper's unexplained lambda read as the learning gain).
+    sigma : float
+        sigma-modification leakage (not in the paper), >= 0.
+    regressor_alpha : float
+        The alpha of the cross term in the hub regressor e_t + alpha e (0: e_t only).
+    width : float
+        Gaussian width b.
+    """
+
+    kp: float = 60.0
+    kd: float = 30.0
+    k: float = 20.0
+    learning_rate: float = 200.0
+    sigma: float = 0.01
+    regressor_alpha: float = 0.0
+    width: float = 0.5
+    paper_sign: bool = False
+
+    def __post_init__(self):
+        super().__post_init__()
+        from .base import positive
+
+        object.__setattr__(self, "learning_rate", positive("learning_rate", self.learning_rate))
+        object.__setattr__(self, "sigma", positive("sigma", self.sigma, allow_zero=True))
+        object.__setattr__(self, "regressor_alpha", positive("regressor_alpha", self.regressor_alpha, allow_zero=True))
+        object.__setattr__(self, "width", positive("width", self.width))
+        n = RBF_CENTRES.shape[1]
+        object.__setattr__(self, "state_names", tuple(f"W1_{j}" for j in range(n)) + tuple(f"W2_{j}" for j in range(n)))
+
+    def nl_reads(self) -> tuple:
+        return ("theta", "theta_t", "lL_t", "lxxx_L")
+
+    def _features(self, y, theta_d, xp):
+        e = y["theta"] - theta_d
+        return e, rbf_features([e, y["theta_t"], theta_d + 0.0 * e, 0.0 * e, 0.0 * e], width=self.width, xp=xp)
+
+    def estimates(self, xi, y, theta_d, xp=NUMPY):
+        """(p1_hat, p2_hat) = (W1' phi, W2' phi)."""
+        _, phi = self._features(y, theta_d, xp)
+        n = len(phi)
+        p1 = sum(xi[j] * phi[j] for j in range(n))
+        p2 = sum(xi[n + j] * phi[j] for j in range(n))
+        return p1, p2
+
+    def nl_output(self, xi, y, theta_d, p: Manipulator, xp=NUMPY):
+        p1, p2 = self.estimates(xi, y, theta_d, xp)
+        s = 1.0 if self.paper_sign else -1.0
+        return s * p1, s * p2, 0.0
+
+    def nl_state_derivative(self, xi, y, theta_d, p: Manipulator, xp=NUMPY):
+        e, phi = self._features(y, theta_d, xp)
+        u_alpha = y["lL_t"] - y["lxxx_L"]
+        r1 = y["theta_t"] + self.regressor_alpha * e
+        s = -1.0 if self.paper_sign else 1.0
+        lam, sig, n = self.learning_rate, self.sigma, len(phi)
+        d1 = [s * lam * (phi[j] * r1) - lam * sig * xi[j] for j in range(n)]
+        d2 = [s * lam * (phi[j] * u_alpha) - lam * sig * xi[n + j] for j in range(n)]
+        return xp.stack(d1 + d2)
+
+    def check_theta_d(self, theta_d):
+        return check_finite("theta_d", theta_d)

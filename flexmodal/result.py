@@ -1,0 +1,167 @@
+"""Simulation results: named signals, controller states, field y(x, t), metrics, plots, files
+(docs/simulation.md §4)."""
+
+from __future__ import annotations
+
+import json
+import os
+import tempfile
+from dataclasses import dataclass, field
+
+import numpy as np
+
+__all__ = ["Result", "load_result", "SETTLING_BAND"]
+
+#: The response time is the first time after which |theta - theta_d| stays within this fraction of
+#: |theta_d| (the 2 % band).
+SETTLING_BAND = 0.02
+
+
+def _jsonable(v):
+    if isinstance(v, dict):
+        return {str(k): _jsonable(x) for k, x in v.items()}
+    if isinstance(v, (list, tuple)):
+        return [_jsonable(x) for x in v]
+    if isinstance(v, (np.floating, float)):
+        v = float(v)
+        return v if np.isfinite(v) else None
+    if isinstance(v, (np.integer,)):
+        return int(v)
+    if isinstance(v, np.ndarray):
+        return _jsonable(v.tolist())
+    return v
+
+
+@dataclass
+class Result:
+    """A closed-loop run.
+
+    Attributes
+    ----------
+    t : numpy.ndarray
+        Time grid [s].
+    signals : dict
+        Every measurement of the model, the inputs ``tau, F, p1, p2``, the controller's states and
+        estimates (``p1_hat, p2_hat`` for RBF laws), ``e = theta - theta_d``,
+        ``u_alpha = lL_t - lxxx_L`` and ``energy`` (kinetic plus potential, where defined).
+    theta_d : float
+    meta : dict
+        Parameters, controller, model, method, dt, versions.
+    t_frames, field_x, field_y : numpy.ndarray
+        Stored deflection frames y(x, t) on a grid (for plots and saved results).
+    """
+
+    t: np.ndarray
+    signals: dict
+    theta_d: float
+    meta: dict
+    t_frames: np.ndarray
+    field_x: np.ndarray
+    field_y: np.ndarray
+    _model_field: object = field(default=None, repr=False)
+    _frames: np.ndarray | None = field(default=None, repr=False)
+
+    def __getitem__(self, name: str) -> np.ndarray:
+        try:
+            return self.signals[name]
+        except KeyError:
+            raise KeyError(f"no signal {name!r}; signals are {sorted(self.signals)}") from None
+
+    def __contains__(self, name):
+        return name in self.signals
+
+    @property
+    def names(self):
+        return tuple(self.signals)
+
+    def field(self, x) -> np.ndarray:
+        """Deflection y(x, t) [m], shape (len(t_frames), len(x))."""
+        x = np.atleast_1d(np.asarray(x, dtype=float))
+        if self._model_field is not None and self._frames is not None:
+            return (self._model_field(self._frames.T, x)).T
+        return np.array([np.interp(x, self.field_x, row) for row in self.field_y])
+
+    # ------------------------------------------------------------------------------------------
+    def metrics(self) -> dict:
+        """Response time (2 % band), peak tip deflection, max deformation rate, means, final error.
+
+        ``response_time`` is the first time after which |theta - theta_d| <= 2 % |theta_d|
+        holds to the end (inf if never); ``max_deformation_rate`` is the signed y_t(L) of largest
+        magnitude [m/s]; means are time averages over the run.
+        """
+        t, th, thd = self.t, self["theta"], self.theta_d
+        band = SETTLING_BAND * abs(thd) if thd != 0 else SETTLING_BAND
+        out = np.abs(th - thd) > band
+        if out[-1]:
+            rt = float("inf")
+        elif not out.any():
+            rt = 0.0
+        else:
+            rt = float(t[np.flatnonzero(out)[-1] + 1])
+        rate = self["yL_t"]
+        i = int(np.argmax(np.abs(rate)))
+        T = t[-1] - t[0]
+        mean = lambda s: float(np.trapezoid(self[s], t) / T)
+        return {
+            "response_time": rt,
+            "peak_tip_deflection": float(np.abs(self["yL"]).max()),
+            "max_deformation_rate": float(rate[i]),
+            "mean_tau": mean("tau"),
+            "mean_F": mean("F"),
+            "final_error": float(th[-1] - thd),
+            "overshoot": float(max(0.0, (th.max() - thd) / thd)) if thd > 0 else float("nan"),
+        }
+
+    # ------------------------------------------------------------------------------------------
+    def plot(self, fig=None, label=None):
+        """Paper-style panels: hub angle, hub rate, tip deflection, deformation rate, tau, F."""
+        import matplotlib.pyplot as plt
+
+        if fig is None:
+            fig, _ = plt.subplots(3, 2, figsize=(10, 8), sharex=True, constrained_layout=True)
+        axes = fig.axes
+        lab = label or self.meta.get("model", {}).get("name", "")
+        panels = [("theta", "hub angle θ [rad]"), ("theta_t", "hub rate θ_t [rad/s]"),
+                  ("yL", "tip deflection y(L) [m]"), ("yL_t", "deformation rate y_t(L) [m/s]"),
+                  ("tau", "hub torque τ [N·m]"), ("F", "tip force F [N]")]
+        for ax, (nm, yl) in zip(axes, panels):
+            ax.plot(self.t, self[nm], label=lab, lw=1.2)
+            ax.set_ylabel(yl)
+            ax.grid(True, alpha=0.3)
+        axes[0].axhline(self.theta_d, color="k", ls=":", lw=1, label="θ_d")
+        for ax in axes[-2:]:
+            ax.set_xlabel("t [s]")
+        axes[0].legend(fontsize=8)
+        return fig
+
+    # ------------------------------------------------------------------------------------------
+    def save(self, path) -> str:
+        """Write ``path`` (.npz with the signals and JSON metadata), atomically."""
+        path = os.fspath(path)
+        if not path.endswith(".npz"):
+            path += ".npz"
+        meta = dict(self.meta, theta_d=self.theta_d, signal_names=list(self.signals))
+        arrays = {f"sig_{k}": np.asarray(v) for k, v in self.signals.items()}
+        d = os.path.dirname(os.path.abspath(path))
+        os.makedirs(d, exist_ok=True)
+        fd, tmp = tempfile.mkstemp(dir=d, suffix=".npz.tmp")
+        try:
+            with os.fdopen(fd, "wb") as fh:
+                np.savez_compressed(fh, t=self.t, t_frames=self.t_frames, field_x=self.field_x,
+                                    field_y=self.field_y, meta=np.array(json.dumps(_jsonable(meta))), **arrays)
+            os.replace(tmp, path)
+        except BaseException:
+            if os.path.exists(tmp):
+                os.unlink(tmp)
+            raise
+        return path
+
+
+def load_result(path) -> Result:
+    """Read a result written by :meth:`Result.save`."""
+    with np.load(os.fspath(path), allow_pickle=False) as z:
+        meta = json.loads(str(z["meta"]))
+        names = meta.pop("signal_names")
+        theta_d = meta.pop("theta_d")
+        signals = {k: z[f"sig_{k}"] for k in names}
+        return Result(z["t"], signals, theta_d, meta, z["t_frames"], z["field_x"], z["field_y"])

@@ -1,0 +1,122 @@
+"""Closed-loop simulation of any model with any controller (docs/simulation.md)."""
+
+from __future__ import annotations
+
+import math
+import platform
+
+import numpy as np
+
+from .closedloop import ClosedLoop
+from .disturbances import as_disturbance
+from .integrate import integrate
+from .params import check_finite, check_positive
+from .result import Result
+
+__all__ = ["simulate"]
+
+_MAX_FRAMES = 801
+
+
+def _versions():
+    import casadi
+    import control
+    import scipy
+
+    from . import __version__
+
+    return {"flexmodal": __version__, "numpy": np.__version__, "scipy": scipy.__version__,
+            "control": control.__version__, "casadi": casadi.__version__, "python": platform.python_version()}
+
+
+def simulate(model, controller, t_final, dt=5e-4, theta_d=0.5, disturbance=None, method="auto",
+             progress=False, x0=None, n_field=51) -> Result:
+    r"""Run ``controller`` on ``model`` from rest at theta = 0 towards the set-point ``theta_d``.
+
+    Parameters
+    ----------
+    model : SecondOrderSystem or FirstOrderSystem
+        Any flexmodal model (FD, FEM, assumed-mode, Galerkin, balanced).
+    controller : flexmodal.controllers.Controller
+    t_final : float
+        Duration [s], > 0.
+    dt : float
+        Time step [s], > 0 (default 5e-4, the paper's).
+    theta_d : float
+        Hub set-point [rad].
+    disturbance : None, str, (p1, p2), callable or Disturbance
+        Boundary disturbances (flexmodal.disturbances).
+    method : {"auto", "exact", "trbdf2", "trapezoidal", "explicit"}
+        Integrator (flexmodal.integrate): "auto" is "exact" (matrix exponential) for linear laws
+        and "trbdf2" (L-stable, second order) for nonlinear ones. ``"explicit"`` (leapfrog)
+        raises ``ValueError`` above its stability limit.
+    progress : bool
+        Show a progress bar on stderr.
+    x0 : array, optional
+        Initial plant state (default: rest at theta = 0).
+    n_field : int
+        Number of points of the stored y(x, t) grid.
+
+    Returns
+    -------
+    Result
+
+    Raises
+    ------
+    SimulationDiverged
+        If the run diverges (names the time and the signal).
+    """
+    t_final = check_positive("t_final", t_final)
+    dt = check_positive("dt", dt)
+    if dt > t_final:
+        raise ValueError(f"dt = {dt:g} s must not exceed t_final = {t_final:g} s")
+    theta_d = check_finite("theta_d", theta_d)
+    dist = as_disturbance(disturbance)
+    cl = ClosedLoop(model, controller, theta_d)
+    n_steps = int(round(t_final / dt))
+    if not math.isclose(n_steps * dt, t_final, rel_tol=1e-9):
+        raise ValueError(f"t_final = {t_final:g} s is not a whole number of steps dt = {dt:g} s")
+    t = np.linspace(0.0, n_steps * dt, n_steps + 1)
+    z0 = cl.initial_state(x0)
+    Z = integrate(cl, z0, t, dist, method=method, progress=progress)
+    return _make_result(cl, t, Z, dist, method, dt, n_field)
+
+
+def _make_result(cl, t, Z, dist, method, dt, n_field):
+    D = np.array([dist(tk) for tk in t]).T
+    _, sig = cl.evaluate(Z.T, D)
+    fo = cl.fo
+    signals = {k: np.broadcast_to(np.asarray(v, dtype=float), t.shape).copy() for k, v in sig.items()}
+    ctrl = cl.controller
+    for j, nm in enumerate(ctrl.state_names):
+        signals[nm] = Z[:, cl.i_xi + j].copy()
+    if hasattr(ctrl, "estimates"):
+        xi = [Z[:, cl.i_xi + j] for j in range(cl.n_xi)]
+        p1h, p2h = ctrl.estimates(xi, {nm: signals[nm] for nm in ctrl.nl_reads()}, cl.theta_d)
+        signals["p1_hat"], signals["p2_hat"] = np.asarray(p1h), np.asarray(p2h)
+    signals["e"] = signals["theta"] - cl.theta_d
+    signals["u_alpha"] = signals["lL_t"] - signals["lxxx_L"]
+    X = Z[:, : cl.n]
+    if fo.energy_matrix is not None:
+        signals["energy"] = 0.5 * np.einsum("ti,ij,tj->t", X, fo.energy_matrix, X)
+    step = max(1, int(math.ceil((len(t) - 1) / (_MAX_FRAMES - 1))))
+    idx = np.arange(0, len(t), step)
+    frames = X[idx]
+    xg = np.linspace(0.0, fo.p.L, n_field)
+    field_fn = None
+    if fo.field_rows is not None:
+        field_y = (fo.field_rows(xg) @ frames.T).T
+        field_fn = fo.field
+    else:
+        field_y = np.full((len(idx), n_field), np.nan)
+    meta = {
+        "parameters": fo.p.to_dict(),
+        "model": {"name": fo.name, "description": fo.description, "n_states": fo.n_states},
+        "controller": ctrl.describe(),
+        "disturbance": dist.describe(),
+        "method": method,
+        "dt": dt,
+        "folded_tip_rate": cl.folded,
+        "versions": _versions(),
+    }
+    return Result(t, signals, cl.theta_d, meta, t[idx], xg, field_y, field_fn, frames)
