@@ -12,10 +12,16 @@ from .fem import fem_model
 from .models import build_model
 from .params import PAPER, Manipulator
 from .system import INPUTS, MEASUREMENTS, FirstOrderSystem, SecondOrderSystem
+from . import controllers, disturbances
+from .closedloop import ClosedLoop
+from .integrate import SimulationDiverged
+from .result import Result, load_result
+from .simulate import simulate
 
 __version__ = "0.1.0"
 
 __all__ = [
     "Manipulator", "PAPER", "exact_frequencies", "exact_modes", "ExactModes", "fd_model", "fem_model",
     "SecondOrderSystem", "FirstOrderSystem", "INPUTS", "MEASUREMENTS", "build_model", "__version__",
+    "simulate", "Result", "load_result", "ClosedLoop", "SimulationDiverged", "controllers", "disturbances",
 ]
