@@ -134,6 +134,13 @@ class ClosedLoop:
         z[self.i_xi:] = self.controller.initial_state(self.p, self.theta_d)
         return z
 
+    def project(self, z) -> np.ndarray:
+        """Clip the controller states onto the law's bounds (projection), in place; returns z."""
+        b = self.controller.state_bounds(self.p)
+        if b is not None:
+            z[self.i_xi:] = np.clip(z[self.i_xi:], b[0], b[1])
+        return z
+
     def equilibrium(self) -> np.ndarray:
         """Closed-loop rest point: theta = theta_d on the rigid mode, at rest, controller at rest."""
         fo = self.fo

@@ -4,6 +4,10 @@ r"""Time integrators for closed loops (docs/simulation.md §3).
 * ``"exact"``: linear laws only. The closed loop is affine, :math:`\dot z = Jz + Ed(t) + f_0`;
   one matrix exponential of the augmented system gives the exact step for disturbances linear
   over each step (first-order hold). Stiffness costs nothing.
+* ``"etd2"``: exponential time differencing (ETD2RK): exact for the linear part at the start,
+  explicit second order for the rest. Accurate only where the nonlinearity is not stiff: on
+  FD-100 with BoundaryPDRBF it matches a dt/8 run to 2e-6 rad, but on a folded FE model the
+  compensator enters the folded tip force with a large gain and y(L) errs by 5e-4 m.
 * ``"trbdf2"``: TR-BDF2, second order and L-stable. Both stages solve
   :math:`z - \tfrac{\gamma h}{2} f(z) = r` with :math:`\gamma = 2 - \sqrt2`, so one LU
   factorization of :math:`I - \tfrac{\gamma h}{2}J` serves the whole run of a linear law, and is
@@ -26,7 +30,7 @@ import scipy.linalg as sla
 
 __all__ = ["METHODS", "SimulationDiverged", "integrate", "explicit_step_limit"]
 
-METHODS = ("auto", "exact", "trbdf2", "trapezoidal", "explicit")
+METHODS = ("auto", "exact", "etd2", "trbdf2", "trapezoidal", "explicit")
 _GAMMA = 2.0 - math.sqrt(2.0)
 
 
@@ -81,7 +85,7 @@ def _check_finite_state(cl, z, t, z_prev):
                              "implicit method, or check the closed loop's stability (closed_loop_poles)")
 
 
-def integrate(cl, z0, t, disturbance, method="auto", progress=False, newton_tol=1e-10, max_newton=8):
+def integrate(cl, z0, t, disturbance, method="auto", progress=False, newton_tol=1e-9, max_newton=10):
     """Integrate the closed loop ``cl`` on the uniform grid ``t``; returns the states (n_t, n_z)."""
     if method not in METHODS:
         raise ValueError(f"method must be one of {METHODS}, got {method!r}")
@@ -94,78 +98,103 @@ def integrate(cl, z0, t, disturbance, method="auto", progress=False, newton_tol=
     if method == "explicit":
         _leapfrog(cl, Z, D, t, h, bar)
         return Z
-    a = _GAMMA * h / 2 if method == "trbdf2" else h / 2
     if method == "auto":
         method = "exact" if cl.is_linear else "trbdf2"
+    if method == "etd2":
+        _etd2(cl, Z, D, t, h, disturbance, bar)
+        return Z
     if method == "exact":
         if not cl.is_linear:
             raise ValueError(f"method='exact' needs a linear law; {type(cl.controller).__name__} is nonlinear "
                              "(use 'trbdf2')")
         _exact(cl, Z, D, t, h, bar)
         return Z
-    state = {"lu": None, "age": 0}
-    linear = cl.is_linear
-    if linear:  # f(z, d) = J z + E d + f0 exactly: no need to evaluate the law term by term
-        J, E, f0 = cl.affine()
-        f = lambda z, d: J @ z + E @ d + f0
-    else:
-        f = cl.rhs
-
-    def factor(z, d):
-        J = cl.jacobian(z, d)
-        state["lu"] = sla.lu_factor(np.eye(len(z)) - a * J, check_finite=False)
-        state["age"] = 0
-
-    def solve(rhs, guess, d, tk):
-        """z - a f(z, d) = rhs by simplified Newton (stops at convergence or at round-off stagnation)."""
-        z = guess
-        prev = np.inf
-        for it in range(max_newton):
-            r = z - a * f(z, d) - rhs
-            dz = sla.lu_solve(state["lu"], r, check_finite=False)
-            z = z - dz
-            size = np.abs(dz).max()
-            scale = 1.0 + np.abs(z).max()
-            if linear or size <= newton_tol * scale or (size > 0.5 * prev and size <= 1e3 * newton_tol * scale):
-                return z, it + 1
-            prev = size
-        raise SimulationDiverged(f"Newton iteration did not converge at t = {tk:.6g} s "
-                                 f"(last correction {size:.3g}); the step dt = {h:g} s may be too large "
-                                 "for the controller's adaptation")
-
-    factor(z0, D[0])
-    c1 = 1.0 / (_GAMMA * (2.0 - _GAMMA))
-    c0 = (1.0 - _GAMMA) ** 2 / (_GAMMA * (2.0 - _GAMMA))
+    stepper = _Implicit(cl, method, newton_tol, max_newton)
     for k in range(nt - 1):
-        z = Z[k]
-        if not linear and state["age"] >= 200:
-            factor(z, D[k])
-        fz = f(z, D[k])
-        try:
-            if method == "trapezoidal":
-                z_new, its = solve(z + a * fz, z + h * fz, D[k + 1], t[k + 1])
-            else:
-                dg = disturbance(t[k] + _GAMMA * h)
-                zg, i1 = solve(z + a * fz, z + _GAMMA * h * fz, dg, t[k] + _GAMMA * h)
-                z_new, i2 = solve(c1 * zg - c0 * z, zg + (1 - _GAMMA) * h * fz, D[k + 1], t[k + 1])
-                its = max(i1, i2)
-        except SimulationDiverged:
-            if linear:
-                raise
-            factor(z, D[k])  # fresh Jacobian, then one more try
-            if method == "trapezoidal":
-                z_new, its = solve(z + a * fz, z, D[k + 1], t[k + 1])
-            else:
-                dg = disturbance(t[k] + _GAMMA * h)
-                zg, _ = solve(z + a * fz, z, dg, t[k] + _GAMMA * h)
-                z_new, its = solve(c1 * zg - c0 * z, zg, D[k + 1], t[k + 1])
-        state["age"] += 1
-        if not linear and its > 3:
-            state["age"] = 10**9  # refactor at the next step
-        _check_finite_state(cl, z_new, t[k + 1], z)
-        Z[k + 1] = z_new
+        prev = Z[k - 1] if k > 0 else None
+        Z[k + 1] = cl.project(stepper.advance(Z[k], prev, t[k], h, disturbance, D[k], D[k + 1]))
+        _check_finite_state(cl, Z[k + 1], t[k + 1], Z[k])
         bar.update(k + 1)
     return Z
+
+
+class _Implicit:
+    """TR-BDF2 or trapezoidal steps by simplified Newton, one LU per step size, with step halving
+    (down to h/64) where Newton does not converge (a non-smooth or fast adaptation law)."""
+
+    MAX_HALVINGS = 6
+
+    def __init__(self, cl, method, tol, max_newton):
+        self.cl, self.method, self.tol, self.max_newton = cl, method, tol, max_newton
+        self.linear = cl.is_linear
+        if self.linear:  # f(z, d) = J z + E d + f0 exactly
+            J, E, f0 = cl.affine()
+            self.f = lambda z, d: J @ z + E @ d + f0
+        else:
+            self.f = cl.rhs
+        self.lu = {}  # step size -> (LU, age)
+
+    def _a(self, h):
+        return _GAMMA * h / 2 if self.method == "trbdf2" else h / 2
+
+    def _factor(self, h, z, d):
+        J = self.cl.jacobian(z, d)
+        self.lu[h] = [sla.lu_factor(np.eye(len(z)) - self._a(h) * J, check_finite=False), 0]
+
+    def _solve(self, h, rhs, guess, d):
+        """z - a f(z, d) = rhs; returns (z, iterations) or None if Newton does not converge."""
+        lu, a, z = self.lu[h][0], self._a(h), guess
+        prev = np.inf
+        for it in range(self.max_newton):
+            dz = sla.lu_solve(lu, z - a * self.f(z, d) - rhs, check_finite=False)
+            z = z - dz
+            size, scale = np.abs(dz).max(), 1.0 + np.abs(z).max()
+            if not np.isfinite(size):
+                return None
+            if self.linear or size <= self.tol * scale or (it >= 2 and size <= 1e3 * self.tol * scale):
+                return z, it + 1
+            if it >= 3 and size > 0.9 * prev:
+                return None
+            prev = size
+        return None
+
+    def _step(self, z, prev_step, t, h, dist, d0, d1, fresh=False):
+        if h not in self.lu or fresh or (not self.linear and self.lu[h][1] >= 2000):
+            self._factor(h, z, d0)
+        a = self._a(h)
+        fz = self.f(z, d0)
+        if self.method == "trapezoidal":
+            out = self._solve(h, z + a * fz, z + prev_step, d1)
+        else:
+            zg = self._solve(h, z + a * fz, z + _GAMMA * prev_step, dist(t + _GAMMA * h))
+            out = None
+            if zg is not None:
+                c1 = 1.0 / (_GAMMA * (2.0 - _GAMMA))
+                c0 = (1.0 - _GAMMA) ** 2 / (_GAMMA * (2.0 - _GAMMA))
+                out = self._solve(h, c1 * zg[0] - c0 * z, z + prev_step, d1)
+                if out is not None:
+                    out = (out[0], max(out[1], zg[1]))
+        if out is not None:
+            self.lu[h][1] += 1
+            if out[1] > 5:
+                self.lu[h][1] = 10**9  # slow convergence: fresh Jacobian next time
+        return out
+
+    def advance(self, z, z_prev, t, h, dist, d0, d1, depth=0):
+        prev_step = (z - z_prev) if z_prev is not None else np.zeros_like(z)
+        out = self._step(z, prev_step, t, h, dist, d0, d1)
+        if out is None and not self.linear:
+            out = self._step(z, prev_step, t, h, dist, d0, d1, fresh=True)
+        if out is not None:
+            return out[0]
+        if self.linear or depth >= self.MAX_HALVINGS:
+            raise SimulationDiverged(f"Newton iteration did not converge at t = {t:.6g} s even with the step "
+                                     f"divided by {2 ** depth} (dt = {h:g} s); the closed loop may be "
+                                     "unstable or the adaptation law non-smooth there")
+        hh = h / 2
+        dm = dist(t + hh)
+        zm = self.cl.project(self.advance(z, None, t, hh, dist, d0, dm, depth + 1))
+        return self.advance(zm, None, t + hh, hh, dist, dm, d1, depth + 1)
 
 
 def exact_step(J, E, f0, h):
@@ -199,6 +228,46 @@ def _exact(cl, Z, D, t, h, bar):
     bar.update(len(t) - 1)
 
 
+def phi_functions(A):
+    """(e^A, phi1(A), phi2(A)) from one exponential of a 3n x 3n block matrix."""
+    n = A.shape[0]
+    M = np.zeros((3 * n, 3 * n))
+    M[:n, :n], M[:n, n:2 * n], M[n:2 * n, 2 * n:] = A, np.eye(n), np.eye(n)
+    E = sla.expm(M)
+    return E[:n, :n], E[:n, n:2 * n], E[:n, 2 * n:]
+
+
+def _etd2(cl, Z, D, t, h, disturbance, bar):
+    r"""Exponential time differencing, ETD2RK (Cox & Matthews 2002).
+
+    With :math:`J_0` the closed loop's Jacobian at the start and :math:`r(z,t) = f(z,t) - J_0z`,
+
+    .. math::  a = e^{hJ_0}z_n + h\varphi_1 r(z_n, t_n), \qquad
+               z_{n+1} = a + h\varphi_2\,(r(a, t_{n+1}) - r(z_n, t_n)).
+
+    Exact for the (stiff) linear part, second order in the remaining nonlinearity, which is
+    treated explicitly: for laws whose nonlinear part is not stiff (the RBF compensators).
+    """
+    J0 = cl.jacobian(Z[0], D[0])
+    Phi, P1, P2 = phi_functions(h * J0)
+    P1, P2 = h * P1, h * P2
+    f = cl.rhs
+    z = Z[0]
+    r = f(z, D[0]) - J0 @ z
+    every = max(1, (len(t) - 1) // 100)
+    for k in range(len(t) - 1):
+        a = cl.project(Phi @ z + P1 @ r)
+        ra = f(a, D[k + 1]) - J0 @ a
+        z_new = cl.project(a + P2 @ (ra - r))
+        if not np.isfinite(z_new).all() or np.abs(z_new).max() >= 1e12:
+            _check_finite_state(cl, z_new, t[k + 1], z)
+        Z[k + 1] = z = z_new
+        r = f(z, D[k + 1]) - J0 @ z
+        if k % every == 0:
+            bar.update(k + 1)
+    bar.update(len(t) - 1)
+
+
 def _leapfrog(cl, Z, D, t, h, bar):
     """Central differences in time on the mechanical coordinates, forward Euler on the rest."""
     model = cl.model
@@ -219,6 +288,7 @@ def _leapfrog(cl, Z, D, t, h, bar):
         q_next = 2 * q - q_prev + h * h * f[n:2 * n] if k > 0 else q + h * z[n:2 * n] + 0.5 * h * h * f[n:2 * n]
         z_new[:n] = q_next
         z_new[n:2 * n] = (q_next - q) / h
+        cl.project(z_new)
         q_prev = q
         _check_finite_state(cl, z_new, t[k + 1], z)
         Z[k + 1] = z_new

@@ -24,7 +24,8 @@ class AdaptiveBoundary(JointPD):
         \tau = -k_p e - k_d e_t, \qquad F = -k u_\alpha + \hat m\, l_{xxxt}(L), \qquad
         \dot{\hat m} = -\gamma\, u_\alpha\, l_{xxxt}(L)
 
-    with projection :math:`\hat m \in [m_{min}, m_{max}]`. With :math:`\tilde m = m - \hat m`,
+    with projection :math:`\hat m \in [m_{min}, m_{max}]` (applied by the integrator after each
+    step: a projected discretization, which keeps Newton's iteration smooth). With :math:`\tilde m = m - \hat m`,
     :math:`\tfrac12 m u_\alpha^2 + \tilde m^2/(2\gamma)` has derivative
     :math:`-k u_\alpha^2 + EI\,l_{xxx}u_\alpha + p_2 u_\alpha` (the :math:`\tilde m` terms cancel).
     Disturbances are not compensated.
@@ -78,7 +79,8 @@ class AdaptiveBoundary(JointPD):
 
     def nl_state_derivative(self, xi, y, theta_d, p, xp=NUMPY):
         u_alpha = y["lL_t"] - y["lxxx_L"]
-        rate = -self.gamma * u_alpha * y["lxxx_L_t"]
-        lo, hi = self.m_bounds
-        blocked = ((xi[0] <= lo) * (rate < 0)) + ((xi[0] >= hi) * (rate > 0))
-        return xp.stack([xp.where(blocked > 0, 0.0 * rate, rate)])
+        return xp.stack([-self.gamma * u_alpha * y["lxxx_L_t"]])
+
+    def state_bounds(self, p):
+        """Projection box of m_hat, applied by the integrator after every step."""
+        return np.array([self.m_bounds[0]]), np.array([self.m_bounds[1]])

@@ -70,6 +70,10 @@ class Controller:
         """d xi/dt; ``y`` also holds ``lxxx_L_t`` when the law asked for it."""
         return xp.stack([]) if self.n_states else None
 
+    def state_bounds(self, p: Manipulator):
+        """(lower, upper) bounds of the states, or None; the integrator projects onto them."""
+        return None
+
     def tip_rate_gain(self, p: Manipulator) -> float:
         return self.gains(p).get(("F", "lxxx_L_t"), 0.0)
 
