@@ -70,6 +70,18 @@ def build_parser() -> argparse.ArgumentParser:
     ly = sub.add_parser("lyapunov", help="Lyapunov gain conditions eps1-eps5 (printed and corrected)")
     lyapunov.add_cli_arguments(ly)
     ly.set_defaults(func=lyapunov.run_cli)
+
+    from . import spillover
+
+    sp = sub.add_parser("spillover", help="spillover studies, closed-loop eigenvalues, decay against grid size")
+    spillover.add_cli_arguments(sp)
+    sp.set_defaults(func=spillover.run_cli)
+
+    from .analysis import eig_cli
+
+    eg = sub.add_parser("eig", help="open-loop eigenvalues, convergence and Bode figures of several models")
+    eig_cli.add_arguments(eg)
+    eg.set_defaults(func=eig_cli.run)
     return ap
 
 

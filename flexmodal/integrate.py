@@ -1,6 +1,8 @@
 r"""Time integrators for closed loops (docs/simulation.md §3).
 
-* ``"auto"`` (default): ``"exact"`` for a linear law, ``"trbdf2"`` otherwise.
+* ``"auto"`` (default): ``"exact"`` for a linear law; ``"trbdf2"`` where the nonlinearity reaches
+  the stiff tip dynamics (a folded tip rate, or an adaptive gain on the tip-shear rate); ``"etd2"``
+  otherwise (the RBF compensators on FD and modal models).
 * ``"exact"``: linear laws only. The closed loop is affine, :math:`\dot z = Jz + Ed(t) + f_0`;
   one matrix exponential of the augmented system gives the exact step for disturbances linear
   over each step (first-order hold). Stiffness costs nothing.
@@ -99,7 +101,12 @@ def integrate(cl, z0, t, disturbance, method="auto", progress=False, newton_tol=
         _leapfrog(cl, Z, D, t, h, bar)
         return Z
     if method == "auto":
-        method = "exact" if cl.is_linear else "trbdf2"
+        if cl.is_linear:
+            method = "exact"
+        elif cl.folded or cl.controller.nonlinear_tip_rate:
+            method = "trbdf2"  # the nonlinearity reaches the stiff tip dynamics
+        else:
+            method = "etd2"
     if method == "etd2":
         _etd2(cl, Z, D, t, h, disturbance, bar)
         return Z

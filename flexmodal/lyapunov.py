@@ -40,6 +40,11 @@ Each variant is a function returning the terms of eps1-eps4, eta2 and the alpha1
 are plain arithmetic, so the same function feeds the float report (:func:`conditions`), the numpy
 grid (:func:`region_plot`) and the casadi program (:func:`best_decay`). All numbers are SI; the
 inequalities mix units (spec E5), so the certificate is a statement about SI numbers.
+
+Along a simulation (docs/lyapunov.md §9): :func:`functional` evaluates V (or the paper's H) at
+the stored frames, :func:`energy_balance` the energy identity of W1 + W2c on the full time grid,
+:func:`verify_decay` the certificate V(t) <= V(0) exp(-lambda t), and :func:`p_term_drift` the
+unbounded p-term of the printed H (spec E4).
 """
 
 from __future__ import annotations
@@ -61,6 +66,8 @@ __all__ = [
     "VARIANTS", "CHECKS", "FREE", "ALPHA1_MARGIN", "ConditionReport", "FeasibleAlpha", "DecayOptimum",
     "conditions", "feasible_alpha", "best_decay", "default_bounds", "region_plot",
     "compare_table", "add_cli_arguments", "run_cli",
+    "DECAY_FLOOR", "Functional", "functional", "EnergyBalance", "energy_balance", "DecayCheck", "verify_decay",
+    "PTermDrift", "p_term_drift",
 ]
 
 #: Names of the two coefficient sets.
@@ -891,9 +898,665 @@ def _infeasible(var: _Variant, p: Manipulator, x: Mapping, free) -> DecayOptimum
                         free, (), binding, reason, rep)
 
 
-# Reserved for the lead (written once simulation results exist):
-#   functional(result, alpha, variant)  -> H(t) = W1 + W2 + W_alpha along a simulation Result
-#   verify_decay(result, ...)           -> check H(t) <= H(0) exp(-lambda t) along that Result
+# --------------------------------------------------------------------------------------------
+# the functional along a simulation (docs/lyapunov.md section 9)
+# --------------------------------------------------------------------------------------------
+#: Default relative floor of :func:`verify_decay`: samples with V < floor*V(0) are left out of the
+#: fitted and local rates (there V is at round-off level of the states, e.g. 1e-20 J on FD-100).
+DECAY_FLOOR = 1e-10
+#: Cells of the quadrature grid for a model whose field map does not name its own grid.
+DEFAULT_QUAD_CELLS = 200
+
+
+def _check_result(result):
+    from .result import Result
+
+    if not isinstance(result, Result):
+        raise TypeError(f"result must be a flexmodal.Result (from flexmodal.simulate), got {type(result).__name__}")
+    return result
+
+
+def _result_params(result) -> Manipulator:
+    try:
+        return Manipulator(**result.meta["parameters"])
+    except (KeyError, TypeError) as exc:
+        raise ValueError(f"result.meta has no usable 'parameters' ({exc})") from None
+
+
+def _result_gains(result, need=("kp",)) -> dict:
+    """Gains of the run's controller from ``result.meta['controller']``; ValueError if missing."""
+    ctrl = result.meta.get("controller", {}) or {}
+    name = ctrl.get("controller", "?")
+    missing = [g for g in need if not isinstance(ctrl.get(g), (int, float)) or isinstance(ctrl.get(g), bool)]
+    if missing:
+        raise ValueError(f"the run's controller {name} has no gain(s) {missing}; the functional and its "
+                         "certificate are those of the boundary law tau = -kp e - kd e_t, "
+                         "F = -k u_alpha + m l_xxxt(L) (BoundaryPD and its subclasses)")
+    return {g: float(ctrl[g]) for g in _GAINS if isinstance(ctrl.get(g), (int, float))}
+
+
+def _frame_index(result) -> np.ndarray:
+    """Indices of ``result.t_frames`` in ``result.t`` (frames are a subset of the time grid)."""
+    t, tf = np.asarray(result.t, dtype=float), np.asarray(result.t_frames, dtype=float)
+    if tf.size < 2:
+        raise ValueError(f"the result has {tf.size} stored frame(s); the functional needs at least 2")
+    idx = np.clip(np.searchsorted(t, tf), 0, len(t) - 1)
+    near = np.where(np.abs(t[idx - 1] - tf) < np.abs(t[idx] - tf), idx - 1, idx)
+    idx = np.where(idx > 0, near, idx)
+    scale = max(1.0, float(np.abs(t).max()))
+    if np.any(np.abs(t[idx] - tf) > 1e-9 * scale):
+        raise ValueError("result.t_frames are not times of result.t; cannot line frames up with the signals")
+    return idx
+
+
+@dataclass(frozen=True)
+class _FieldMaps:
+    """y, y_x and y_t at quadrature points as linear maps of a plant state x = (q, qdot)."""
+
+    x: np.ndarray  # quadrature points [m]
+    w: np.ndarray  # weights [m]
+    y: np.ndarray  # (n_x, n_dof): y(x) = y @ q
+    y_x: np.ndarray  # (n_x, n_dof): y_x(x) = y_x @ q
+    n_dof: int
+    n_cells: int
+    model: str
+
+
+def _field_maps(result, n_cells=None) -> _FieldMaps:
+    """The model's own field rows at Gauss points (4 per cell, cells = the model's grid if known).
+
+    A live Result (from :func:`flexmodal.simulate`) keeps the model's field (``_model_field``, a bound
+    ``FirstOrderSystem.field``) and the plant states at the frames (``_frames``); for a mechanical
+    model the state is (q, qdot), so y_t(x) is the same row applied to qdot.
+    """
+    fn, frames = getattr(result, "_model_field", None), getattr(result, "_frames", None)
+    if fn is None or frames is None:
+        raise ValueError("W_alpha needs the plant states along the run (the velocities l_t(x, t) and slopes "
+                         "y_x(x, t)); this Result has none: a Result read back with load_result keeps only "
+                         "y(x, t) on a grid, and a balanced (first-order) model has no field. Evaluate the "
+                         "functional on a live Result from flexmodal.simulate with a mechanical model")
+    fo = getattr(fn, "__self__", None)
+    rows = getattr(fo, "field_rows", None)
+    fmap, n = getattr(rows, "fmap", None), getattr(rows, "n", None)
+    if fmap is None or n is None or fo.n_states != 2 * n or np.shape(frames)[1] != 2 * n:
+        raise ValueError(f"the model {getattr(fo, 'name', '?')!r} is not a mechanical model with state "
+                         "(q, qdot): W_alpha needs the velocity field, which its state does not give")
+    L = fo.p.L
+    if n_cells is None:
+        n_cells = getattr(fmap, "n_segments", None) or getattr(fmap, "n_elements", None) or DEFAULT_QUAD_CELLS
+    else:
+        from .system import check_count
+
+        n_cells = check_count("n_cells", n_cells, 1)
+    h = L / n_cells
+    g, gw = np.polynomial.legendre.leggauss(4)
+    x = ((np.arange(n_cells)[:, None] + 0.5 * (g + 1)[None, :]) * h).ravel()
+    w = np.tile(0.5 * gw * h, n_cells)
+    Y = np.asarray(fmap(x), dtype=float)
+    if dataclasses.is_dataclass(fmap) and "derivative" in {f.name for f in dataclasses.fields(fmap)}:
+        Yx = np.asarray(dataclasses.replace(fmap, derivative=1)(x), dtype=float)  # Hermite: exact slope
+    else:  # central difference inside a cell: exact for the FD nodal (piecewise linear) field
+        eps = 1e-6 * h
+        Yx = (np.asarray(fmap(x + eps), dtype=float) - np.asarray(fmap(x - eps), dtype=float)) / (2 * eps)
+    return _FieldMaps(x, w, Y, Yx, n, n_cells, fo.name)
+
+
+def _running_integral(y, t) -> np.ndarray:
+    """Cumulative integral of y over t from t[0] (Simpson, trapezoid for fewer than 3 samples)."""
+    from scipy.integrate import cumulative_simpson, cumulative_trapezoid
+
+    if len(t) < 3:
+        return cumulative_trapezoid(y, t, initial=0.0)
+    return cumulative_simpson(y, x=t, initial=0.0)
+
+
+def _weight_term(result, w_star, lam):
+    """(1/(2 lam)) sum |W* - W_hat|^2 at every time, or None (with a note) when W* is not given."""
+    names1 = sorted((n for n in result.signals if n.startswith("W1_")), key=lambda s: int(s[3:]))
+    names2 = sorted((n for n in result.signals if n.startswith("W2_")), key=lambda s: int(s[3:]))
+    if not names1 and not names2:
+        if w_star is not None:
+            raise ValueError("w_star given, but the run's controller has no RBF weights (W1_j, W2_j signals)")
+        return None, "no weight term: the run's controller has no RBF weights"
+    if w_star is None:
+        return None, ("weight term (1/(2 lambda)) sum |W~|^2 left out: the ideal weights W* are unknown "
+                      "(pass w_star to include it); V here is W1 + W2c + W_alpha only")
+    W = np.stack([np.asarray(result[n], dtype=float) for n in names1 + names2], axis=1)
+    ws = np.asarray(w_star, dtype=float)
+    if ws.size != W.shape[1] or not np.all(np.isfinite(ws)):
+        raise ValueError(f"w_star must hold {W.shape[1]} finite numbers (W1* then W2*), got shape {ws.shape}")
+    ctrl = result.meta.get("controller", {}) or {}
+    lam = ctrl.get("learning_rate") if lam is None else lam
+    lam = check_positive("lam", lam if lam is not None else float("nan"))
+    return 0.5 / lam * np.sum((ws.reshape(1, -1) - W) ** 2, axis=1), None
+
+
+@dataclass(frozen=True)
+class Functional:
+    r"""The Lyapunov functional along a run, at the stored frame times; made by :func:`functional`.
+
+    ``value`` is :math:`V = W_1 + W_{2c} + W_\alpha` (``variant="corrected"``, spec 4.3) or the
+    paper's :math:`H = W_1 + W_2 + W_\alpha` with :math:`W_2 = W_{2c} - p_1 e - p_2\int_0^t
+    u_\alpha\,ds` (``variant="paper"``, spec 4.1), plus ``weights`` when it is known.
+
+    Attributes
+    ----------
+    variant : str
+    alpha : float
+        Weight of W_alpha [1/s].
+    t : numpy.ndarray
+        Frame times [s] (``result.t_frames``; the states, hence W_alpha, are stored only there).
+    value, W1, W2, W2c, Walpha : numpy.ndarray
+        [J] at ``t``. ``W2`` is the variant's W2 (``W2c`` for the corrected one).
+    p_terms : numpy.ndarray
+        -p1 e - p2 int_0^t u_alpha ds (paper variant); zeros for the corrected one.
+    u_alpha_integral : numpy.ndarray
+        int_0^t u_alpha ds [m], the running integral of the paper's W2 (on the full time grid, Simpson).
+    weights : numpy.ndarray or None
+        (1/(2 lam)) sum |W* - W_hat|^2 if ``w_star`` was given; otherwise None (not in ``value``).
+    kp, kd, k : float or None
+        The run's gains (kd, k None for a law without them).
+    certificate : ConditionReport or None
+        :func:`conditions` at (alpha, gains, delta) for this variant; None without kd, k or for alpha = 0.
+    model : str
+    n_cells : int
+        Cells (4 Gauss points each) of the quadrature of the W_alpha integral.
+    notes : tuple of str
+        What was evaluated where and what was left out.
+    """
+
+    variant: str
+    alpha: float
+    t: np.ndarray
+    value: np.ndarray
+    W1: np.ndarray
+    W2: np.ndarray
+    W2c: np.ndarray
+    Walpha: np.ndarray
+    p_terms: np.ndarray
+    u_alpha_integral: np.ndarray
+    weights: np.ndarray | None
+    kp: float
+    kd: float | None
+    k: float | None
+    certificate: ConditionReport | None
+    model: str
+    n_cells: int
+    notes: tuple
+
+    @property
+    def V(self) -> np.ndarray:
+        """Alias of ``value`` (the corrected functional's name)."""
+        return self.value
+
+    @property
+    def H(self) -> np.ndarray:
+        """Alias of ``value`` (the paper's name)."""
+        return self.value
+
+    def to_dict(self) -> dict:
+        d = {f.name: getattr(self, f.name) for f in dataclasses.fields(self) if f.name != "certificate"}
+        d = {k: (v.tolist() if isinstance(v, np.ndarray) else v) for k, v in d.items()}
+        d["certificate"] = None if self.certificate is None else self.certificate.to_dict()
+        return _jsonable(d)
+
+
+def functional(result, alpha, variant="corrected", delta1=None, lam=None, *, delta2=1.0, w_star=None,
+               n_cells=None) -> Functional:
+    r"""Evaluate the Lyapunov functional of spec section 4 along a simulation (docs/lyapunov.md §9).
+
+    .. math::
+
+        W_1 = \tfrac12\!\int\!\rho l_t^2 + \tfrac12 EI\!\int\! y_{xx}^2
+            = \text{energy} - \tfrac12 I_m\theta_t^2 - \tfrac12 m\, l_t(L)^2, \qquad
+        W_{2c} = \tfrac12 I_m e_t^2 + \tfrac12 k_p e^2 + \tfrac12 m u_\alpha^2, \\
+        W_\alpha = \alpha\rho\!\int_0^L\! x\, l_t\,(e + y_x)\,dx + \alpha I_m e\, e_t, \qquad
+        V = W_1 + W_{2c} + W_\alpha, \qquad
+        H = W_1 + W_{2c} - p_1 e - p_2\!\int_0^t\! u_\alpha\,ds + W_\alpha .
+
+    W1 uses the model's own discrete energy (the ``energy`` signal); the W_alpha integral is a
+    4-point Gauss quadrature on the model's grid (exact for the FD nodal field and the Hermite FE
+    field) of the model's field rows applied to the stored plant states. Those states exist only
+    at the frames (``result.t_frames``, at most 801), so every array is at the frame times.
+
+    Parameters
+    ----------
+    result : flexmodal.Result
+        A live result of :func:`flexmodal.simulate` (it keeps the states at the frames) with a
+        mechanical model and a law with gain ``kp`` (BoundaryPD, BoundaryPDRBF, ...).
+    alpha : float
+        Weight of W_alpha [1/s], >= 0 (0 gives W1 + W2).
+    variant : {"corrected", "paper"}
+        V (spec 4.3) or the printed H with its p-terms (spec 4.1, error E4).
+    delta1, delta2 : float, optional
+        Young weights of the corrected conditions, used only for the attached ``certificate``.
+    lam : float, optional
+        Learning gain of the weight term (default: the controller's ``learning_rate``).
+    w_star : array of 10 floats, optional
+        Ideal weights (W1* then W2*) for the weight term; without them the term is left out
+        (W* is unknown; a BoundaryPD run has no weights).
+    n_cells : int, optional
+        Quadrature cells (default: the model's segments/elements, else 200).
+
+    Returns
+    -------
+    Functional
+
+    Raises
+    ------
+    TypeError
+        If ``result`` is not a :class:`flexmodal.Result`.
+    ValueError
+        For a bad alpha/variant, a result without states, energy or gains, or a bad ``w_star``.
+    """
+    var = _get_variant(variant)
+    result = _check_result(result)
+    alpha = check_positive("alpha", alpha, allow_zero=True)
+    p = _result_params(result)
+    gains = _result_gains(result)
+    kp = gains["kp"]
+    if "energy" not in result.signals:
+        raise ValueError("the result has no 'energy' signal (kinetic + potential); W1 needs it")
+    maps = _field_maps(result, n_cells)
+    idx = _frame_index(result)
+    t_all = np.asarray(result.t, dtype=float)
+    s = {n: np.asarray(result[n], dtype=float) for n in ("theta_t", "e", "u_alpha", "lL_t", "energy", "p1", "p2")}
+    at = {n: v[idx] for n, v in s.items()}
+    th_t, e, ua = at["theta_t"], at["e"], at["u_alpha"]
+    W1 = at["energy"] - 0.5 * p.Im * th_t**2 - 0.5 * p.m * at["lL_t"] ** 2
+    W2c = 0.5 * p.Im * th_t**2 + 0.5 * kp * e**2 + 0.5 * p.m * ua**2
+    X = np.asarray(result._frames, dtype=float)
+    q, qd = X[:, : maps.n_dof], X[:, maps.n_dof:]
+    l_t = maps.x[None, :] * th_t[:, None] + qd @ maps.y.T
+    l_ex = e[:, None] + q @ maps.y_x.T
+    Walpha = alpha * p.rho * ((maps.x * maps.w)[None, :] * l_t * l_ex).sum(axis=1) + alpha * p.Im * e * th_t
+    I_ua = _running_integral(s["u_alpha"], t_all)[idx]
+    notes = [f"evaluated at the {len(idx)} stored frame times (the plant states, hence l_t(x) and y_x(x), "
+             "are kept only there); W1, W2 use the signals at the same times",
+             f"W1 = energy - Im theta_t^2/2 - m l_t(L)^2/2 (the model's discrete energy); W_alpha integral by "
+             f"4-point Gauss on {maps.n_cells} cells of {maps.model}"]
+    if var.name == "paper":
+        p_terms = -at["p1"] * e - at["p2"] * I_ua
+        W2 = W2c + p_terms
+        notes.append("paper W2 = W2c - p1 e - p2 int_0^t u_alpha ds with the run's p1(t), p2(t) and the running "
+                     "integral from t = 0 (Simpson on the full time grid); -p2 int u_alpha is not bounded "
+                     "below (spec E4, see p_term_drift)")
+    else:
+        p_terms = np.zeros_like(e)
+        W2 = W2c
+    weights, why = _weight_term(result, w_star, lam)
+    if why:
+        notes.append(why)
+    value = W1 + W2 + Walpha + (weights[idx] if weights is not None else 0.0)
+    ctrl = result.meta.get("controller", {}) or {}
+    if ctrl.get("tip_rate_term") is False:
+        notes.append("the law has no m l_xxxt(L) term: the identity (W1 + W2)_t = -kd e_t^2 - k u_alpha^2 - "
+                     "EI y_xxx(L)^2 behind the certificate does not hold for it")
+    cert = None
+    if alpha > 0 and "kd" in gains and "k" in gains:
+        cert = conditions(p, kp, gains["kd"], gains["k"], alpha, var.name, delta1, delta2)
+    return Functional(var.name, alpha, np.asarray(result.t_frames, dtype=float), value, W1, W2, W2c, Walpha,
+                      p_terms, I_ua, weights[idx] if weights is not None else None, kp, gains.get("kd"),
+                      gains.get("k"), cert, maps.model, maps.n_cells, tuple(notes))
+
+
+# --------------------------------------------------------------------------------------------
+# energy identity along a run
+# --------------------------------------------------------------------------------------------
+@dataclass(frozen=True)
+class EnergyBalance:
+    r"""The identity :math:`\frac{d}{dt}(W_1 + W_{2c}) = P` along a run; made by :func:`energy_balance`.
+
+    :math:`P = e_t(\tau + p_1 + k_p e) + u_\alpha(F + p_2 - m\,l_{xxxt}(L)) - EI\,l_{xxx}(L)^2`, for any
+    law (docs/lyapunov.md eq. (L9)); for BoundaryPD without disturbance
+    :math:`P = -k_d e_t^2 - k u_\alpha^2 - EI\,l_{xxx}(L)^2 \le 0`.
+
+    Attributes
+    ----------
+    t : numpy.ndarray
+        The full time grid [s].
+    W : numpy.ndarray
+        W1 + W2c [J].
+    rate : numpy.ndarray
+        P [W].
+    residual : numpy.ndarray
+        W(t) - W(0) - int_0^t P ds [J] (Simpson); zero for the PDE, O(dx) on the FD grid.
+    max_residual : float
+        max |residual| [J].
+    relative_residual : float
+        max |residual| / W(0).
+    max_increase : float
+        Largest step-to-step increase of W [J] (<= 0: W non-increasing on the grid).
+    model : str
+    """
+
+    t: np.ndarray
+    W: np.ndarray
+    rate: np.ndarray
+    residual: np.ndarray
+    max_residual: float
+    relative_residual: float
+    max_increase: float
+    model: str
+
+    @property
+    def nonincreasing(self) -> bool:
+        return self.max_increase <= 0.0
+
+
+def energy_balance(result) -> EnergyBalance:
+    """W1 + W2c on the full time grid and its energy identity (docs/lyapunov.md eq. (L9)).
+
+    Needs only the signals (no frames): works on loaded results too. ``lxxx_L_t`` is the model's
+    measurement (or the folded tip-shear rate); if absent, it is differentiated numerically.
+    """
+    result = _check_result(result)
+    p = _result_params(result)
+    kp = _result_gains(result)["kp"]
+    if "energy" not in result.signals:
+        raise ValueError("the result has no 'energy' signal (kinetic + potential)")
+    t = np.asarray(result.t, dtype=float)
+    g = {n: np.asarray(result[n], dtype=float) for n in
+         ("theta_t", "e", "u_alpha", "lL_t", "energy", "lxxx_L", "tau", "F", "p1", "p2")}
+    s_t = (np.asarray(result["lxxx_L_t"], dtype=float) if "lxxx_L_t" in result.signals
+           else np.gradient(g["lxxx_L"], t))
+    W = g["energy"] - 0.5 * p.m * g["lL_t"] ** 2 + 0.5 * kp * g["e"] ** 2 + 0.5 * p.m * g["u_alpha"] ** 2
+    rate = (g["theta_t"] * (g["tau"] + g["p1"] + kp * g["e"]) + g["u_alpha"] * (g["F"] + g["p2"] - p.m * s_t)
+            - p.EI * g["lxxx_L"] ** 2)
+    res = W - W[0] - _running_integral(rate, t)
+    mx = float(np.abs(res).max())
+    rel = mx / W[0] if W[0] > 0 else float("inf")
+    return EnergyBalance(t, W, rate, res, mx, float(rel), float(np.diff(W).max()),
+                         result.meta.get("model", {}).get("name", "?"))
+
+
+# --------------------------------------------------------------------------------------------
+# the certificate along a run
+# --------------------------------------------------------------------------------------------
+@dataclass(frozen=True)
+class DecayCheck:
+    r"""V(t) <= V(0) exp(-lambda t) checked along a run; made by :func:`verify_decay`.
+
+    Attributes
+    ----------
+    variant : str
+    alpha : float
+    certified : bool
+        The conditions hold at (alpha, gains, delta), so ``certified_rate`` is a certificate.
+    certified_rate : float or None
+        lambda = lambda0/alpha3 [1/s] of :func:`conditions` (None when not certified).
+    applies : bool
+        The run is one the certificate speaks about: BoundaryPD (with the tip-rate term), no
+        disturbance, no adaptive states. Otherwise only UUB (or nothing) is claimed.
+    holds : bool or None
+        V(t) <= V(0) exp(-lambda t) + atol at every frame; None when not certified.
+    holds_strict : bool or None
+        The same with atol = 0.
+    atol : float
+        Tolerance [J]: by default the run's energy-identity residual (:func:`energy_balance`), the
+        measured size of the discrete model's departure from the PDE's energy law.
+    worst_violation : float
+        max over t > 0 of V(t)/(V(0) exp(-lambda t)) - 1 (< 0: margin; nan when not certified).
+    t_worst : float
+        Where it occurs [s].
+    guaranteed_rate : float
+        min over t > 0 of -ln(V(t)/V(0))/t: the largest rate the run itself satisfies in the
+        integrated form (nan if V <= 0 somewhere).
+    fitted_rate : float
+        Least-squares slope of -ln V(t) over the samples with V >= floor V(0).
+    min_local_rate, t_min_local : float
+        Smallest -d ln V/dt over one frame interval (both ends >= floor V(0)), and where: the
+        differential form V' <= -lambda V holds along the run iff this is >= lambda.
+    local_holds : bool or None
+    walpha_ratio : float
+        max |W_alpha|/(W1 + W2c) along the run, against alpha1 of eq. (L4).
+    V_min : float
+        Smallest V [J] (V <= 0 means the functional is not positive along the run).
+    V0 : float
+    t, V, ratio : numpy.ndarray
+        Frame times, V, and V/(V(0) exp(-lambda t)) (nan when not certified).
+    report : ConditionReport
+    notes : tuple of str
+    """
+
+    variant: str
+    alpha: float
+    certified: bool
+    certified_rate: float | None
+    applies: bool
+    holds: bool | None
+    holds_strict: bool | None
+    atol: float
+    worst_violation: float
+    t_worst: float
+    guaranteed_rate: float
+    fitted_rate: float
+    min_local_rate: float
+    t_min_local: float
+    local_holds: bool | None
+    walpha_ratio: float
+    V_min: float
+    V0: float
+    t: np.ndarray
+    V: np.ndarray
+    ratio: np.ndarray
+    report: ConditionReport
+    notes: tuple
+
+    def to_dict(self) -> dict:
+        """JSON-ready summary (without the arrays t, V, ratio)."""
+        d = {f.name: getattr(self, f.name) for f in dataclasses.fields(self)
+             if f.name not in ("t", "V", "ratio", "report")}
+        d["report"] = self.report.to_dict()
+        return _jsonable(d)
+
+    def __str__(self) -> str:
+        f = lambda v: f"{v:.4g}"
+        head = f"V(t) <= V(0) exp(-lambda t) along the run, {self.variant} variant, alpha = {self.alpha:.4g} 1/s"
+        if not self.certified:
+            lines = [head, f"  no certificate at this alpha: {'; '.join(self.report.failing)}"]
+        else:
+            verdict = "holds" if self.holds else "VIOLATED"
+            lines = [head,
+                     f"  certified lambda = {f(self.certified_rate)} 1/s: {verdict} (atol = {self.atol:.3g} J; "
+                     f"strict: {'holds' if self.holds_strict else 'violated'})",
+                     f"  worst V/(V0 exp(-lambda t)) - 1 = {self.worst_violation:+.4g} at t = {self.t_worst:.4g} s",
+                     f"  local rate -dlnV/dt >= {f(self.min_local_rate)} 1/s (at t = {self.t_min_local:.4g} s): "
+                     f"{'>= lambda' if self.local_holds else 'below lambda'}"]
+        lines += [f"  observed: fitted rate {f(self.fitted_rate)} 1/s, guaranteed along the run "
+                  f"{f(self.guaranteed_rate)} 1/s; V0 = {f(self.V0)} J, min V = {self.V_min:.3g} J",
+                  f"  max |W_alpha|/(W1 + W2c) = {f(self.walpha_ratio)} (alpha1 = {f(self.report.alpha1)})"]
+        if not self.applies:
+            lines.append("  the certificate does not apply to this run (disturbance, adaptive law or no "
+                         "tip-rate term): exponential decay is not claimed")
+        lines += [f"  note: {n}" for n in self.notes]
+        return "\n".join(lines)
+
+
+def _applies(result) -> tuple[bool, str | None]:
+    ctrl = result.meta.get("controller", {}) or {}
+    reasons = []
+    if ctrl.get("controller") != "BoundaryPD":
+        reasons.append(f"the law is {ctrl.get('controller', '?')}, not BoundaryPD (with adaptive or NN terms "
+                       "only ultimate boundedness is shown, spec 4.3)")
+    if ctrl.get("tip_rate_term") is False:
+        reasons.append("the law has no m l_xxxt(L) term")
+    if np.any(np.asarray(result["p1"]) != 0) or np.any(np.asarray(result["p2"]) != 0):
+        reasons.append("the run has a disturbance (the exponential certificate is for p1 = p2 = 0)")
+    return (not reasons), ("; ".join(reasons) or None)
+
+
+def verify_decay(result, alpha=None, variant="corrected", delta1=None, delta2=1.0, *, atol=None,
+                 floor=DECAY_FLOOR, w_star=None, lam=None, n_cells=None) -> DecayCheck:
+    r"""Check the certificate :math:`V(t) \le V(0)e^{-\lambda t}` along a simulation.
+
+    lambda is the certified rate of :func:`conditions` at (alpha, the run's kp, kd, k, delta);
+    with ``alpha=None`` the best alpha of :func:`best_decay` (alpha free only). The certificate is
+    a statement about the PDE: along a discretized model V can break it, e.g. through the slowly
+    damped grid modes of the FD model (docs/lyapunov.md §9); this reports it, it does not hide it.
+
+    Parameters
+    ----------
+    result : flexmodal.Result
+        A live result (see :func:`functional`).
+    alpha : float, optional
+        alpha [1/s]; default: the best certified alpha.
+    variant : {"corrected", "paper"}
+        The paper's printed conditions certify nothing for Table 1 (eps1 < 0), so ``holds`` is None.
+    delta1, delta2 : float, optional
+        Young weights of the corrected conditions.
+    atol : float, optional
+        Absolute tolerance [J] of the integrated bound; default: the run's energy-identity residual
+        (:func:`energy_balance`).
+    floor : float
+        Relative floor for the fitted and local rates (default :data:`DECAY_FLOOR`).
+    w_star, lam, n_cells
+        As in :func:`functional`.
+
+    Returns
+    -------
+    DecayCheck
+
+    Raises
+    ------
+    ValueError
+        For bad inputs, or V(0) <= 0 (a run starting at rest at the set-point has nothing to decay).
+    """
+    var = _get_variant(variant)
+    result = _check_result(result)
+    p = _result_params(result)
+    gains = _result_gains(result, need=_GAINS)
+    floor = check_positive("floor", floor)
+    if alpha is None:
+        best = best_decay(p, gains["kp"], gains["kd"], gains["k"], var.name, ("alpha",), delta1, delta2)
+        alpha = best.alpha
+    else:
+        alpha = check_positive("alpha", alpha)
+    F = functional(result, alpha, var.name, delta1, lam, delta2=delta2, w_star=w_star, n_cells=n_cells)
+    rep = F.certificate
+    t, V = F.t, F.value
+    V0 = float(V[0])
+    if not V0 > 0:
+        raise ValueError(f"V(0) = {V0:.3g} J: the run starts at the equilibrium, nothing to check")
+    if atol is None:
+        atol = energy_balance(result).max_residual
+    atol = check_positive("atol", atol, allow_zero=True)
+    later = t > t[0]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        pos = V > 0
+        g = np.where(later & pos, -np.log(V / V0) / (t - t[0]), np.inf)
+        guaranteed = float(g.min()) if pos.all() else float("nan")
+        keep = V >= floor * V0
+        fitted = float(-np.polyfit(t[keep] - t[0], np.log(V[keep]), 1)[0]) if keep.sum() >= 2 else float("nan")
+        pair = keep[:-1] & keep[1:]
+        local = np.where(pair, -np.diff(np.log(np.where(pos, V, np.nan))) / np.diff(t), np.inf)
+    i_loc = int(np.argmin(local))
+    min_local, t_local = float(local[i_loc]), float(t[i_loc])
+    W12 = F.W1 + F.W2c
+    walpha_ratio = float(np.max(np.abs(F.Walpha) / np.where(W12 > 0, W12, np.nan)))
+    applies, why = _applies(result)
+    notes = list(F.notes)
+    if why:
+        notes.append(f"certificate not applicable: {why}")
+    if rep.feasible:
+        lam_c = rep.decay_rate
+        env = V0 * np.exp(-lam_c * (t - t[0]))
+        ratio = V / env
+        j = int(np.argmax(np.where(later, ratio, -np.inf)))
+        worst, t_worst = float(ratio[j] - 1.0), float(t[j])
+        holds = bool(np.all(V <= env + atol))
+        strict = bool(np.all(V[later] <= env[later]))
+        local_holds = bool(min_local >= lam_c)
+        if not local_holds:
+            notes.append(f"V' <= -lambda V fails between frames at t = {t_local:.4g} s (local rate "
+                         f"{min_local:.4g} < {lam_c:.4g} 1/s)")
+    else:
+        lam_c, ratio, worst, t_worst = None, np.full_like(V, np.nan), float("nan"), float("nan")
+        holds = strict = local_holds = None
+        notes.append("no certificate at this alpha, so nothing to verify: " + "; ".join(rep.failing_names))
+    if np.any(V <= 0):
+        notes.append(f"V <= 0 along the run (min {float(V.min()):.3g} J): not positive definite here")
+    return DecayCheck(var.name, float(alpha), rep.feasible, lam_c, applies, holds, strict, float(atol), worst,
+                      t_worst, guaranteed, fitted, min_local, t_local, local_holds, walpha_ratio,
+                      float(V.min()), V0, t, V, ratio, rep, tuple(notes))
+
+
+# --------------------------------------------------------------------------------------------
+# spec E4: the paper's p-terms
+# --------------------------------------------------------------------------------------------
+@dataclass(frozen=True)
+class PTermDrift:
+    r"""What the paper's :math:`-p_2\int u_\alpha\,dt` does along a run; made by :func:`p_term_drift`.
+
+    Attributes
+    ----------
+    t, H, p2_term : numpy.ndarray
+        Frame times, the paper's H, and its part :math:`-p_2\int_0^t u_\alpha ds` [J].
+    H_min : float
+    t_negative : float or None
+        First frame time with H < 0.
+    slope_observed : float
+        d/dt of the p2 term over the last quarter of the run [J/s] (least squares).
+    slope_predicted : float or None
+        :math:`-p_2^2/(EI + k)` for BoundaryPD and constant p2: at rest u_alpha = p2/(EI + k).
+    u_alpha_late : float
+        Mean u_alpha over the last quarter [m/s].
+    max_increase : float
+        Largest step increase of W1 + W2 (paper W2, without W_alpha) on the full time grid [J]:
+        <= 0 (up to the FD residual) for constant p, i.e. the paper's H decreases -- without bound.
+    functional : Functional
+    """
+
+    t: np.ndarray
+    H: np.ndarray
+    p2_term: np.ndarray
+    H_min: float
+    t_negative: float | None
+    slope_observed: float
+    slope_predicted: float | None
+    u_alpha_late: float
+    max_increase: float
+    functional: Functional
+
+    def __str__(self) -> str:
+        neg = f"negative from t = {self.t_negative:.4g} s" if self.t_negative is not None else "not yet negative"
+        pred = "" if self.slope_predicted is None else f" (predicted -p2^2/(EI + k) = {self.slope_predicted:.4g})"
+        return (f"paper's H along the run: min {self.H_min:.4g} J, {neg}; -p2 int u_alpha drifts at "
+                f"{self.slope_observed:.4g} J/s{pred}; W1 + W2 largest step increase {self.max_increase:.3g} J")
+
+
+def p_term_drift(result, alpha=0.25) -> PTermDrift:
+    r"""Show spec error E4: the paper's H is not bounded below (docs/lyapunov.md §9).
+
+    Under a constant tip disturbance p2 the closed loop settles with u_alpha = p2/(EI + k) != 0
+    (BoundaryPD: the payload's rest balance EI l_xxx + k l_xxx + p2 = 0), so
+    :math:`-p_2\int_0^t u_\alpha ds \approx -p_2^2 t/(EI + k) \to -\infty`, although
+    :math:`\frac{d}{dt}(W_1 + W_2) = -k_d e_t^2 - k u_\alpha^2 - EI l_{xxx}(L)^2 \le 0` exactly as the paper
+    computes: H decreases monotonically, without bound, while the state converges.
+    """
+    F = functional(result, alpha, "paper")
+    p = _result_params(result)
+    t = F.t
+    idx = _frame_index(result)
+    p2 = np.asarray(result["p2"], dtype=float)
+    p2_term = -p2[idx] * F.u_alpha_integral
+    late = t >= t[0] + 0.75 * (t[-1] - t[0])
+    slope = float(np.polyfit(t[late], p2_term[late], 1)[0]) if late.sum() >= 2 else float("nan")
+    ua = np.asarray(result["u_alpha"], dtype=float)
+    ua_late = float(ua[np.asarray(result.t) >= t[0] + 0.75 * (t[-1] - t[0])].mean())
+    ctrl = result.meta.get("controller", {}) or {}
+    pred = None
+    if ctrl.get("controller") == "BoundaryPD" and np.ptp(p2) == 0 and F.k is not None:
+        pred = -float(p2[0]) ** 2 / (p.EI + F.k)
+    # W1 + W2 (paper) on the full grid
+    tt = np.asarray(result.t, dtype=float)
+    g = {n: np.asarray(result[n], dtype=float) for n in ("energy", "lL_t", "e", "u_alpha", "p1")}
+    W12p = (g["energy"] - 0.5 * p.m * g["lL_t"] ** 2 + 0.5 * F.kp * g["e"] ** 2 + 0.5 * p.m * g["u_alpha"] ** 2
+            - g["p1"] * g["e"] - p2 * _running_integral(ua, tt))
+    neg = np.flatnonzero(F.value < 0)
+    return PTermDrift(t, F.value, p2_term, float(F.value.min()), float(t[neg[0]]) if neg.size else None,
+                      slope, pred, ua_late, float(np.diff(W12p).max()), F)
+
 
 
 # --------------------------------------------------------------------------------------------

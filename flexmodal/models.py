@@ -37,7 +37,7 @@ def build_model(spec: str, p: Manipulator):
         return assumed_modes(p, n, basis=opt or "clamped-free")
     if kind == "galerkin":
         from .galerkin import galerkin
-        return galerkin(p, n)
+        return galerkin(p, n, basis=opt or "exact")
     if kind == "balanced":
         from .balanced import balanced
         from .fem import fem_model

@@ -42,6 +42,13 @@ class _Numpy(Backend):
         return A @ x
 
     @staticmethod
+    def rbf(x_list, centres, width):
+        """Gaussian features exp(-|x - c_j|^2 / (2 width^2)) for the columns c_j of ``centres``."""
+        x = np.stack(np.broadcast_arrays(*[np.asarray(v, dtype=float) for v in x_list]))
+        d2 = ((x[:, None] - (centres if x.ndim == 1 else centres[:, :, None])) ** 2).sum(axis=0)
+        return list(np.exp(-d2 / (2.0 * width**2)))
+
+    @staticmethod
     def dotrow(c, x):
         """c' x for a constant row c."""
         return c @ x
@@ -75,12 +82,23 @@ class _Casadi(Backend):
             "where": ca.if_else,
             "matvec": lambda A, x: ca.mtimes(ca.DM(A), x),
             "column": lambda v, like: ca.DM(np.asarray(v, dtype=float)),
+            "rbf": _casadi_rbf,
             "dotrow": lambda c, x: ca.mtimes(ca.DM(np.asarray(c, dtype=float)[None, :]), x),
             "concat": lambda parts, like: ca.vertcat(*parts),
         }
         if item in table:
             return table[item]
         raise AttributeError(item)
+
+
+def _casadi_rbf(x_list, centres, width):
+    import casadi as ca
+
+    out = []
+    for j in range(centres.shape[1]):
+        d2 = sum((x_list[i] - centres[i, j]) ** 2 for i in range(len(x_list)))
+        out.append(ca.exp(-d2 / (2.0 * width**2)))
+    return out
 
 
 NUMPY = _Numpy()

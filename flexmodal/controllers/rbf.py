@@ -32,13 +32,7 @@ RBF_CENTRES = np.array([
 
 def rbf_features(x_nn, centres=RBF_CENTRES, width=0.5, xp=NUMPY):
     """Gaussian features phi_j(x_nn), j = 1..5 (eq. (C2)); x_nn is a list of 5 scalars/rows."""
-    phis = []
-    for j in range(centres.shape[1]):
-        d2 = 0.0
-        for i, xi in enumerate(x_nn):
-            d2 = d2 + (xi - centres[i, j]) ** 2
-        phis.append(xp.exp(-d2 / (2.0 * width**2)))
-    return phis
+    return xp.rbf(x_nn, centres, width)
 
 
 @dataclass(frozen=True)

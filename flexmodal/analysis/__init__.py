@@ -1,0 +1,13 @@
+"""Analyses that run on any flexmodal model: eigenstructure, zeros, frequency responses, convergence,
+closed-loop eigenvalues.
+
+See docs/reductions.md §4.
+"""
+
+from .closed_loop import closed_loop_matrix, closed_loop_poles, max_real, slowest_decay
+from .modal import (ConvergenceStudy, FrequencyTable, bode_compare, convergence_plot, convergence_study,
+                    eigen_plot, exact_tip_zeros, frequency_response, frequency_table, model_size, poles_zeros, transmission_zeros)
+
+__all__ = ["closed_loop_poles", "closed_loop_matrix", "max_real", "slowest_decay", "frequency_table", "FrequencyTable", "poles_zeros", "transmission_zeros", "frequency_response",
+           "bode_compare", "eigen_plot", "convergence_study", "ConvergenceStudy", "convergence_plot",
+           "model_size", "exact_tip_zeros"]
