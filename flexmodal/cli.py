@@ -53,6 +53,16 @@ def _cmd_modes(args) -> int:
     return 0
 
 
+def _cmd_reproduce(args) -> int:
+    from .reproduce import run
+
+    t_final = args.t_final if args.t_final is not None else (4.0 if args.quick else 20.0)
+    res = run(args.out, grid="coarse" if args.quick else args.grid, disturbance=args.disturbance, t_final=t_final,
+              quick=args.quick, workers=args.workers, p=_params(args))
+    failed = [s for s in res["summaries"] if "error" in s]
+    return 1 if failed and len(failed) == len(res["summaries"]) else 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     ap = argparse.ArgumentParser(prog="flexmodal", description=__doc__)
     sub = ap.add_subparsers(dest="command", required=True)
@@ -76,6 +86,17 @@ def build_parser() -> argparse.ArgumentParser:
     sp = sub.add_parser("spillover", help="spillover studies, closed-loop eigenvalues, decay against grid size")
     spillover.add_cli_arguments(sp)
     sp.set_defaults(func=spillover.run_cli)
+
+    rp = sub.add_parser("reproduce", help="the paper reproduction: Figs. 3-7 and Table 2, full and reduced models")
+    rp.add_argument("--out", default="results", help="output folder (default results)")
+    rp.add_argument("--grid", choices=("paper", "coarse"), default="paper",
+                    help="full model: paper = FD dx = 0.01 (100 segments), coarse = 20 segments")
+    rp.add_argument("--disturbance", choices=("constant", "sinusoidal", "none"), default="constant")
+    rp.add_argument("--t-final", type=float, default=None, help="simulated time [s] (default 20; 4 with --quick)")
+    rp.add_argument("--workers", type=int, default=2, help="worker processes (default 2)")
+    rp.add_argument("--quick", action="store_true", help="coarse grid and 4 s runs; still writes every file")
+    _add_params(rp)
+    rp.set_defaults(func=_cmd_reproduce)
 
     from .analysis import eig_cli
 

@@ -73,16 +73,13 @@ def explicit_step_limit(closed_loop) -> float:
 def _check_finite_state(cl, z, t, z_prev):
     if np.all(np.isfinite(z)) and np.abs(z).max() < 1e12:
         return
-    # name the worst signal at the last good state and the bad one
-    _, sig = cl.evaluate(np.nan_to_num(z, nan=np.inf), np.zeros(2))
-    worst, val = None, 0.0
-    for nm, v in sig.items():
-        v = float(np.asarray(v))
-        if not math.isfinite(v) or abs(v) > val:
-            worst, val = nm, v
-            if not math.isfinite(v):
-                break
-    raise SimulationDiverged(f"simulation diverged at t = {t:.6g} s: signal {worst!r} = {val:.3g} "
+    # name the signal that blew up: the first non-finite one, else the largest
+    with np.errstate(all="ignore"):
+        _, sig = cl.evaluate(z, np.zeros(2))
+    vals = {nm: float(np.asarray(v)) for nm, v in sig.items() if nm not in ("p1", "p2")}
+    bad = [nm for nm, v in vals.items() if not math.isfinite(v)]
+    worst = bad[0] if bad else max(vals, key=lambda nm: abs(vals[nm]))
+    raise SimulationDiverged(f"simulation diverged at t = {t:.6g} s: signal {worst!r} = {vals[worst]:.3g} "
                              f"(state norm {np.abs(z_prev).max():.3g} one step before); reduce dt, use an "
                              "implicit method, or check the closed loop's stability (closed_loop_poles)")
 

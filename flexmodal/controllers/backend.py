@@ -22,7 +22,10 @@ class _Numpy(Backend):
     @staticmethod
     def stack(items):
         """Stack scalars (or equal-length rows) into a vector (or a matrix of columns)."""
-        return np.stack(np.broadcast_arrays(*[np.asarray(i, dtype=float) for i in items]))
+        try:  # scalars, or rows of equal length
+            return np.array(items, dtype=float)
+        except ValueError:  # scalars mixed with rows (batched evaluation)
+            return np.stack(np.broadcast_arrays(*[np.asarray(i, dtype=float) for i in items]))
 
     @staticmethod
     def sumsq(v):
@@ -44,7 +47,7 @@ class _Numpy(Backend):
     @staticmethod
     def rbf(x_list, centres, width):
         """Gaussian features exp(-|x - c_j|^2 / (2 width^2)) for the columns c_j of ``centres``."""
-        x = np.stack(np.broadcast_arrays(*[np.asarray(v, dtype=float) for v in x_list]))
+        x = _Numpy.stack(x_list)
         d2 = ((x[:, None] - (centres if x.ndim == 1 else centres[:, :, None])) ** 2).sum(axis=0)
         return list(np.exp(-d2 / (2.0 * width**2)))
 

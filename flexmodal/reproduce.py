@@ -1,0 +1,247 @@
+"""The paper reproduction: Figures 3-7 and Table 2 of Pei et al. (2021) on the full model and on
+reduced models, side by side with the paper (docs/reproduction.md)."""
+
+from __future__ import annotations
+
+import json
+import math
+import multiprocessing as mp
+import os
+import sys
+import time
+from concurrent.futures import ProcessPoolExecutor
+
+import numpy as np
+
+from .params import PAPER, Manipulator
+
+__all__ = ["PAPER_TABLE2", "PAPER_TABLE3", "CONTROLLERS", "scenario", "run", "table2_rows"]
+
+#: Table 2 of the paper (order of the paper's columns: [5] adaptive, [8] RBF, proposed). "mean M" is
+#: the tip force, printed in N·m in the paper (a unit error: it is a force in N).
+PAPER_TABLE2 = {
+    "AdaptiveBoundary": {"label": "adaptive boundary control [5]", "response_time": 7.0,
+                         "max_deformation_rate": -0.2132, "mean_M": 0.2964, "mean_tau": -0.3334},
+    "RBFNN": {"label": "RBF NN control [8]", "response_time": 9.0, "max_deformation_rate": -0.1396,
+              "mean_M": 0.7233, "mean_tau": -0.8040},
+    "BoundaryPDRBF": {"label": "proposed: boundary PD + RBF compensator", "response_time": 6.0,
+                      "max_deformation_rate": -0.0269, "mean_M": 0.3333, "mean_tau": -0.3750},
+}
+#: Table 3 (experiment vs simulation torque errors [N·m]: mean, std, max), for the report.
+PAPER_TABLE3 = {"AdaptiveBoundary": (1.3190, 0.9203, 1.7620), "RBFNN": (6.6750, 8.5060, 20.930),
+                "BoundaryPDRBF": (0.3008, 0.1604, 0.6644)}
+
+CONTROLLERS = ("AdaptiveBoundary", "RBFNN", "BoundaryPDRBF")
+_METRICS = ("response_time", "max_deformation_rate", "mean_M", "mean_tau")
+
+
+def _controller(name):
+    from . import controllers as c
+
+    return {"AdaptiveBoundary": c.AdaptiveBoundary, "RBFNN": c.RBFNN, "BoundaryPDRBF": c.BoundaryPDRBF}[name]()
+
+
+def scenario(grid="paper", quick=False):
+    """Models of the reproduction: (spec, method, role) triples.
+
+    ``grid="paper"``: the full model is the paper's stated grid, FD with dx = 0.01 (100 segments)
+    at dt = 5e-4, run with the stiffly stable integrator; ``"coarse"``: FD with 20 segments. Both
+    add the 10-segment grid run with the literature's explicit leapfrog, on which dt = 5e-4 is
+    stable, and the reduced models amm:2, amm:4 and galerkin:6.
+    """
+    if grid not in ("paper", "coarse"):
+        raise ValueError(f"grid must be 'paper' or 'coarse', got {grid!r}")
+    full = "fd:100" if grid == "paper" and not quick else "fd:20"
+    return [(full, "auto", "full"), ("fd:10", "explicit", "full (explicit)"), ("amm:2", "auto", "reduced"),
+            ("amm:4", "auto", "reduced"), ("galerkin:6", "auto", "reduced")]
+
+
+def _run_one(job):
+    """Worker: one (controller, model) simulation, saved to disk; returns its summary."""
+    from .models import build_model
+    from .simulate import simulate
+
+    ctrl_name, spec, method, t_final, disturbance, params, path = job
+    t0 = time.perf_counter()
+    model = build_model(spec, Manipulator(**params))
+    try:
+        res = simulate(model, _controller(ctrl_name), t_final, dt=5e-4, theta_d=0.5, disturbance=disturbance,
+                       method=method)
+    except Exception as exc:  # a diverging or refused run is a result to report, not a crash
+        return {"controller": ctrl_name, "spec": spec, "model": model.name, "method": method, "error": str(exc),
+                "wall_time": time.perf_counter() - t0}
+    res.save(path)
+    m = res.metrics()
+    return {"controller": ctrl_name, "spec": spec, "model": model.name, "method": res.meta["method"], "path": path,
+            "metrics": m, "wall_time": time.perf_counter() - t0, "folded": res.meta["folded_tip_rate"]}
+
+
+def _rel(a, b):
+    if a is None or b is None or not (math.isfinite(a) and math.isfinite(b)) or b == 0:
+        return None
+    return (a - b) / abs(b)
+
+
+def table2_rows(summaries) -> list:
+    """Rows of Table 2, one per (controller, model), with the paper's values and relative differences."""
+    rows = []
+    for s in summaries:
+        paper = PAPER_TABLE2[s["controller"]]
+        row = {"controller": s["controller"], "model": s["model"], "method": s["method"]}
+        if "error" in s:
+            row.update({k: None for k in _METRICS}, error=s["error"])
+        else:
+            m = s["metrics"]
+            row.update(response_time=m["response_time"], max_deformation_rate=m["max_deformation_rate"],
+                       mean_M=m["mean_F"], mean_tau=m["mean_tau"], peak_tip_deflection=m["peak_tip_deflection"],
+                       final_error=m["final_error"])
+        row["paper"] = {k: paper[k] for k in _METRICS}
+        row["rel_diff"] = {k: _rel(row.get(k), paper[k]) for k in _METRICS}
+        rows.append(row)
+    return rows
+
+
+def faster_check(rows) -> list:
+    """The paper's claim: the proposed law responds at least 30 % faster than [5] and [8], per model."""
+    out = []
+    for model in dict.fromkeys(r["model"] for r in rows):
+        rt = {r["controller"]: r["response_time"] for r in rows if r["model"] == model}
+        prop = rt.get("BoundaryPDRBF")
+        for other in ("AdaptiveBoundary", "RBFNN"):
+            o = rt.get(other)
+            both = prop is not None and o is not None and math.isfinite(o) and math.isfinite(prop)
+            out.append({"model": model, "against": other, "proposed": prop, "other": o,
+                        "at_least_30pct_faster": bool(prop <= 0.7 * o) if both else None,
+                        "reduction": 1 - prop / o if both and o > 0 else None})
+    return out
+
+
+def _fmt(v, nd=4):
+    if v is None:
+        return "–"
+    if isinstance(v, float) and not math.isfinite(v):
+        return "never"
+    return f"{v:.{nd}g}"
+
+
+def _write_json(path, obj):
+    def clean(o):
+        if isinstance(o, dict):
+            return {k: clean(v) for k, v in o.items()}
+        if isinstance(o, (list, tuple)):
+            return [clean(v) for v in o]
+        if isinstance(o, float) and not math.isfinite(o):
+            return None if math.isnan(o) else ("inf" if o > 0 else "-inf")
+        return o
+
+    tmp = path + ".tmp"
+    with open(tmp, "w") as fh:
+        json.dump(clean(obj), fh, indent=1, allow_nan=False)
+    os.replace(tmp, path)
+
+
+def _write_text(path, text):
+    tmp = path + ".tmp"
+    with open(tmp, "w") as fh:
+        fh.write(text)
+    os.replace(tmp, path)
+
+
+def _table2_md(rows, faster) -> str:
+    lines = ["| controller | model | response time [s] | max deformation rate [m/s] | mean M (tip force) [N] | "
+             "mean τ [N·m] | paper: t_r / rate / M / τ |", "|---|---|---|---|---|---|---|"]
+    for r in rows:
+        p = r["paper"]
+        lines.append(f"| {r['controller']} | {r['model']} | {_fmt(r['response_time'])} | "
+                     f"{_fmt(r['max_deformation_rate'])} | {_fmt(r['mean_M'])} | {_fmt(r['mean_tau'])} | "
+                     f"{p['response_time']:g} / {p['max_deformation_rate']:g} / {p['mean_M']:g} / {p['mean_tau']:g} |")
+    lines += ["", "Relative difference from the paper ((ours − paper)/|paper|):", "",
+              "| controller | model | response time | max deformation rate | mean M | mean τ |", "|---|---|---|---|---|---|"]
+    for r in rows:
+        d = r["rel_diff"]
+        lines.append(f"| {r['controller']} | {r['model']} | " + " | ".join(
+            ("–" if d[k] is None else f"{100 * d[k]:+.0f} %") for k in _METRICS) + " |")
+    lines += ["", "The paper's claim \"at least 30 % faster\" (proposed response time ≤ 0.7 × the other's):", "",
+              "| model | against | proposed [s] | other [s] | holds |", "|---|---|---|---|---|"]
+    for f in faster:
+        lines.append(f"| {f['model']} | {f['against']} | {_fmt(f['proposed'])} | {_fmt(f['other'])} | "
+                     f"{'yes' if f['at_least_30pct_faster'] else ('no' if f['at_least_30pct_faster'] is False else '–')} |")
+    return "\n".join(lines) + "\n"
+
+
+def run(out="results", grid="paper", disturbance="constant", t_final=20.0, quick=False, workers=2,
+        p: Manipulator = PAPER, progress=True) -> dict:
+    """Run the reproduction and write every file to ``out``; returns the summary.
+
+    Parameters
+    ----------
+    out : str
+        Output folder (created).
+    grid : {"paper", "coarse"}
+    disturbance : {"constant", "sinusoidal", "none"}
+        Preset of flexmodal.disturbances (spec §8; both are guesses).
+    t_final : float
+        Simulated time [s].
+    quick : bool
+        Coarse full model and short runs.
+    workers : int
+        Processes for the runs (spawned with single-threaded BLAS).
+    """
+    from .disturbances import as_disturbance
+
+    as_disturbance(disturbance)  # validate early
+    if not (isinstance(t_final, (int, float)) and math.isfinite(t_final) and t_final > 0):
+        raise ValueError(f"t_final must be a positive number of seconds, got {t_final!r}")
+    os.makedirs(os.path.join(out, "runs"), exist_ok=True)
+    jobs = []
+    for ctrl in CONTROLLERS:
+        for spec, method, _ in scenario(grid, quick):
+            path = os.path.join(out, "runs", f"{ctrl}__{spec.replace(':', '-').replace('/', '-')}.npz")
+            jobs.append((ctrl, spec, method, float(t_final), disturbance, p.to_dict(), path))
+    say = (lambda msg: print(msg, file=sys.stderr, flush=True)) if progress else (lambda msg: None)
+    say(f"flexmodal reproduce: {len(jobs)} runs ({len(CONTROLLERS)} controllers × {len(jobs) // len(CONTROLLERS)} "
+        f"models), t_final = {t_final:g} s, dt = 5e-4 s, disturbance {disturbance!r}, {workers} worker(s)")
+    t0 = time.perf_counter()
+    summaries = [None] * len(jobs)
+    order = sorted(range(len(jobs)), key=lambda i: jobs[i][1] != scenario(grid, quick)[0][0])  # slow runs first
+    if workers and workers > 1:
+        os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+        os.environ.setdefault("OMP_NUM_THREADS", "1")
+        with ProcessPoolExecutor(max_workers=workers, mp_context=mp.get_context("spawn")) as ex:
+            futs = {ex.submit(_run_one, jobs[i]): i for i in order}
+            from concurrent.futures import as_completed
+
+            for k, fu in enumerate(as_completed(futs), 1):
+                i = futs[fu]
+                summaries[i] = s = fu.result()
+                say(_progress_line(k, len(jobs), s, time.perf_counter() - t0))
+    else:
+        for k, i in enumerate(order, 1):
+            summaries[i] = s = _run_one(jobs[i])
+            say(_progress_line(k, len(jobs), s, time.perf_counter() - t0))
+    rows = table2_rows(summaries)
+    faster = faster_check([r for r in rows if r.get("response_time") is not None])
+    _write_json(os.path.join(out, "table2.json"), {"rows": rows, "faster_claim": faster, "paper": PAPER_TABLE2,
+                                                    "disturbance": disturbance, "t_final": t_final, "grid": grid})
+    _write_text(os.path.join(out, "table2.md"), _table2_md(rows, faster))
+    say("figures ...")
+    from .reproduce_figures import write_figures
+
+    figs = write_figures(out, summaries)
+    from .reproduce_report import write_report
+
+    write_report(out, summaries, rows, faster, figs, grid=grid, disturbance=disturbance, t_final=t_final, p=p)
+    elapsed = time.perf_counter() - t0
+    say(f"done in {elapsed:.1f} s: {out}/report.md, table2.md, table2.json, {len(figs)} figures")
+    return {"out": out, "rows": rows, "faster": faster, "figures": figs, "elapsed": elapsed, "summaries": summaries}
+
+
+def _progress_line(k, n, s, el):
+    what = f"{s['controller']:>16} on {s['model']:<22} ({s['method']})"
+    if "error" in s:
+        return f"  [{k:2d}/{n}] {what}: FAILED: {s['error'][:120]}  [{el:6.1f} s]"
+    m = s["metrics"]
+    rt = m["response_time"]
+    rt = f"{rt:.3g} s" if math.isfinite(rt) else "not settled"
+    return (f"  [{k:2d}/{n}] {what}: response {rt}, final error {m['final_error']:+.2e} rad, "
+            f"{s['wall_time']:.1f} s  [{el:6.1f} s]")

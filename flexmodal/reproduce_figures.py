@@ -1,0 +1,118 @@
+"""Figures of the paper reproduction (Figs. 3-7 of Pei et al. 2021), full and reduced models overlaid."""
+
+from __future__ import annotations
+
+import os
+
+import numpy as np
+
+from .result import load_result
+
+__all__ = ["write_figures"]
+
+_STYLE = {"full": dict(lw=2.0, color="k"), "full (explicit)": dict(lw=1.3, color="C3", ls="--")}
+_RED = ["C0", "C1", "C2", "C4"]
+
+
+def _style(i, model):
+    if model.startswith("fd:10") and "explicit" in model:
+        return dict(lw=1.3, color="C3", ls="--")
+    if i == 0:
+        return dict(lw=2.2, color="k")
+    return dict(lw=1.2, color=_RED[(i - 1) % len(_RED)], ls="-" if i % 2 else "-.")
+
+
+def _label(s):
+    return f"{s['model']} ({s['method']})"
+
+
+def _save(fig, path):
+    tmp = path + ".tmp.png"
+    fig.savefig(tmp, dpi=100)
+    os.replace(tmp, path)
+
+
+def _lines(fig_axes, runs, panels):
+    for i, (s, r) in enumerate(runs):
+        st = _style(i, _label(s))
+        for ax, (sig, _) in zip(fig_axes, panels):
+            ax.plot(r.t, r[sig], label=_label(s), **st)
+    for ax, (_, yl) in zip(fig_axes, panels):
+        ax.set_ylabel(yl)
+        ax.grid(True, alpha=0.3)
+        ax.set_xlabel("t [s]")
+
+
+def write_figures(out, summaries) -> list:
+    """Write Figs. 3-7 for every controller; returns the file names."""
+    from matplotlib.figure import Figure
+
+    names = []
+    by_ctrl: dict = {}
+    for s in summaries:
+        if "path" in s:
+            by_ctrl.setdefault(s["controller"], []).append((s, load_result(s["path"])))
+    for ctrl, runs in by_ctrl.items():
+        # Fig 3: hub angle and rate
+        fig = Figure(figsize=(11, 4.2), layout="constrained")
+        axes = fig.subplots(1, 2)
+        _lines(axes, runs, [("theta", "hub angle θ [rad]"), ("theta_t", "hub rate θ_t [rad/s]")])
+        axes[0].axhline(runs[0][1].theta_d, color="0.5", ls=":", lw=1.5, label="θ_d")
+        axes[0].legend(fontsize=7)
+        fig.suptitle(f"Fig. 3 — {ctrl}: hub angle tracking")
+        names.append(f"fig3_{ctrl}.png")
+        _save(fig, os.path.join(out, names[-1]))
+        # Fig 4: disturbances and their estimates
+        fig = Figure(figsize=(11, 4.2), layout="constrained")
+        axes = fig.subplots(1, 2)
+        r0 = runs[0][1]
+        for ax, (sig, hat, yl) in zip(axes, [("p1", "p1_hat", "hub disturbance p1 [N·m]"),
+                                             ("p2", "p2_hat", "tip disturbance p2 [N]")]):
+            ax.plot(r0.t, r0[sig], color="k", lw=2.5, label=f"{sig} (applied)")
+            for i, (s, r) in enumerate(runs):
+                if hat in r:
+                    ax.plot(r.t, r[hat], label=f"{hat} on {_label(s)}", **{**_style(i, _label(s)), "lw": 1.1})
+            ax.set_ylabel(yl)
+            ax.set_xlabel("t [s]")
+            ax.grid(True, alpha=0.3)
+            ax.legend(fontsize=7)
+        note = "" if "p1_hat" in r0 else " (this law has no disturbance estimate)"
+        fig.suptitle(f"Fig. 4 — {ctrl}: disturbances and RBF estimates{note}")
+        names.append(f"fig4_{ctrl}.png")
+        _save(fig, os.path.join(out, names[-1]))
+        # Fig 5: deformation surfaces
+        fig = Figure(figsize=(15, 8.5), layout="constrained")
+        shaped = [(s, r) for s, r in runs if np.isfinite(r.field_y).all()]
+        for k, (s, r) in enumerate(shaped[:6]):
+            ax = fig.add_subplot(2, 3, k + 1, projection="3d")
+            step = max(1, len(r.t_frames) // 160)
+            T, X = np.meshgrid(r.t_frames[::step], r.field_x)
+            Y = r.field_y[::step].T
+            ax.plot_surface(X, T, Y, cmap="viridis", rstride=2, cstride=1, linewidth=0, antialiased=True)
+            ax.set_xlabel("x [m]")
+            ax.set_ylabel("t [s]")
+            ax.set_zlabel("y [m]")
+            ax.set_title(_label(s), fontsize=9)
+            ax.view_init(elev=28, azim=-55)
+        fig.suptitle(f"Fig. 5 — {ctrl}: deformation y(x, t)")
+        names.append(f"fig5_{ctrl}.png")
+        _save(fig, os.path.join(out, names[-1]))
+        # Fig 6: deformation rate at the tip
+        fig = Figure(figsize=(11, 4.2), layout="constrained")
+        axes = fig.subplots(1, 2)
+        _lines(axes, runs, [("yL_t", "deformation rate y_t(L) [m/s]"), ("yL", "tip deflection y(L) [m]")])
+        axes[0].legend(fontsize=7)
+        fig.suptitle(f"Fig. 6 — {ctrl}: tip deformation rate and deflection")
+        names.append(f"fig6_{ctrl}.png")
+        _save(fig, os.path.join(out, names[-1]))
+        # Fig 7: control inputs
+        fig = Figure(figsize=(11, 4.2), layout="constrained")
+        axes = fig.subplots(1, 2)
+        _lines(axes, runs, [("tau", "hub torque τ [N·m]"), ("F", "tip force F (the paper's M) [N]")])
+        for ax in axes:
+            ax.set_yscale("symlog", linthresh=0.1)
+        axes[0].legend(fontsize=7)
+        fig.suptitle(f"Fig. 7 — {ctrl}: control inputs (symlog axes)")
+        names.append(f"fig7_{ctrl}.png")
+        _save(fig, os.path.join(out, names[-1]))
+    return names
