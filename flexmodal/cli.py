@@ -75,17 +75,17 @@ def build_parser() -> argparse.ArgumentParser:
     _add_params(m)
     m.set_defaults(func=_cmd_modes)
 
-    from . import lyapunov
+    from . import lyapunov, spillover
+    from .analysis import eig_cli
 
-    ly = sub.add_parser("lyapunov", help="Lyapunov gain conditions eps1-eps5 (printed and corrected)")
-    lyapunov.add_cli_arguments(ly)
-    ly.set_defaults(func=lyapunov.run_cli)
-
-    from . import spillover
-
-    sp = sub.add_parser("spillover", help="spillover studies, closed-loop eigenvalues, decay against grid size")
-    spillover.add_cli_arguments(sp)
-    sp.set_defaults(func=spillover.run_cli)
+    for name, module, add, run, helptext in (
+            ("lyapunov", lyapunov, "add_cli_arguments", "run_cli", "Lyapunov gain conditions eps1-eps5 (printed and corrected)"),
+            ("spillover", spillover, "add_cli_arguments", "run_cli",
+             "spillover studies, closed-loop eigenvalues, decay against grid size"),
+            ("eig", eig_cli, "add_arguments", "run", "open-loop eigenvalues, convergence and Bode figures of several models")):
+        sp = sub.add_parser(name, help=helptext)
+        getattr(module, add)(sp)
+        sp.set_defaults(func=getattr(module, run))
 
     rp = sub.add_parser("reproduce", help="the paper reproduction: Figs. 3-7 and Table 2, full and reduced models")
     rp.add_argument("--out", default="results", help="output folder (default results)")
@@ -98,11 +98,6 @@ def build_parser() -> argparse.ArgumentParser:
     _add_params(rp)
     rp.set_defaults(func=_cmd_reproduce)
 
-    from .analysis import eig_cli
-
-    eg = sub.add_parser("eig", help="open-loop eigenvalues, convergence and Bode figures of several models")
-    eig_cli.add_arguments(eg)
-    eg.set_defaults(func=eig_cli.run)
     return ap
 
 

@@ -43,6 +43,24 @@ def _lines(fig_axes, runs, panels):
         ax.set_xlabel("t [s]")
 
 
+def _two_panels(out, name, runs, panels, title, legend_ax=0, yscale=None, extra=None):
+    """A 1x2 figure of signals of every run, overlaid; returns the file name."""
+    from matplotlib.figure import Figure
+
+    fig = Figure(figsize=(11, 4.2), layout="constrained")
+    axes = fig.subplots(1, 2)
+    _lines(axes, runs, panels)
+    if extra is not None:
+        extra(axes)
+    if yscale is not None:
+        for ax in axes:
+            ax.set_yscale(yscale, linthresh=0.1)
+    axes[legend_ax].legend(fontsize=7)
+    fig.suptitle(title)
+    _save(fig, os.path.join(out, name))
+    return name
+
+
 def write_figures(out, summaries) -> list:
     """Write Figs. 3-7 for every controller; returns the file names."""
     from matplotlib.figure import Figure
@@ -54,14 +72,11 @@ def write_figures(out, summaries) -> list:
             by_ctrl.setdefault(s["controller"], []).append((s, load_result(s["path"])))
     for ctrl, runs in by_ctrl.items():
         # Fig 3: hub angle and rate
-        fig = Figure(figsize=(11, 4.2), layout="constrained")
-        axes = fig.subplots(1, 2)
-        _lines(axes, runs, [("theta", "hub angle θ [rad]"), ("theta_t", "hub rate θ_t [rad/s]")])
-        axes[0].axhline(runs[0][1].theta_d, color="0.5", ls=":", lw=1.5, label="θ_d")
-        axes[0].legend(fontsize=7)
-        fig.suptitle(f"Fig. 3 — {ctrl}: hub angle tracking")
-        names.append(f"fig3_{ctrl}.png")
-        _save(fig, os.path.join(out, names[-1]))
+        theta_d = runs[0][1].theta_d
+        names.append(_two_panels(out, f"fig3_{ctrl}.png", runs, [("theta", "hub angle θ [rad]"),
+                                                                  ("theta_t", "hub rate θ_t [rad/s]")],
+                                 f"Fig. 3 — {ctrl}: hub angle tracking",
+                                 extra=lambda axes: axes[0].axhline(theta_d, color="0.5", ls=":", lw=1.5, label="θ_d")))
         # Fig 4: disturbances and their estimates
         fig = Figure(figsize=(11, 4.2), layout="constrained")
         axes = fig.subplots(1, 2)
@@ -97,22 +112,11 @@ def write_figures(out, summaries) -> list:
         fig.suptitle(f"Fig. 5 — {ctrl}: deformation y(x, t)")
         names.append(f"fig5_{ctrl}.png")
         _save(fig, os.path.join(out, names[-1]))
-        # Fig 6: deformation rate at the tip
-        fig = Figure(figsize=(11, 4.2), layout="constrained")
-        axes = fig.subplots(1, 2)
-        _lines(axes, runs, [("yL_t", "deformation rate y_t(L) [m/s]"), ("yL", "tip deflection y(L) [m]")])
-        axes[0].legend(fontsize=7)
-        fig.suptitle(f"Fig. 6 — {ctrl}: tip deformation rate and deflection")
-        names.append(f"fig6_{ctrl}.png")
-        _save(fig, os.path.join(out, names[-1]))
-        # Fig 7: control inputs
-        fig = Figure(figsize=(11, 4.2), layout="constrained")
-        axes = fig.subplots(1, 2)
-        _lines(axes, runs, [("tau", "hub torque τ [N·m]"), ("F", "tip force F (the paper's M) [N]")])
-        for ax in axes:
-            ax.set_yscale("symlog", linthresh=0.1)
-        axes[0].legend(fontsize=7)
-        fig.suptitle(f"Fig. 7 — {ctrl}: control inputs (symlog axes)")
-        names.append(f"fig7_{ctrl}.png")
-        _save(fig, os.path.join(out, names[-1]))
+        # Fig 6: deformation rate at the tip; Fig 7: control inputs
+        names.append(_two_panels(out, f"fig6_{ctrl}.png", runs, [("yL_t", "deformation rate y_t(L) [m/s]"),
+                                                                  ("yL", "tip deflection y(L) [m]")],
+                                 f"Fig. 6 — {ctrl}: tip deformation rate and deflection"))
+        names.append(_two_panels(out, f"fig7_{ctrl}.png", runs, [("tau", "hub torque τ [N·m]"),
+                                                                  ("F", "tip force F (the paper's M) [N]")],
+                                 f"Fig. 7 — {ctrl}: control inputs (symlog axes)", yscale="symlog"))
     return names
