@@ -244,29 +244,37 @@ def phi_functions(A):
 def _etd2(cl, Z, D, t, h, disturbance, bar):
     r"""Exponential time differencing, ETD2RK (Cox & Matthews 2002).
 
-    With :math:`J_0` the closed loop's Jacobian at the start and :math:`r(z,t) = f(z,t) - J_0z`,
+    With the closed loop split as :math:`\dot z = Az + B_N\nu(z, t)` (the law's linear part in A,
+    its nonlinear part, the controller states' derivatives and the disturbances in
+    :math:`\nu`; :meth:`ClosedLoop.split`),
 
-    .. math::  a = e^{hJ_0}z_n + h\varphi_1 r(z_n, t_n), \qquad
-               z_{n+1} = a + h\varphi_2\,(r(a, t_{n+1}) - r(z_n, t_n)).
+    .. math::  a = e^{hA}z_n + h\varphi_1(hA)B_N\,\nu_n, \qquad
+               z_{n+1} = a + h\varphi_2(hA)B_N\,(\nu(a, t_{n+1}) - \nu_n).
 
-    Exact for the (stiff) linear part, second order in the remaining nonlinearity, which is
-    treated explicitly: for laws whose nonlinear part is not stiff (the RBF compensators).
+    Exact for the (stiff) linear part, second order in the rest, which is explicit: for laws whose
+    nonlinear part is not stiff (the RBF compensators). A folded closed loop is split around its
+    Jacobian at the start instead.
     """
-    J0 = cl.jacobian(Z[0], D[0])
-    Phi, P1, P2 = phi_functions(h * J0)
-    P1, P2 = h * P1, h * P2
-    f = cl.rhs
+    if cl.folded:
+        J0 = cl.jacobian(Z[0], D[0])
+        f = cl.rhs
+        A, BN = J0, np.eye(len(Z[0]))
+        nu = lambda z, d: f(z, d) - J0 @ z
+    else:
+        A, BN, nu = cl.split()
+    Phi, P1, P2 = phi_functions(h * A)
+    G1, G2 = h * P1 @ BN, h * P2 @ BN
     z = Z[0]
-    r = f(z, D[0]) - J0 @ z
+    v = nu(z, D[0])
     every = max(1, (len(t) - 1) // 100)
     for k in range(len(t) - 1):
-        a = cl.project(Phi @ z + P1 @ r)
-        ra = f(a, D[k + 1]) - J0 @ a
-        z_new = cl.project(a + P2 @ (ra - r))
+        a = cl.project(Phi @ z + G1 @ v)
+        va = nu(a, D[k + 1])
+        z_new = cl.project(a + G2 @ (va - v))
         if not np.isfinite(z_new).all() or np.abs(z_new).max() >= 1e12:
             _check_finite_state(cl, z_new, t[k + 1], z)
         Z[k + 1] = z = z_new
-        r = f(z, D[k + 1]) - J0 @ z
+        v = nu(z, D[k + 1])
         if k % every == 0:
             bar.update(k + 1)
     bar.update(len(t) - 1)
