@@ -224,7 +224,10 @@ class ClosedLoop:
         z0 = np.zeros(self.n_z)
         f0 = self.rhs(z0, np.zeros(2))
         E = np.column_stack([self.rhs(z0, e) - f0 for e in np.eye(2)])
-        return self.jacobian(z0), E, f0
+        # an affine map's Jacobian, column by column from one batched evaluation (exact up to round-off)
+        I = np.eye(self.n_z)
+        J = self.evaluate(I, np.zeros((2, self.n_z)), NUMPY, signals=False)[0] - f0[:, None]
+        return J, E, f0
 
     def split(self):
         r"""The closed loop as :math:`\dot z = A z + B_N \nu(z, d)` (direct case only).

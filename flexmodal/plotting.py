@@ -5,13 +5,15 @@ from __future__ import annotations
 
 import numpy as np
 
+from .analysis.closed_loop import max_real
+
 __all__ = ["closed_loop_map", "spillover_margin_plot", "decay_plot"]
 
 _MARKERS = "os^Dvx+*"
 _COLORS = ["C0", "C1", "C2", "C3", "C4", "C5", "C6", "C7"]
 
 
-def closed_loop_map(poles_by_model: dict, title: str = "", zoom=(-8.0, 1.0, 0.0, 450.0)):
+def closed_loop_map(poles_by_model: dict, title: str = "", zoom=(-40.0, 1.0, 0.0, 450.0)):
     """Closed-loop eigenvalues of several models for one law: overview (symlog) and zoom.
 
     Parameters
@@ -28,7 +30,7 @@ def closed_loop_map(poles_by_model: dict, title: str = "", zoom=(-8.0, 1.0, 0.0,
         lam = np.asarray(lam)
         up = lam[lam.imag >= 0]
         kw = dict(s=sizes[k], facecolors="none", edgecolors=_COLORS[k % 8], marker=_MARKERS[k % 8], lw=1.1)
-        ax_o.scatter(up.real, np.maximum(up.imag, 1e-2), label=f"{nm} (max Re {lam.real.max():.3g})", **kw)
+        ax_o.scatter(up.real, np.maximum(up.imag, 1e-2), label=f"{nm} (max Re {max_real(lam):.3g})", **kw)
         ax_z.scatter(up.real, up.imag, **kw)
     ax_o.set_xscale("symlog", linthresh=1e-2)
     ax_o.set_yscale("log")
@@ -50,10 +52,14 @@ def closed_loop_map(poles_by_model: dict, title: str = "", zoom=(-8.0, 1.0, 0.0,
 
 
 def spillover_margin_plot(records: list, title: str = ""):
-    """max Re λ on the design model and on the truth model against the design's mode count N."""
-    from matplotlib.figure import Figure
+    """max Re λ on the design model and on the truth model against the design's mode count N.
 
-    fig = Figure(figsize=(7.5, 4.8), layout="constrained")
+    One pair of curves (design dashed, truth solid) per (controller, design family, truth).
+    """
+    from matplotlib.figure import Figure
+    from matplotlib.ticker import MaxNLocator
+
+    fig = Figure(figsize=(8, 5), layout="constrained")
     ax = fig.subplots()
     groups: dict = {}
     for r in records:
@@ -63,13 +69,14 @@ def spillover_margin_plot(records: list, title: str = ""):
         n = [r["n_design"] for r in rs]
         c = _COLORS[k % 8]
         ax.plot(n, [r["max_real_design"] for r in rs], "--", marker="o", color=c, mfc="none",
-                label=f"{ctrl} on its design model ({fam})")
-        ax.plot(n, [r["max_real_truth"] for r in rs], "-", marker="s", color=c, label=f"same design on {truth}")
+                label=f"{ctrl}, {fam} design: on the design model")
+        ax.plot(n, [r["max_real_truth"] for r in rs], "-", marker="s", color=c, label=f"{ctrl}, {fam} design: on {truth}")
     ax.axhline(0, color="k", lw=0.8)
-    ax.set_yscale("symlog", linthresh=1e-5)
+    ax.set_yscale("symlog", linthresh=1e-6)
+    ax.xaxis.set_major_locator(MaxNLocator(integer=True))
     ax.set_xlabel("modes N of the design model")
     ax.set_ylabel("max Re λ of the closed loop [1/s] (symlog; > 0 unstable)")
-    ax.set_title(title or "spillover: designs stable on their model, unstable on the truth model")
+    ax.set_title(title or "spillover margin: design model (dashed) against truth model (solid)")
     ax.legend(fontsize=7)
     ax.grid(True, alpha=0.3)
     return fig
@@ -92,7 +99,7 @@ def decay_plot(records: list, certified=None):
             ax.axhline(certified / 2, color="0.4", ls="-.", lw=1.0, label=f"λ/2 = {certified / 2:.3g} 1/s (amplitude)")
         ax.axhline(0, color="k", lw=0.8)
         ax.set_xscale("log", base=2)
-        ax.set_yscale("symlog", linthresh=1e-3)
+        ax.set_yscale("symlog", linthresh=1e-7)
         ax.set_xlabel("model size N (segments, elements or modes)")
         ax.set_title("BoundaryPD " + ("with" if tip else "without") + " the m·l_xxxt(L) term")
         ax.grid(True, alpha=0.3)

@@ -10,16 +10,22 @@ from .result import load_result
 
 __all__ = ["write_figures"]
 
-_STYLE = {"full": dict(lw=2.0, color="k"), "full (explicit)": dict(lw=1.3, color="C3", ls="--")}
-_RED = ["C0", "C1", "C2", "C4"]
+#: one style per model kind, whatever runs succeeded (colours stay put across figures)
+_KIND_STYLE = {
+    "fd:explicit": dict(lw=1.3, color="C3", ls="--"),
+    "amm:2": dict(lw=1.2, color="C1", ls="-."),
+    "amm:4": dict(lw=1.2, color="C2", ls="-"),
+    "galerkin": dict(lw=1.2, color="C4", ls="-."),
+}
 
 
-def _style(i, model):
-    if model.startswith("fd:10") and "explicit" in model:
-        return dict(lw=1.3, color="C3", ls="--")
-    if i == 0:
-        return dict(lw=2.2, color="k")
-    return dict(lw=1.2, color=_RED[(i - 1) % len(_RED)], ls="-" if i % 2 else "-.")
+def _style(i, label):
+    if "explicit" in label:
+        return _KIND_STYLE["fd:explicit"]
+    for key, st in _KIND_STYLE.items():
+        if label.startswith(key):
+            return st
+    return dict(lw=2.2, color="k")  # the full model
 
 
 def _label(s):

@@ -149,6 +149,9 @@ class Result:
             with os.fdopen(fd, "wb") as fh:
                 np.savez_compressed(fh, t=self.t, t_frames=self.t_frames, field_x=self.field_x,
                                     field_y=self.field_y, meta=np.array(json.dumps(_jsonable(meta))), **arrays)
+            from .sweep import file_mode
+
+            os.chmod(tmp, file_mode())
             os.replace(tmp, path)
         except BaseException:
             if os.path.exists(tmp):

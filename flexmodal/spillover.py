@@ -287,7 +287,9 @@ def run_study(out="results/spillover", designs=None, truth=None, quick=False, wo
     write_table(_clean(law_tab), os.path.join(out, "boundary_laws"))
     write_table(_clean(dec), os.path.join(out, "decay"))
     figs = {}
-    figs["spillover_margin.png"] = spillover_margin_plot(recs + laws)
+    figs["spillover_margin.png"] = spillover_margin_plot(recs)
+    figs["spillover_margin_boundary_laws.png"] = spillover_margin_plot(
+        laws, title="the paper's boundary laws: design model (dashed) against truth model (solid)")
     figs["decay_vs_grid.png"] = decay_plot(dec, certified=lam_c)
     full_spec, reduced = cfg["maps"]
     full = build_model(full_spec, p)

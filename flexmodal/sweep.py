@@ -47,6 +47,13 @@ def run_sweep(func, points, workers=None, scheduler=None, chunksize=None) -> lis
         return list(ex.map(func, points, chunksize=chunksize))
 
 
+def file_mode() -> int:
+    """The mode a plain ``open()`` would give a new file (mkstemp's 0600 is too private for results)."""
+    mask = os.umask(0)
+    os.umask(mask)
+    return 0o666 & ~mask
+
+
 def _atomic_write(path, write):
     d = os.path.dirname(os.path.abspath(path))
     os.makedirs(d, exist_ok=True)
@@ -54,6 +61,7 @@ def _atomic_write(path, write):
     try:
         with os.fdopen(fd, "w", newline="") as fh:
             write(fh)
+        os.chmod(tmp, file_mode())
         os.replace(tmp, path)
     except BaseException:
         if os.path.exists(tmp):

@@ -17,6 +17,8 @@ def closed_loop_matrix(model, controller, theta_d=0.5) -> np.ndarray:
     with casadi from the same code that runs in simulation.
     """
     cl = ClosedLoop(model, controller, theta_d)
+    if cl.is_linear:
+        return cl.affine()[0]
     return cl.jacobian(cl.equilibrium())
 
 

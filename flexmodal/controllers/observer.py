@@ -94,6 +94,7 @@ def design_lqg(design_model, inputs=("tau",), outputs=("lL",), q_theta=100.0, q_
     C, D = fo.C[iy], fo.D[np.ix_(iy, iu)]
     Cz = np.vstack([fo.C[fo.index("theta")], fo.C[fo.index("lL_t")]])
     Q = Cz.T @ np.diag([q_theta, q_rate]) @ Cz + 1e-6 * np.eye(A.shape[0])
+    Q = 0.5 * (Q + Q.T)  # exactly symmetric (control.lqr checks)
     K, _, _ = control.lqr(A, B, Q, r * np.eye(len(iu)))
     Lg, _, _ = control.lqe(A, B, C, process_noise * np.eye(len(iu)), sensor_noise * np.eye(len(iy)))
     # rigid configuration theta = 1 at rest
