@@ -255,10 +255,12 @@ class ClosedLoop:
             xi = z[self.i_xi:]
             y = Cnl @ z[:n] + Dnl @ d if rows else ()
             sig = {names[i]: y[k] for k, i in enumerate(rows)}
-            tau_nl, F_nl, c_nl = ctrl.nl_output(xi, sig, th, p, NUMPY)
+            if nx:
+                tau_nl, F_nl, c_nl, xidot = ctrl.nl_all(xi, sig, th, p, NUMPY)
+            else:
+                (tau_nl, F_nl, c_nl), xidot = ctrl.nl_output(xi, sig, th, p, NUMPY), ()
             if rate:
                 F_nl = F_nl + c_nl * sig["lxxx_L_t"]
-            xidot = ctrl.nl_state_derivative(xi, sig, th, p, NUMPY) if nx else ()
             return np.concatenate([[tau_nl, F_nl], np.atleast_1d(xidot), d, [1.0]])
 
         return A, BN, nu

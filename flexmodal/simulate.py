@@ -98,7 +98,7 @@ def _make_result(cl, t, Z, dist, method, dt, n_field):
     signals["u_alpha"] = signals["lL_t"] - signals["lxxx_L"]
     X = Z[:, : cl.n]
     if fo.energy_matrix is not None:
-        signals["energy"] = 0.5 * np.einsum("ti,ij,tj->t", X, fo.energy_matrix, X)
+        signals["energy"] = 0.5 * np.sum((X @ fo.energy_matrix) * X, axis=1)
     step = max(1, int(math.ceil((len(t) - 1) / (_MAX_FRAMES - 1))))
     idx = np.arange(0, len(t), step)
     frames = X[idx]

@@ -70,6 +70,10 @@ class Controller:
         """d xi/dt; ``y`` also holds ``lxxx_L_t`` when the law asked for it."""
         return xp.stack([]) if self.n_states else None
 
+    def nl_all(self, xi, y: dict, theta_d, p: Manipulator, xp=NUMPY):
+        """(tau_nl, F_nl, c_nl, d xi/dt) in one call; laws override it to share work between the two."""
+        return (*self.nl_output(xi, y, theta_d, p, xp), self.nl_state_derivative(xi, y, theta_d, p, xp))
+
     def state_bounds(self, p: Manipulator):
         """(lower, upper) bounds of the states, or None; the integrator projects onto them."""
         return None

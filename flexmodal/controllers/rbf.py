@@ -93,21 +93,25 @@ class BoundaryPDRBF(BoundaryPD):
         e = y["theta"] - theta_d
         return e, rbf_features([e, y["theta_t"], theta_d + 0.0 * e, 0.0 * e, 0.0 * e], width=self.width, xp=xp)
 
-    def estimates(self, xi, y, theta_d, xp=NUMPY):
+    def estimates(self, xi, y, theta_d, xp=NUMPY, _features=None):
         """(p1_hat, p2_hat) = (W1' phi, W2' phi)."""
-        _, phi = self._features(y, theta_d, xp)
+        _, phi = _features or self._features(y, theta_d, xp)
         n = len(phi)
         p1 = sum(xi[j] * phi[j] for j in range(n))
         p2 = sum(xi[n + j] * phi[j] for j in range(n))
         return p1, p2
 
-    def nl_output(self, xi, y, theta_d, p: Manipulator, xp=NUMPY):
-        p1, p2 = self.estimates(xi, y, theta_d, xp)
+    def nl_output(self, xi, y, theta_d, p: Manipulator, xp=NUMPY, _features=None):
+        p1, p2 = self.estimates(xi, y, theta_d, xp, _features)
         s = 1.0 if self.paper_sign else -1.0
         return s * p1, s * p2, 0.0
 
-    def nl_state_derivative(self, xi, y, theta_d, p: Manipulator, xp=NUMPY):
-        e, phi = self._features(y, theta_d, xp)
+    def nl_all(self, xi, y, theta_d, p: Manipulator, xp=NUMPY):
+        feats = self._features(y, theta_d, xp)  # computed once for the output and the weight law
+        return (*self.nl_output(xi, y, theta_d, p, xp, feats), self.nl_state_derivative(xi, y, theta_d, p, xp, feats))
+
+    def nl_state_derivative(self, xi, y, theta_d, p: Manipulator, xp=NUMPY, _features=None):
+        e, phi = _features or self._features(y, theta_d, xp)
         u_alpha = y["lL_t"] - y["lxxx_L"]
         r1 = y["theta_t"] + self.regressor_alpha * e
         s = -1.0 if self.paper_sign else 1.0
