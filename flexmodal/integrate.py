@@ -81,7 +81,8 @@ def _check_finite_state(cl, z, t, z_prev):
     worst = bad[0] if bad else max(vals, key=lambda nm: abs(vals[nm]))
     raise SimulationDiverged(f"simulation diverged at t = {t:.6g} s: signal {worst!r} = {vals[worst]:.3g} "
                              f"(state norm {np.abs(z_prev).max():.3g} one step before); reduce dt, use an "
-                             "implicit method, or check the closed loop's stability (closed_loop_poles)")
+                             "implicit method, or check the closed loop's stability "
+                             "(flexmodal.analysis.closed_loop_poles)")
 
 
 def integrate(cl, z0, t, disturbance, method="auto", progress=False, newton_tol=1e-9, max_newton=10):
@@ -232,13 +233,15 @@ def _exact(cl, Z, D, t, h, bar):
     bar.update(len(t) - 1)
 
 
-def phi_functions(A):
-    """(e^A, phi1(A), phi2(A)) from one exponential of a 3n x 3n block matrix."""
-    n = A.shape[0]
-    M = np.zeros((3 * n, 3 * n))
-    M[:n, :n], M[:n, n:2 * n], M[n:2 * n, 2 * n:] = A, np.eye(n), np.eye(n)
+def phi_blocks(A, W):
+    """(e^A, phi1(A) W, phi2(A) W) from one exponential of the (n + 2r) block matrix
+    [[A, W, 0], [0, 0, I], [0, 0, 0]]: augmenting with W's r columns (not an n x n identity)
+    keeps the exponential accurate when A is stiff."""
+    n, r = W.shape
+    M = np.zeros((n + 2 * r, n + 2 * r))
+    M[:n, :n], M[:n, n:n + r], M[n:n + r, n + r:] = A, W, np.eye(r)
     E = sla.expm(M)
-    return E[:n, :n], E[:n, n:2 * n], E[:n, 2 * n:]
+    return E[:n, :n], E[:n, n:n + r], E[:n, n + r:]
 
 
 def _etd2(cl, Z, D, t, h, disturbance, bar):
@@ -262,8 +265,7 @@ def _etd2(cl, Z, D, t, h, disturbance, bar):
         nu = lambda z, d: f(z, d) - J0 @ z
     else:
         A, BN, nu = cl.split()
-    Phi, P1, P2 = phi_functions(h * A)
-    G1, G2 = h * P1 @ BN, h * P2 @ BN
+    Phi, G1, G2 = phi_blocks(h * A, h * BN)
     z = Z[0]
     v = nu(z, D[0])
     every = max(1, (len(t) - 1) // 100)
