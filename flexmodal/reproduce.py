@@ -13,6 +13,7 @@ from concurrent.futures import ProcessPoolExecutor
 
 import numpy as np
 
+from .files import atomic_write
 from .params import PAPER, Manipulator
 
 __all__ = ["PAPER_TABLE2", "PAPER_TABLE3", "CONTROLLERS", "scenario", "run", "table2_rows"]
@@ -134,17 +135,11 @@ def _write_json(path, obj):
             return None if math.isnan(o) else ("inf" if o > 0 else "-inf")
         return o
 
-    tmp = path + ".tmp"
-    with open(tmp, "w") as fh:
-        json.dump(clean(obj), fh, indent=1, allow_nan=False)
-    os.replace(tmp, path)
+    atomic_write(path, lambda fh: json.dump(clean(obj), fh, indent=1, allow_nan=False))
 
 
 def _write_text(path, text):
-    tmp = path + ".tmp"
-    with open(tmp, "w") as fh:
-        fh.write(text)
-    os.replace(tmp, path)
+    atomic_write(path, lambda fh: fh.write(text))
 
 
 def _table2_md(rows, faster) -> str:

@@ -6,6 +6,7 @@ import os
 
 import numpy as np
 
+from .files import atomic_savefig
 from .result import load_result
 
 __all__ = ["write_figures"]
@@ -33,9 +34,7 @@ def _label(s):
 
 
 def _save(fig, path):
-    tmp = path + ".tmp.png"
-    fig.savefig(tmp, dpi=100)
-    os.replace(tmp, path)
+    atomic_savefig(fig, path, dpi=100)
 
 
 def _lines(fig_axes, runs, panels):

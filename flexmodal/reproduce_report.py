@@ -6,6 +6,7 @@ import os
 
 import numpy as np
 
+from .files import atomic_write
 from .params import Manipulator
 
 __all__ = ["write_report", "paper_findings"]
@@ -92,7 +93,5 @@ def write_report(out, summaries, rows, faster, figs, grid, disturbance, t_final,
         "paper's reference, its definition of deformation rate, its disturbances and the comparison laws' details are "
         "not given, so Table 2 can be matched only qualitatively (ranking and sign pattern). See docs/reproduction.md.",
     ]
-    tmp = os.path.join(out, "report.md.tmp")
-    with open(tmp, "w") as fh:
-        fh.write("\n".join(lines) + "\n")
-    os.replace(tmp, os.path.join(out, "report.md"))
+    text = "\n".join(lines) + "\n"
+    atomic_write(os.path.join(out, "report.md"), lambda fh: fh.write(text))

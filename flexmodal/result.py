@@ -5,10 +5,11 @@ from __future__ import annotations
 
 import json
 import os
-import tempfile
 from dataclasses import dataclass, field
 
 import numpy as np
+
+from .files import atomic_write
 
 __all__ = ["Result", "load_result", "SETTLING_BAND"]
 
@@ -142,22 +143,9 @@ class Result:
             path += ".npz"
         meta = dict(self.meta, theta_d=self.theta_d, signal_names=list(self.signals))
         arrays = {f"sig_{k}": np.asarray(v) for k, v in self.signals.items()}
-        d = os.path.dirname(os.path.abspath(path))
-        os.makedirs(d, exist_ok=True)
-        fd, tmp = tempfile.mkstemp(dir=d, suffix=".npz.tmp")
-        try:
-            with os.fdopen(fd, "wb") as fh:
-                np.savez_compressed(fh, t=self.t, t_frames=self.t_frames, field_x=self.field_x,
-                                    field_y=self.field_y, meta=np.array(json.dumps(_jsonable(meta))), **arrays)
-            from .sweep import file_mode
-
-            os.chmod(tmp, file_mode())
-            os.replace(tmp, path)
-        except BaseException:
-            if os.path.exists(tmp):
-                os.unlink(tmp)
-            raise
-        return path
+        return atomic_write(path, lambda fh: np.savez_compressed(
+            fh, t=self.t, t_frames=self.t_frames, field_x=self.field_x, field_y=self.field_y,
+            meta=np.array(json.dumps(_jsonable(meta))), **arrays), binary=True, suffix=".npz.tmp")
 
 
 def load_result(path) -> Result:

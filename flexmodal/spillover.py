@@ -254,7 +254,8 @@ def run_study(out="results/spillover", designs=None, truth=None, quick=False, wo
 
     from .lyapunov import best_decay
     from .plotting import closed_loop_map, decay_plot, spillover_margin_plot
-    from .sweep import _atomic_write, write_table
+    from .files import atomic_savefig, atomic_write
+    from .sweep import write_table
 
     cfg = dict(QUICK if quick else FULL)
     designs = list(designs or cfg["designs"])
@@ -282,7 +283,7 @@ def run_study(out="results/spillover", designs=None, truth=None, quick=False, wo
     lam_c = best_decay(p, 60, 30, 20, "corrected").decay_rate
     say("[4/4] figures")
     records = recs + laws
-    _atomic_write(os.path.join(out, "spillover.json"),
+    atomic_write(os.path.join(out, "spillover.json"),
                   lambda fh: json.dump(_clean(records), fh, indent=1, allow_nan=False))
     write_table(_clean(law_tab), os.path.join(out, "boundary_laws"))
     write_table(_clean(dec), os.path.join(out, "decay"))
@@ -305,10 +306,7 @@ def run_study(out="results/spillover", designs=None, truth=None, quick=False, wo
         figs["eig_map_LQG.png"] = closed_loop_map(poles, title=f"LQG designed on {dm.name} (tau -> l(L)), "
                                                   f"closed on its model and on {truth_model.name}", zoom=(-4, 0.2, 0, 450))
     for name, fig in figs.items():
-        path = os.path.join(out, name)
-        tmp = path + ".tmp.png"
-        fig.savefig(tmp, dpi=110)
-        os.replace(tmp, path)
+        atomic_savefig(fig, os.path.join(out, name))
     summary = {
         "out": out, "truth": truth_model.name, "certified_decay_rate": lam_c,
         "spillover_cases": [(r["design"], r["max_real_design"], r["max_real_truth"]) for r in recs

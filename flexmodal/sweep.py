@@ -5,9 +5,9 @@ from __future__ import annotations
 
 import csv
 import json
-import os
-import tempfile
 from concurrent.futures import ProcessPoolExecutor
+
+from .files import atomic_write
 
 __all__ = ["run_sweep", "write_table"]
 
@@ -47,28 +47,6 @@ def run_sweep(func, points, workers=None, scheduler=None, chunksize=None) -> lis
         return list(ex.map(func, points, chunksize=chunksize))
 
 
-def file_mode() -> int:
-    """The mode a plain ``open()`` would give a new file (mkstemp's 0600 is too private for results)."""
-    mask = os.umask(0)
-    os.umask(mask)
-    return 0o666 & ~mask
-
-
-def _atomic_write(path, write):
-    d = os.path.dirname(os.path.abspath(path))
-    os.makedirs(d, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=d, suffix=".tmp")
-    try:
-        with os.fdopen(fd, "w", newline="") as fh:
-            write(fh)
-        os.chmod(tmp, file_mode())
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
-
-
 def write_table(records: list, path_base: str) -> tuple[str, str]:
     """Write ``records`` (a list of flat dicts) as ``path_base.csv`` and ``path_base.json``, atomically.
     Non-scalar fields go to the JSON only."""
@@ -81,6 +59,6 @@ def write_table(records: list, path_base: str) -> tuple[str, str]:
         for r in records:
             wr.writerow({k: r.get(k) for k in keys})
 
-    _atomic_write(path_base + ".csv", w_csv)
-    _atomic_write(path_base + ".json", lambda fh: json.dump(records, fh, indent=1, allow_nan=False, default=str))
+    atomic_write(path_base + ".csv", w_csv)
+    atomic_write(path_base + ".json", lambda fh: json.dump(records, fh, indent=1, allow_nan=False, default=str))
     return path_base + ".csv", path_base + ".json"
