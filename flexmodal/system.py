@@ -14,7 +14,6 @@ analysis or controller ever asks which discretization made its model.
 
 from __future__ import annotations
 
-import dataclasses
 from dataclasses import dataclass, field
 from typing import Callable, Mapping
 
@@ -364,6 +363,3 @@ def input_matrix(n: int, theta: np.ndarray, lL: np.ndarray) -> np.ndarray:
     B[:, 1] = B[:, 3] = lL
     return B
 
-
-def with_(obj, **changes):
-    return dataclasses.replace(obj, **changes)
