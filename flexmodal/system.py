@@ -37,7 +37,9 @@ __all__ = [
 #: Named inputs, in this order in every B matrix.
 INPUTS = ("tau", "F", "p1", "p2")
 
-#: Named measurements every model provides (docs/model.md §5).
+#: Named measurements of the models (docs/model.md §5). A model whose tip shear is the payload's force
+#: balance (``fem_model(..., tip_shear="flux")`` and its reductions) has no ``lxxx_L_t``: that rate
+#: involves the input's derivative, and the simulation engine folds it instead (docs/simulation.md §2).
 MEASUREMENTS = (
     "theta",  # hub angle [rad]
     "theta_t",  # hub rate [rad/s]
