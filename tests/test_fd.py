@@ -7,6 +7,7 @@ import scipy.linalg as sla
 from flexmodal import fd_model
 from flexmodal.exact import exact_eigenvalues, exact_frequencies, exact_modes
 from flexmodal.params import PAPER, Manipulator
+from convergence import observed_orders
 
 HUBS = ("free", "clamped")
 
@@ -16,12 +17,6 @@ EXPECTED_ORDER = (1.8, 2.2)
 EXPECTED_SHEAR_ORDER = (0.95, 1.05)
 
 SIZES = (25, 50, 100, 200)
-
-
-def observed_orders(errors):
-    """log2 of the ratio of successive errors (rows: refinement levels, halving dx)."""
-    e = np.asarray(errors)
-    return np.log2(e[:-1] / e[1:])
 
 
 @pytest.mark.parametrize("hub", HUBS)

@@ -8,6 +8,7 @@ from flexmodal import fem_model
 from flexmodal.exact import exact_frequencies
 from flexmodal.params import PAPER, Manipulator
 from flexmodal.system import INPUTS
+from convergence import observed_orders
 
 HUBS = ("free", "clamped")
 
@@ -20,11 +21,6 @@ EXPECTED_MIN_ORDER = 3.5
 ROUNDOFF_FLOOR = 1e-8
 
 SIZES = (4, 8, 16, 32)
-
-
-def observed_orders(errors):
-    e = np.asarray(errors)
-    return np.log2(e[:-1] / e[1:])
 
 
 @pytest.mark.parametrize("hub", HUBS)
