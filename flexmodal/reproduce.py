@@ -11,7 +11,6 @@ import sys
 import time
 from concurrent.futures import ProcessPoolExecutor
 
-import numpy as np
 
 from .files import atomic_write
 from .params import PAPER, Manipulator

@@ -14,7 +14,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..params import Manipulator, check_finite
+from ..params import Manipulator
 from .backend import NUMPY
 from .boundary import BoundaryPD
 
@@ -119,6 +119,3 @@ class BoundaryPDRBF(BoundaryPD):
         d1 = [s * lam * (phi[j] * r1) - lam * sig * xi[j] for j in range(n)]
         d2 = [s * lam * (phi[j] * u_alpha) - lam * sig * xi[n + j] for j in range(n)]
         return xp.stack(d1 + d2)
-
-    def check_theta_d(self, theta_d):
-        return check_finite("theta_d", theta_d)
