@@ -217,7 +217,7 @@ def main(argv=None) -> int:
     fd = fm.fd_model(P, 100)
     models = [fd, fm.fem_model(P, 20)]
     try:
-        from flexmodal.galerkin import galerkin
+        from flexmodal.reductions.modal import galerkin
 
         models.append(galerkin(P, 6))
     except ImportError as exc:  # pragma: no cover - while the reductions land

@@ -29,7 +29,7 @@ KDS = np.linspace(1.0, 100.0, 25)  # 40 x 25 = 1000 points
 def timed(workers, repeat):
     best, table = np.inf, None
     for _ in range(repeat):
-        spillover._MODEL_CACHE.clear()
+        spillover.clear_model_cache()
         t0 = time.perf_counter()
         table = spillover.gain_sweep(SPEC, KPS, KDS, workers=workers)
         best = min(best, time.perf_counter() - t0)

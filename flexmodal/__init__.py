@@ -5,27 +5,20 @@ The full models (:func:`fd_model`, :func:`fem_model`), the exact modes (:func:`e
 (``tau, F, p1, p2``) and measurements (``theta, theta_t, yL, yL_t, lL, lL_t, lxxx_L, lxxx_L_t,
 lxx_0``). See docs/index.md.
 
-``flexmodal.assumed_modes``, ``flexmodal.galerkin`` and ``flexmodal.balanced`` are the factory
-functions (they shadow the submodules of the same names as attributes; import from the submodules
-with ``from flexmodal.galerkin import ...``).
+The package layout follows the architecture (docs/architecture.md): ``pde/`` (exact modes, FD,
+FE), ``reductions/`` (assumed modes, Galerkin, balancing), ``engine/`` (closed loop, integrators,
+:func:`simulate`, results), ``analysis/``, ``lyapunov/``, ``spillover/``, ``reproduce/`` and
+``cli/``.
 """
 
-from .exact import ExactModes, exact_frequencies, exact_modes
-from .fd import fd_model
-from .assumed_modes import assumed_modes
-from .balanced import balanced
-from .galerkin import galerkin
-from .fem import fem_model
-from .models import build_model
-from .params import PAPER, Manipulator
-from .system import INPUTS, MEASUREMENTS, FirstOrderSystem, SecondOrderSystem
-from . import controllers, disturbances
-from .closedloop import ClosedLoop
-from .integrate import SimulationDiverged
-from .result import Result, load_result
-from .simulate import simulate
-
-__version__ = "0.1.0"
+from flexmodal import controllers, disturbances
+from flexmodal._version import __version__
+from flexmodal.engine import ClosedLoop, Result, SimulationDiverged, load_result, simulate
+from flexmodal.params import PAPER, Manipulator
+from flexmodal.pde import ExactModes, exact_frequencies, exact_modes, fd_model, fem_model
+from flexmodal.reductions import assumed_modes, balanced, galerkin
+from flexmodal.specs import build_model
+from flexmodal.system import INPUTS, MEASUREMENTS, FirstOrderSystem, SecondOrderSystem
 
 __all__ = [
     "Manipulator", "PAPER", "exact_frequencies", "exact_modes", "ExactModes", "fd_model", "fem_model",

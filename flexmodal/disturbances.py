@@ -15,7 +15,7 @@ from typing import Callable
 
 import numpy as np
 
-from .params import check_finite
+from flexmodal.params import check_finite
 
 __all__ = ["Disturbance", "Constant", "Sinusoidal", "FromCallable", "as_disturbance", "PRESETS"]
 

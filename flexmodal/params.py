@@ -6,7 +6,13 @@ import dataclasses
 import math
 from dataclasses import dataclass
 
-__all__ = ["Manipulator", "PAPER", "check_positive", "check_finite"]
+import numpy as np
+
+__all__ = ["Manipulator", "PAPER", "check_positive", "check_finite", "check_count", "check_choice", "check_hub",
+           "HUBS"]
+
+#: Hub conditions of the exact modes: a free hub (inertia Im) or a clamped one.
+HUBS = ("free", "clamped")
 
 
 def check_finite(name: str, value) -> float:
@@ -30,6 +36,29 @@ def check_positive(name: str, value, allow_zero: bool = False) -> float:
     if not allow_zero and v <= 0:
         raise ValueError(f"{name} must be > 0, got {value!r}")
     return v
+
+
+def check_count(name: str, value, minimum: int = 1) -> int:
+    """Return ``int(value)`` for an integer (Python or numpy, not bool) >= ``minimum``, else raise
+    ``ValueError`` naming the argument. Integral floats such as ``3.0`` are refused too: a count
+    is an integer."""
+    if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < minimum:
+        raise ValueError(f"{name} must be an integer >= {minimum}, got {value!r}")
+    return int(value)
+
+
+def check_choice(name: str, value, choices) -> str:
+    """Return ``value`` if it is one of ``choices`` (exact match, no truthy strings), else raise."""
+    if not isinstance(value, str) or value not in choices:
+        names = [repr(c) for c in choices]
+        allowed = " or ".join(names) if len(names) <= 2 else "one of " + ", ".join(names)
+        raise ValueError(f"{name} must be {allowed}, got {value!r}")
+    return value
+
+
+def check_hub(hub) -> str:
+    """Validate a hub condition, ``"free"`` or ``"clamped"``."""
+    return check_choice("hub", hub, HUBS)
 
 
 @dataclass(frozen=True)

@@ -3,17 +3,19 @@
 
 from __future__ import annotations
 
-import csv
-import json
-from concurrent.futures import ProcessPoolExecutor
-
-from .files import atomic_write
-
-__all__ = ["run_sweep", "write_table"]
+import multiprocessing as mp
+import os
+from concurrent.futures import ProcessPoolExecutor, as_completed
 
 
-def run_sweep(func, points, workers=None, scheduler=None, chunksize=None) -> list:
-    """Evaluate ``func(point)`` for every point, in order.
+__all__ = ["run_sweep"]
+
+
+def run_sweep(func, points, workers=None, scheduler=None, chunksize=None, on_result=None, order=None) -> list:
+    """Evaluate ``func(point)`` for every point; the results come back in the order of ``points``.
+
+    This is flexmodal's one pool: the spillover sweeps, the reproduction's runs and
+    :func:`simulate_many`-style studies all go through it.
 
     Parameters
     ----------
@@ -22,12 +24,23 @@ def run_sweep(func, points, workers=None, scheduler=None, chunksize=None) -> lis
     points : sequence
         Picklable inputs.
     workers : int or None
-        Local processes (``concurrent.futures``); ``None`` or 1 runs serially in this process.
+        Local processes (``concurrent.futures``, started with ``spawn`` and single-threaded BLAS);
+        ``None`` or 1 runs serially in this process.
     scheduler : str or None
         Address of a Dask scheduler (``tcp://host:port``) or a ``dask.distributed.Client``;
         needs the optional extra ``flexmodal[dask]``.
+    chunksize : int, optional
+        Points per task for the process pool (default: about four tasks per worker).
+    on_result : callable, optional
+        ``on_result(k, i, result)`` after each finished point (``k``-th to finish, index ``i``),
+        for progress lines.
+    order : sequence of int, optional
+        Submission order (e.g. slowest points first); the returned list keeps the order of ``points``.
     """
     points = list(points)
+    idx = list(range(len(points))) if order is None else [int(i) for i in order]
+    if sorted(idx) != list(range(len(points))):
+        raise ValueError("order must be a permutation of the point indices")
     if scheduler is not None:
         try:
             from dask.distributed import Client
@@ -35,30 +48,34 @@ def run_sweep(func, points, workers=None, scheduler=None, chunksize=None) -> lis
             raise ImportError("a Dask scheduler needs dask.distributed: pip install 'flexmodal[dask]'") from exc
         client = scheduler if isinstance(scheduler, Client) else Client(scheduler)
         try:
-            return client.gather(client.map(func, points, pure=False))
+            out = client.gather(client.map(func, points, pure=False))
         finally:
             if client is not scheduler:
                 client.close()
+        if on_result is not None:
+            for k, i in enumerate(idx, 1):
+                on_result(k, i, out[i])
+        return out
+    out = [None] * len(points)
     if workers is None or workers <= 1 or len(points) <= 1:
-        return [func(pt) for pt in points]
-    if chunksize is None:
-        chunksize = max(1, len(points) // (4 * workers))
-    with ProcessPoolExecutor(max_workers=workers) as ex:
-        return list(ex.map(func, points, chunksize=chunksize))
-
-
-def write_table(records: list, path_base: str) -> tuple[str, str]:
-    """Write ``records`` (a list of flat dicts) as ``path_base.csv`` and ``path_base.json``, atomically.
-    Non-scalar fields go to the JSON only."""
-    scalar = lambda v: isinstance(v, (int, float, str, bool)) or v is None
-    keys = [k for k in (records[0] if records else {}) if all(scalar(r.get(k)) for r in records)]
-
-    def w_csv(fh):
-        wr = csv.DictWriter(fh, fieldnames=keys, extrasaction="ignore")
-        wr.writeheader()
-        for r in records:
-            wr.writerow({k: r.get(k) for k in keys})
-
-    atomic_write(path_base + ".csv", w_csv)
-    atomic_write(path_base + ".json", lambda fh: json.dump(records, fh, indent=1, allow_nan=False, default=str))
-    return path_base + ".csv", path_base + ".json"
+        for k, i in enumerate(idx, 1):
+            out[i] = func(points[i])
+            if on_result is not None:
+                on_result(k, i, out[i])
+        return out
+    os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+    os.environ.setdefault("OMP_NUM_THREADS", "1")
+    with ProcessPoolExecutor(max_workers=workers, mp_context=mp.get_context("spawn")) as ex:
+        if on_result is None:
+            if chunksize is None:
+                chunksize = max(1, len(points) // (4 * workers))
+            res = list(ex.map(func, [points[i] for i in idx], chunksize=chunksize))
+            for i, r in zip(idx, res):
+                out[i] = r
+            return out
+        futs = {ex.submit(func, points[i]): i for i in idx}
+        for k, fu in enumerate(as_completed(futs), 1):
+            i = futs[fu]
+            out[i] = fu.result()
+            on_result(k, i, out[i])
+    return out

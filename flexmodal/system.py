@@ -22,8 +22,8 @@ import scipy.linalg as sla
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
-from .exact import check_hub
-from .params import Manipulator
+from flexmodal.params import Manipulator, check_count, check_hub
+import control
 
 __all__ = [
     "INPUTS",
@@ -31,7 +31,6 @@ __all__ = [
     "Output",
     "SecondOrderSystem",
     "FirstOrderSystem",
-    "check_count",
 ]
 
 #: Named inputs, in this order in every B matrix.
@@ -51,13 +50,6 @@ MEASUREMENTS = (
     "lxxx_L_t",  # its rate [1/(m^2 s)]
     "lxx_0",  # hub curvature y_xx(0) [1/m]: EI * lxx_0 is the moment of the beam on the hub
 )
-
-
-def check_count(name: str, value, minimum: int) -> int:
-    """Validate an integer size argument (number of modes, segments, elements)."""
-    if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < minimum:
-        raise ValueError(f"{name} must be an integer >= {minimum}, got {value!r}")
-    return int(value)
 
 
 @dataclass(frozen=True)
@@ -93,7 +85,6 @@ class _Signals:
         inputs, outputs : sequence of str, optional
             Subsets of :data:`INPUTS` and of the model's measurements (default: all).
         """
-        import control
 
         fo = self.first_order()
         inputs = list(INPUTS if inputs is None else inputs)

@@ -21,9 +21,9 @@ import numpy as np
 from flexmodal import PAPER, exact_frequencies, fd_model, fem_model
 from flexmodal.analysis import (bode_compare, convergence_plot, convergence_study, eigen_plot, exact_tip_zeros,
                                 frequency_table, poles_zeros)
-from flexmodal.assumed_modes import assumed_modes
-from flexmodal.balanced import BalancedTruncation
-from flexmodal.galerkin import galerkin
+from flexmodal.reductions.assumed import assumed_modes
+from flexmodal.reductions.balancing import BalancedTruncation
+from flexmodal.reductions.modal import galerkin
 
 
 def _sizes(quick: bool) -> dict:

@@ -1,7 +1,7 @@
 """The paper reproduction (docs/reproduction.md): Figures 3-7 and Table 2 of Pei et al. (2021) on
 the full model and on reduced models.
 
-A thin wrapper over :func:`flexmodal.reproduce.run`; the command line equivalent is
+A thin wrapper over :func:`flexmodal.reproduce.runs`; the command line equivalent is
 ``flexmodal reproduce [--out DIR] [--grid paper|coarse] [--disturbance ...] [--t-final 20]
 [--quick] [--workers 2]``. Writes ``table2.md/json``, ``report.md``, ``fig3..7_<law>.png`` and
 ``runs/*.npz`` into ``out`` and returns, per controller, the full model's metrics (response time,

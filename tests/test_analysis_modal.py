@@ -16,10 +16,10 @@ from matplotlib.figure import Figure
 from flexmodal import PAPER, exact_frequencies, fem_model
 from flexmodal.analysis import (bode_compare, convergence_plot, convergence_study, eigen_plot, exact_tip_zeros,
                                 frequency_response, frequency_table, poles_zeros)
-from flexmodal.analysis import eig_cli
-from flexmodal.assumed_modes import assumed_modes
-from flexmodal.balanced import balanced
-from flexmodal.galerkin import galerkin
+from flexmodal.cli import eig as eig_cli
+from flexmodal.reductions.assumed import assumed_modes
+from flexmodal.reductions.balancing import balanced
+from flexmodal.reductions.modal import galerkin
 
 P = PAPER
 ROOT = Path(__file__).resolve().parents[1]

@@ -10,8 +10,9 @@ import numpy as np
 import pytest
 
 from flexmodal import PAPER, exact_frequencies, exact_modes, fem_model
-from flexmodal.assumed_modes import BASES, assumed_modes, gauss_legendre, shape_basis
-from flexmodal.models import build_model
+from flexmodal.reductions.assumed import assumed_modes
+from flexmodal.reductions.ritz import BASES, gauss_legendre, shape_basis
+from flexmodal.specs import build_model
 from flexmodal.system import INPUTS, MEASUREMENTS
 
 P = PAPER

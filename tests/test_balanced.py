@@ -11,8 +11,8 @@ import pytest
 
 from flexmodal import PAPER, FirstOrderSystem, exact_frequencies, fd_model, fem_model
 from flexmodal.analysis import frequency_response
-from flexmodal.balanced import BalancedTruncation, balanced
-from flexmodal.models import build_model
+from flexmodal.reductions.balancing import BalancedTruncation, balanced
+from flexmodal.specs import build_model
 
 P = PAPER
 

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from flexmodal.cli import main
-from flexmodal.exact import exact_frequencies
+from flexmodal.pde.exact import exact_frequencies
 from flexmodal.params import PAPER
 
 

@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 
 import flexmodal as fm
-from flexmodal.closedloop import ClosedLoop
+from flexmodal.engine.closed_loop import ClosedLoop
 from flexmodal.controllers import (RBF_CENTRES, AdaptiveBoundary, BoundaryPD, BoundaryPDRBF, Controller, JointPD,
                                    RBFNN, rbf_features)
 from flexmodal.controllers.backend import CASADI, NUMPY

@@ -13,7 +13,7 @@ from scipy.integrate import quad
 from scipy.optimize import brentq
 
 from flexmodal import fem_model
-from flexmodal.exact import exact_eigenvalues, exact_frequencies, exact_modes
+from flexmodal.pde.exact import exact_eigenvalues, exact_frequencies, exact_modes
 from flexmodal.params import PAPER, Manipulator
 
 HUBS = ("free", "clamped")

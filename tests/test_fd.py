@@ -5,7 +5,7 @@ import pytest
 import scipy.linalg as sla
 
 from flexmodal import fd_model
-from flexmodal.exact import exact_eigenvalues, exact_frequencies, exact_modes
+from flexmodal.pde.exact import exact_eigenvalues, exact_frequencies, exact_modes
 from flexmodal.params import PAPER, Manipulator
 from convergence import observed_orders
 

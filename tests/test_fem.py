@@ -5,7 +5,7 @@ import pytest
 import scipy.linalg as sla
 
 from flexmodal import fem_model
-from flexmodal.exact import exact_frequencies
+from flexmodal.pde.exact import exact_frequencies
 from flexmodal.params import PAPER, Manipulator
 from flexmodal.system import INPUTS
 from convergence import observed_orders

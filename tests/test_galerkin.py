@@ -10,9 +10,9 @@ import numpy as np
 import pytest
 
 from flexmodal import PAPER, exact_frequencies, exact_modes, fd_model, fem_model
-from flexmodal.assumed_modes import default_quadrature, ritz_matrices
-from flexmodal.galerkin import galerkin, lowest_modes
-from flexmodal.models import build_model
+from flexmodal.reductions.ritz import default_quadrature, ritz_matrices
+from flexmodal.reductions.modal import galerkin, lowest_modes
+from flexmodal.specs import build_model
 from flexmodal.system import INPUTS, MEASUREMENTS
 
 P = PAPER

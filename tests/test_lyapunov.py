@@ -18,8 +18,11 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from flexmodal import PAPER, Manipulator
+from flexmodal.cli import build_parser
+from flexmodal.cli.lyapunov import add_arguments as add_cli_arguments
+from flexmodal.cli.lyapunov import run as run_cli
 from flexmodal.lyapunov import (
-    CHECKS, ConditionReport, add_cli_arguments, best_decay, conditions, feasible_alpha, region_plot, run_cli,
+    CHECKS, ConditionReport, best_decay, conditions, feasible_alpha, region_plot,
 )
 
 GAINS = dict(kp=60.0, kd=30.0, k=20.0)
@@ -394,11 +397,9 @@ def test_cli_json(capsys):
     assert d["paper"]["failing_names"] == ["eps1"]
 
 
-def test_cli_keeps_options_of_the_host_parser():
-    parser = argparse.ArgumentParser()
-    parser.add_argument("--EI", type=float, default=3.0)
-    add_cli_arguments(parser)
-    assert parser.parse_args(["--kp", "10"]).kp == 10.0
+def test_cli_parses_gains_and_plant_parameters():
+    args = build_parser().parse_args(["lyapunov", "--kp", "10", "--EI", "2"])
+    assert args.kp == 10.0 and args.EI == 2.0
 
 
 # ------------------------------------------------------------------------------------------------

@@ -16,7 +16,7 @@ import pytest
 
 import flexmodal
 from flexmodal import PAPER
-from flexmodal.closedloop import ClosedLoop
+from flexmodal.engine.closed_loop import ClosedLoop
 from flexmodal.controllers import BoundaryPD, BoundaryPDRBF, JointPD
 from flexmodal.lyapunov import (
     DecayCheck, Functional, conditions, energy_balance, functional, p_term_drift, verify_decay,

@@ -18,8 +18,8 @@ import flexmodal as fm
 from flexmodal import ClosedLoop, Result, SimulationDiverged, load_result, simulate
 from flexmodal.controllers import AdaptiveBoundary, BoundaryPD, BoundaryPDRBF, Controller, JointPD, RBFNN
 from flexmodal.disturbances import PRESETS, Constant, FromCallable, Sinusoidal, as_disturbance
-from flexmodal.integrate import explicit_step_limit
-from flexmodal.result import SETTLING_BAND
+from flexmodal.engine.integrate import explicit_step_limit
+from flexmodal.engine.result import SETTLING_BAND
 from flexmodal.system import FirstOrderSystem
 
 P = fm.PAPER
@@ -28,15 +28,15 @@ DT = 5e-4  # the paper's step
 
 
 def _assumed_modes():
-    return pytest.importorskip("flexmodal.assumed_modes").assumed_modes
+    return fm.assumed_modes
 
 
 def _galerkin():
-    return pytest.importorskip("flexmodal.galerkin").galerkin
+    return fm.galerkin
 
 
 def _balanced():
-    return pytest.importorskip("flexmodal.balanced").balanced
+    return fm.balanced
 
 
 def max_real_part(model, ctrl, theta_d=TH_D):

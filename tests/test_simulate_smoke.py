@@ -4,7 +4,7 @@ import numpy as np
 
 import flexmodal as fm
 from flexmodal.controllers import BoundaryPD
-from flexmodal.simulate import simulate
+from flexmodal.engine.run import simulate
 
 
 def test_boundary_pd_reaches_set_point_on_fd_and_fem():

@@ -7,17 +7,19 @@ import pytest
 
 import flexmodal as fm
 from flexmodal import spillover as sp
-from flexmodal.analysis.closed_loop import closed_loop_matrix, closed_loop_poles, max_real
-from flexmodal.closedloop import ClosedLoop
+from flexmodal.spillover import analysis as sp_study
+from flexmodal.analysis.linearize import closed_loop_matrix, closed_loop_poles, max_real
+from flexmodal.engine.closed_loop import ClosedLoop
 from flexmodal.controllers import BoundaryPD, BoundaryPDRBF, JointPD
 from flexmodal.controllers.observer import design_lqg
-from flexmodal.sweep import run_sweep, write_table
+from flexmodal.sweep import run_sweep
+from flexmodal.io import write_table
 
 P = fm.PAPER
 
 
 def test_lqg_on_two_modes_is_stable_on_its_model_and_unstable_on_the_truth():
-    from flexmodal.assumed_modes import assumed_modes
+    from flexmodal.reductions.assumed import assumed_modes
 
     rec = sp.study(assumed_modes(P, 2), fm.fem_model(P, 20), sensor_noise=1e-4).records[0]
     assert rec["stable_on_design"] and rec["max_real_design"] < -0.1
@@ -87,8 +89,8 @@ def test_dask_sweep_matches_serial():
     distributed = pytest.importorskip("distributed")
     with distributed.LocalCluster(n_workers=1, threads_per_worker=1, processes=False, dashboard_address=None) as cluster:
         with distributed.Client(cluster) as client:
-            got = run_sweep(sp._gain_point, [("fem:4", 60.0, 30.0, 20.0, P.to_dict())], scheduler=client)
-    assert got == [sp._gain_point(("fem:4", 60.0, 30.0, 20.0, P.to_dict()))]
+            got = run_sweep(sp_study._gain_point, [("fem:4", 60.0, 30.0, 20.0, P.to_dict())], scheduler=client)
+    assert got == [sp_study._gain_point(("fem:4", 60.0, 30.0, 20.0, P.to_dict()))]
 
 
 def test_tables_are_written_whole(tmp_path):

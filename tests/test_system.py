@@ -6,7 +6,7 @@ import pytest
 import scipy.linalg as sla
 
 from flexmodal import fd_model, fem_model
-from flexmodal.exact import exact_frequencies
+from flexmodal.pde.exact import exact_frequencies
 from flexmodal.params import PAPER
 from flexmodal.system import INPUTS, MEASUREMENTS
 

@@ -4,8 +4,8 @@ closed-loop eigenvalues.
 See docs/reductions.md §4.
 """
 
-from .closed_loop import closed_loop_matrix, closed_loop_poles, max_real, slowest_decay
-from .modal import (ConvergenceStudy, FrequencyTable, bode_compare, convergence_plot, convergence_study,
+from flexmodal.analysis.linearize import closed_loop_matrix, closed_loop_poles, max_real, slowest_decay
+from flexmodal.analysis.modal import (ConvergenceStudy, FrequencyTable, bode_compare, convergence_plot, convergence_study,
                     eigen_plot, exact_tip_zeros, frequency_response, frequency_table, model_size, poles_zeros, transmission_zeros)
 
 __all__ = ["closed_loop_poles", "closed_loop_matrix", "max_real", "slowest_decay", "frequency_table", "FrequencyTable", "poles_zeros", "transmission_zeros", "frequency_response",

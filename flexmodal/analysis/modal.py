@@ -25,13 +25,16 @@ from dataclasses import dataclass, field
 from typing import Mapping, Sequence
 
 import numpy as np
-import scipy.linalg as sla
 from scipy.optimize import brentq
 
-from ..exact import exact_frequencies
-from ..models import build_model
-from ..params import Manipulator
-from ..system import INPUTS, SecondOrderSystem, check_count
+from flexmodal.pde.exact import exact_frequencies
+from flexmodal.specs import build_model
+from flexmodal.params import Manipulator, check_count
+from flexmodal.lti import frequency_response, sort_complex, transmission_zeros
+from flexmodal.system import INPUTS, SecondOrderSystem
+import control
+from matplotlib.figure import Figure
+from matplotlib.ticker import MultipleLocator
 
 __all__ = ["frequency_table", "FrequencyTable", "poles_zeros", "transmission_zeros", "frequency_response",
            "bode_compare", "eigen_plot", "convergence_study", "ConvergenceStudy", "convergence_plot",
@@ -159,32 +162,6 @@ def frequency_table(models, n: int = 6, p: Manipulator | None = None) -> Frequen
 
 
 # --- poles and zeros -----------------------------------------------------------------------------------
-def _sort_complex(z: np.ndarray) -> np.ndarray:
-    z = np.asarray(z, dtype=complex)
-    return z[np.lexsort((z.imag, z.real, np.abs(z)))]
-
-
-def transmission_zeros(A, B, C, D) -> np.ndarray:
-    r"""Finite generalized eigenvalues of the Rosenbrock pencil (eq. (R11)), square systems.
-
-    The state coordinates are first equilibrated with a diagonal similarity (LAPACK ``gebal``, as
-    in :func:`frequency_response`), which does not change the zeros but makes QZ far more
-    accurate for the badly scaled FE/FD realizations (on ``fem:80``, ``tau -> lL``, the first zero
-    pair comes out as -41.30/+42.27 without it and ±42.28 with it). An eigenvalue
-    :math:`\alpha/\beta` counts as infinite when :math:`|\beta| \le 100\,\epsilon|\alpha|`.
-    """
-    A, B, C, D = (np.atleast_2d(np.asarray(a, dtype=float)) for a in (A, B, C, D))
-    if B.shape[1] != C.shape[0]:
-        raise ValueError(f"transmission zeros need as many inputs as outputs, got {B.shape[1]} and {C.shape[0]}")
-    A, B, C = _balance(A, B, C)
-    n, m = A.shape[0], B.shape[1]
-    P = np.block([[A, B], [C, D]])
-    E = sla.block_diag(np.eye(n), np.zeros((m, m)))
-    alpha, beta = sla.eig(P, E, right=False, homogeneous_eigvals=True)
-    finite = np.abs(beta) > 100 * np.finfo(float).eps * np.abs(alpha)
-    return _sort_complex(alpha[finite] / beta[finite])
-
-
 def _tip_zero_char(lam: float) -> float:
     """Real characteristic function of the tau -> l(L) zeros (see :func:`exact_tip_zeros`)."""
     b = lam * np.exp(1j * np.pi / 4)
@@ -242,76 +219,18 @@ def poles_zeros(model, input: str = "tau", output: str = "theta", method: str = 
         Complex, sorted by modulus [rad/s]. Poles via ``control.poles`` of the model's
         ``statespace``.
     """
-    import control
 
     if input not in INPUTS:
         raise ValueError(f"unknown input {input!r}; inputs are {INPUTS}")
     sys = model.statespace(inputs=[input], outputs=[output])
-    poles = _sort_complex(control.poles(sys))
+    poles = sort_complex(control.poles(sys))
     if method == "pencil":
         zeros = transmission_zeros(sys.A, sys.B, sys.C, sys.D)
     elif method == "control":
-        zeros = _sort_complex(control.zeros(sys))
+        zeros = sort_complex(control.zeros(sys))
     else:
         raise ValueError(f"unknown zeros method {method!r}; use 'pencil' or 'control'")
     return poles, zeros
-
-
-# --- frequency response ---------------------------------------------------------------------------------
-def _matrices(system, inputs, outputs):
-    if isinstance(system, tuple):
-        A, B, C, D = (np.atleast_2d(np.asarray(a, dtype=float)) for a in system)
-        return A, B, C, D
-    fo = system.first_order()
-    iu = [INPUTS.index(nm) for nm in (inputs or INPUTS)]
-    iy = [fo.index(nm) for nm in (outputs or fo.output_names)]
-    return fo.A, fo.B[:, iu], fo.C[iy], fo.D[np.ix_(iy, iu)]
-
-
-def _balance(A, B, C):
-    """Diagonal similarity that equilibrates A's rows and columns (LAPACK gebal, scaling only)."""
-    _, (scale, _) = sla.matrix_balance(A, permute=False, separate=True)
-    return A * scale[None, :] / scale[:, None], B / scale[:, None], C * scale[None, :]
-
-
-def frequency_response(system, omega, inputs=None, outputs=None, sigma: float = 0.0) -> np.ndarray:
-    r"""Frequency response :math:`H(s) = C(sI - A)^{-1}B + D` at :math:`s = \sigma + j\omega`.
-
-    Uses the complex Schur form :math:`A = ZTZ^H` once, then a back substitution with the
-    triangular :math:`sI - T`, vectorized over the frequencies (robust for the defective
-    rigid-mode eigenvalue and for hundreds of states; no eigenvector matrix is inverted).
-
-    Parameters
-    ----------
-    system : model or tuple (A, B, C, D)
-    omega : array_like
-        Frequencies [rad/s].
-    inputs, outputs : sequence of str, optional
-        Channels of a model (default: all).
-    sigma : float
-        Real part of s (default 0: the imaginary axis). A small sigma > 0 evaluates an undamped
-        model as the limit of light damping, which fixes the direction of its phase jumps.
-
-    Returns
-    -------
-    numpy.ndarray
-        Complex, shape (n_outputs, n_inputs, len(omega)).
-    """
-    A, B, C, D = _matrices(system, inputs, outputs)
-    omega = np.atleast_1d(np.asarray(omega, dtype=float))
-    A, B, C = _balance(A, B, C)
-    T, Z = sla.schur(A.astype(complex), output="complex")
-    s = sigma + 1j * omega  # (n_w,)
-    n, m = B.shape
-    # back substitution of (s I - T) Y = Z^H B for all frequencies at once: n vectorized steps
-    # (few large BLAS calls instead of one small solve per frequency)
-    rhs = Z.conj().T @ B  # (n, m)
-    Y = np.empty((n, omega.size, m), dtype=complex)
-    for i in range(n - 1, -1, -1):
-        acc = rhs[i][None, :] + np.tensordot(T[i, i + 1:], Y[i + 1:], axes=(0, 0))
-        Y[i] = acc / (s - T[i, i])[:, None]
-    H = np.tensordot(C @ Z, Y, axes=(1, 0))  # (p, n_w, m)
-    return np.transpose(H, (0, 2, 1)) + D[:, :, None]
 
 
 def _phase_deg(h: np.ndarray) -> np.ndarray:
@@ -345,8 +264,6 @@ def bode_compare(models, input: str = "tau", output: str = "theta", omega=None, 
     -------
     matplotlib.figure.Figure
     """
-    from matplotlib.figure import Figure
-    from matplotlib.ticker import MultipleLocator
 
     named = _named(models, p)
     pm = next(iter(named.values())).p
@@ -400,7 +317,6 @@ def eigen_plot(models, n_error: int = 10, p: Manipulator | None = None, max_freq
     -------
     matplotlib.figure.Figure
     """
-    from matplotlib.figure import Figure
 
     named = _named(models, p)
     pm = next(iter(named.values())).p
@@ -493,7 +409,7 @@ def convergence_study(p: Manipulator, families: Mapping[str, Sequence], n: int =
     p : Manipulator
     families : mapping label -> sizes or models
         E.g. ``{"amm:{n}/clamped-free": [1, 2, 4, 8], "fem:{n}": [1, 2, 4]}``: integer sizes are
-        formatted into the label and built with :func:`flexmodal.models.build_model`; the entries
+        formatted into the label and built with :func:`flexmodal.specs.build_model`; the entries
         may also be models built by the caller (for reductions a spec string cannot name).
     n : int
         Number of frequencies.
@@ -510,7 +426,6 @@ def convergence_study(p: Manipulator, families: Mapping[str, Sequence], n: int =
 
 def convergence_plot(study: ConvergenceStudy):
     """One panel per frequency: relative error against model size (elastic dofs), log-log."""
-    from matplotlib.figure import Figure
 
     n = study.exact.size
     fig = Figure(figsize=(4.2 * n, 4.6), layout="constrained")

@@ -7,10 +7,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..params import Manipulator
-from .backend import NUMPY
-from .base import positive
-from .boundary import JointPD
+from flexmodal.params import Manipulator
+from flexmodal.controllers.backend import NUMPY
+from flexmodal.controllers.base import positive
+from flexmodal.controllers.boundary import JointPD
 
 __all__ = ["AdaptiveBoundary"]
 

@@ -4,6 +4,7 @@ simulation, possibly batched over time as columns) or with casadi symbols (linea
 from __future__ import annotations
 
 import numpy as np
+import casadi as ca
 
 __all__ = ["NUMPY", "CASADI", "Backend"]
 
@@ -74,7 +75,6 @@ class _Casadi(Backend):
     name = "casadi"
 
     def __getattr__(self, item):  # lazy import: casadi only when used
-        import casadi as ca
 
         table = {
             "exp": ca.exp,
@@ -95,7 +95,6 @@ class _Casadi(Backend):
 
 
 def _casadi_rbf(x_list, centres, width):
-    import casadi as ca
 
     out = []
     for j in range(centres.shape[1]):

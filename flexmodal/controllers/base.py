@@ -21,8 +21,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..params import Manipulator, check_positive
-from .backend import NUMPY
+from flexmodal.params import Manipulator, check_positive
+from flexmodal.controllers.backend import NUMPY
 
 __all__ = ["Controller", "references"]
 

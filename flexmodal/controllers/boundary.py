@@ -4,8 +4,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from ..params import Manipulator
-from .base import Controller, positive
+from flexmodal.params import Manipulator
+from flexmodal.controllers.base import Controller, positive
 
 __all__ = ["BoundaryPD", "JointPD"]
 

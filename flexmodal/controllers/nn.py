@@ -5,10 +5,10 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from ..params import Manipulator
-from .backend import NUMPY
-from .base import Controller, positive
-from .rbf import RBF_CENTRES, rbf_features
+from flexmodal.params import Manipulator
+from flexmodal.controllers.backend import NUMPY
+from flexmodal.controllers.base import Controller, positive
+from flexmodal.controllers.rbf import RBF_CENTRES, rbf_features
 
 __all__ = ["RBFNN"]
 

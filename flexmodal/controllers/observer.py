@@ -18,9 +18,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..params import Manipulator
-from .backend import NUMPY
-from .base import Controller
+from flexmodal.params import Manipulator
+from flexmodal.controllers.backend import NUMPY
+from flexmodal.controllers.base import Controller
+import control
 
 __all__ = ["ObserverLQR", "design_lqg"]
 
@@ -85,7 +86,6 @@ def design_lqg(design_model, inputs=("tau",), outputs=("lL",), q_theta=100.0, q_
     :math:`z = (\theta, \dot l(L))`, :math:`R = r I`. Kalman: process noise on the inputs with
     intensity ``process_noise``, sensor noise ``sensor_noise`` on each measurement.
     """
-    import control
 
     fo = design_model.first_order()
     iu = [("tau", "F", "p1", "p2").index(nm) for nm in inputs]

@@ -14,9 +14,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..params import Manipulator
-from .backend import NUMPY
-from .boundary import BoundaryPD
+from flexmodal.params import Manipulator
+from flexmodal.controllers.backend import NUMPY
+from flexmodal.controllers.boundary import BoundaryPD
+from flexmodal.controllers.base import positive
 
 __all__ = ["RBF_CENTRES", "rbf_features", "BoundaryPDRBF"]
 
@@ -77,7 +78,6 @@ class BoundaryPDRBF(BoundaryPD):
 
     def __post_init__(self):
         super().__post_init__()
-        from .base import positive
 
         object.__setattr__(self, "learning_rate", positive("learning_rate", self.learning_rate))
         object.__setattr__(self, "sigma", positive("sigma", self.sigma, allow_zero=True))

@@ -7,11 +7,16 @@ import platform
 
 import numpy as np
 
-from .closedloop import ClosedLoop
-from .disturbances import as_disturbance
-from .integrate import integrate
-from .params import check_finite, check_positive
-from .result import Result
+from flexmodal.engine.closed_loop import ClosedLoop
+from flexmodal.disturbances import as_disturbance
+from flexmodal.engine.integrate import integrate
+from flexmodal.params import check_finite, check_positive
+from flexmodal.engine.result import Result
+import casadi
+import control
+import scipy
+
+from flexmodal._version import __version__
 
 __all__ = ["simulate"]
 
@@ -19,12 +24,6 @@ _MAX_FRAMES = 801
 
 
 def _versions():
-    import casadi
-    import control
-    import scipy
-
-    from . import __version__
-
     return {"flexmodal": __version__, "numpy": np.__version__, "scipy": scipy.__version__,
             "control": control.__version__, "casadi": casadi.__version__, "python": platform.python_version()}
 
@@ -47,7 +46,7 @@ def simulate(model, controller, t_final, dt=5e-4, theta_d=0.5, disturbance=None,
     disturbance : None, str, (p1, p2), callable or Disturbance
         Boundary disturbances (flexmodal.disturbances).
     method : {"auto", "exact", "trbdf2", "trapezoidal", "explicit"}
-        Integrator (flexmodal.integrate): "auto" is "exact" (matrix exponential) for linear laws
+        Integrator (flexmodal.engine.integrate): "auto" is "exact" (matrix exponential) for linear laws
         and "trbdf2" (L-stable, second order) for nonlinear ones. ``"explicit"`` (leapfrog)
         raises ``ValueError`` above its stability limit.
     progress : bool

@@ -24,27 +24,10 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.optimize import brentq
 
-from .params import Manipulator
+from flexmodal.params import Manipulator, check_count, check_hub
 
-__all__ = ["exact_frequencies", "exact_eigenvalues", "exact_modes", "ExactModes", "check_hub"]
+__all__ = ["exact_frequencies", "exact_eigenvalues", "exact_modes", "ExactModes"]
 
-_HUBS = ("free", "clamped")
-
-
-def check_hub(hub: str) -> str:
-    if hub not in _HUBS:
-        raise ValueError(f"hub must be 'free' or 'clamped', got {hub!r}")
-    return hub
-
-
-def _check_n(n) -> int:
-    try:
-        ok = not isinstance(n, (bool, str)) and int(n) == n and int(n) >= 1
-    except (TypeError, ValueError, OverflowError):  # None, nan, inf, arrays, objects
-        ok = False
-    if not ok:
-        raise ValueError(f"n must be an integer >= 1, got {n!r}")
-    return int(n)
 
 
 def _char(lam, mu, iota, hub):
@@ -65,7 +48,7 @@ def exact_eigenvalues(p: Manipulator, n: int, hub: str = "free") -> np.ndarray:
     Every root is returned once, in increasing order. The bracketing grid has spacing pi/64; the
     roots of these equations are separated by at least about pi/2 for mu, iota in [0, 100].
     """
-    n = _check_n(n)
+    n = check_count("n", n, 1)
     hub = check_hub(hub)
     mu, iota = p.mass_ratio, p.inertia_ratio
     roots: list[float] = []
@@ -228,7 +211,7 @@ def exact_modes(p: Manipulator, n: int, hub: str = "free") -> ExactModes:
     -------
     ExactModes
     """
-    n = _check_n(n)
+    n = check_count("n", n, 1)
     hub = check_hub(hub)
     lam = exact_eigenvalues(p, n, hub)
     betas = lam / p.L

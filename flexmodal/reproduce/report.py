@@ -6,19 +6,19 @@ import os
 
 import numpy as np
 
-from .files import atomic_write
-from .params import Manipulator
+from flexmodal.io import atomic_write
+from flexmodal.params import Manipulator
+from flexmodal.engine.closed_loop import ClosedLoop
+from flexmodal.controllers import BoundaryPD
+from flexmodal.pde.fd import fd_model
+from flexmodal.engine.integrate import explicit_step_limit
+from flexmodal.lyapunov import best_decay, conditions
 
 __all__ = ["write_report", "paper_findings"]
 
 
 def paper_findings(p: Manipulator) -> dict:
     """Numbers behind the report's "errors in the paper" section, computed here."""
-    from .closedloop import ClosedLoop
-    from .controllers import BoundaryPD
-    from .fd import fd_model
-    from .integrate import explicit_step_limit
-    from .lyapunov import best_decay, conditions
 
     cl = ClosedLoop(fd_model(p, 100), BoundaryPD(60, 30, 20))
     lim = explicit_step_limit(cl)

@@ -2,7 +2,12 @@
 
 from __future__ import annotations
 
-from .params import Manipulator
+from flexmodal.params import Manipulator
+from flexmodal.pde.fd import fd_model
+from flexmodal.pde.fem import fem_model
+from flexmodal.reductions.assumed import assumed_modes
+from flexmodal.reductions.modal import galerkin
+from flexmodal.reductions.balancing import balanced
 
 __all__ = ["build_model", "parse_spec"]
 
@@ -27,19 +32,13 @@ def build_model(spec: str, p: Manipulator):
     kind, n, opts = parse_spec(spec)
     opt = opts.get("option")
     if kind == "fd":
-        from .fd import fd_model
         return fd_model(p, n)
     if kind == "fem":
-        from .fem import fem_model
         return fem_model(p, n, tip_shear=opt or "flux")
     if kind == "amm":
-        from .assumed_modes import assumed_modes
         return assumed_modes(p, n, basis=opt or "clamped-free")
     if kind == "galerkin":
-        from .galerkin import galerkin
         return galerkin(p, n, basis=opt or "exact")
     if kind == "balanced":
-        from .balanced import balanced
-        from .fem import fem_model
         return balanced(fem_model(p, 40), n)
     raise ValueError(f"unknown model kind {kind!r} in {spec!r}; use fd, fem, amm, galerkin or balanced")

@@ -49,23 +49,30 @@ unbounded p-term of the printed H (spec E4).
 
 from __future__ import annotations
 
-import argparse
 import dataclasses
 import json
 import math
-import sys
 from dataclasses import dataclass
 from functools import reduce
 from typing import Callable, Mapping
 
 import numpy as np
 
-from .params import PAPER, Manipulator, check_positive
+from flexmodal.io import from_jsonable_float, to_jsonable
+from flexmodal.params import Manipulator, check_count, check_positive
+from scipy.optimize import brentq
+import casadi as ca
+from flexmodal.engine.result import Result
+from scipy.integrate import cumulative_simpson, cumulative_trapezoid
+from matplotlib.figure import Figure
+from matplotlib.lines import Line2D
+from matplotlib.patches import Patch
+from matplotlib.ticker import MaxNLocator
 
 __all__ = [
     "VARIANTS", "CHECKS", "FREE", "ALPHA1_MARGIN", "ConditionReport", "FeasibleAlpha", "DecayOptimum",
     "conditions", "feasible_alpha", "best_decay", "default_bounds", "region_plot",
-    "compare_table", "add_cli_arguments", "run_cli",
+    "compare_table",
     "DECAY_FLOOR", "Functional", "functional", "EnergyBalance", "energy_balance", "DecayCheck", "verify_decay",
     "PTermDrift", "p_term_drift",
 ]
@@ -345,20 +352,6 @@ def _describe(var: _Variant, name: str, terms, ev, x) -> str:
 # --------------------------------------------------------------------------------------------
 # report
 # --------------------------------------------------------------------------------------------
-def _jsonable(v):
-    """Plain JSON types; non-finite floats become the strings 'inf', '-inf', 'nan'."""
-    if isinstance(v, dict):
-        return {k: _jsonable(w) for k, w in v.items()}
-    if isinstance(v, (list, tuple)):
-        return [_jsonable(w) for w in v]
-    if isinstance(v, (bool, np.bool_)):
-        return bool(v)
-    if isinstance(v, (int, float, np.integer, np.floating)):
-        v = float(v)
-        return v if math.isfinite(v) else ("nan" if math.isnan(v) else ("inf" if v > 0 else "-inf"))
-    return v
-
-
 _REPORT_FLOATS = ("alpha", "alpha_max", "alpha1", "alpha2", "alpha3", "eta0", "eta1", "eta2", "eps1",
                   "eps2", "eps3", "eps4", "eps5", "lambda0", "decay_rate", "kp", "kd", "k")
 
@@ -422,8 +415,8 @@ class ConditionReport:
         return {k: float(v) for k, v in _rates(vars(self), self.params, self.kp).items()}
 
     def to_dict(self) -> dict:
-        """JSON-ready dict (plain floats, bools, strings; non-finite floats as strings)."""
-        return _jsonable(dataclasses.asdict(self))
+        """JSON-ready dict (plain floats, bools, strings; non-finite numbers as in :func:`flexmodal.io.to_jsonable`)."""
+        return to_jsonable(dataclasses.asdict(self))
 
     def to_json(self, **kw) -> str:
         return json.dumps(self.to_dict(), **kw)
@@ -431,9 +424,11 @@ class ConditionReport:
     @classmethod
     def from_dict(cls, d: Mapping) -> "ConditionReport":
         d = dict(d)
-        for name in _REPORT_FLOATS + ("delta1", "delta2"):
+        for name in _REPORT_FLOATS:
+            d[name] = from_jsonable_float(d.get(name))
+        for name in ("delta1", "delta2"):
             if d.get(name) is not None:
-                d[name] = float(d[name])
+                d[name] = from_jsonable_float(d[name])
         d["failing"], d["failing_names"] = tuple(d["failing"]), tuple(d["failing_names"])
         d["params"] = Manipulator(**d["params"])
         return cls(**d)
@@ -553,7 +548,6 @@ def _positive_set(margin: Callable, hi: float) -> tuple:
     The polynomial is recovered exactly from three values, its roots polished with brentq on
     ``margin`` itself, and the sign of each piece decided by evaluating ``margin`` at its midpoint.
     """
-    from scipy.optimize import brentq
 
     f0, f1, f2 = (float(margin(a)) for a in (0.0, hi, 2 * hi))
     c2 = (f2 - 2 * f1 + f0) / (2 * hi**2)
@@ -615,7 +609,7 @@ class FeasibleAlpha:
         return any(lo < alpha < hi for lo, hi in self.intervals)
 
     def to_dict(self) -> dict:
-        return _jsonable(dataclasses.asdict(self))
+        return to_jsonable(dataclasses.asdict(self))
 
     def __str__(self) -> str:
         if not self.feasible:
@@ -711,7 +705,6 @@ def _box(p: Manipulator, free, bounds) -> dict:
 
 def _decay_program(var: _Variant, p: Manipulator, x: Mapping, free, box, margin):
     """Epigraph NLP: max t/(1+s) s.t. t <= 2 eps_i / w_i, s >= every alpha1 entry, s <= 1 - margin."""
-    import casadi as ca
 
     syms = {n: ca.SX.sym(n) for n in free}
     v = {**x, **syms}
@@ -812,7 +805,7 @@ class DecayOptimum:
     report: ConditionReport
 
     def to_dict(self) -> dict:
-        return _jsonable(dataclasses.asdict(self))
+        return to_jsonable(dataclasses.asdict(self))
 
     def to_json(self, **kw) -> str:
         return json.dumps(self.to_dict(), **kw)
@@ -909,7 +902,6 @@ DEFAULT_QUAD_CELLS = 200
 
 
 def _check_result(result):
-    from .result import Result
 
     if not isinstance(result, Result):
         raise TypeError(f"result must be a flexmodal.Result (from flexmodal.simulate), got {type(result).__name__}")
@@ -985,7 +977,6 @@ def _field_maps(result, n_cells=None) -> _FieldMaps:
     if n_cells is None:
         n_cells = getattr(fmap, "n_segments", None) or getattr(fmap, "n_elements", None) or DEFAULT_QUAD_CELLS
     else:
-        from .system import check_count
 
         n_cells = check_count("n_cells", n_cells, 1)
     h = L / n_cells
@@ -1003,7 +994,6 @@ def _field_maps(result, n_cells=None) -> _FieldMaps:
 
 def _running_integral(y, t) -> np.ndarray:
     """Cumulative integral of y over t from t[0] (Simpson, trapezoid for fewer than 3 samples)."""
-    from scipy.integrate import cumulative_simpson, cumulative_trapezoid
 
     if len(t) < 3:
         return cumulative_trapezoid(y, t, initial=0.0)
@@ -1098,7 +1088,7 @@ class Functional:
         d = {f.name: getattr(self, f.name) for f in dataclasses.fields(self) if f.name != "certificate"}
         d = {k: (v.tolist() if isinstance(v, np.ndarray) else v) for k, v in d.items()}
         d["certificate"] = None if self.certificate is None else self.certificate.to_dict()
-        return _jsonable(d)
+        return to_jsonable(d)
 
 
 def functional(result, alpha, variant="corrected", delta1=None, lam=None, *, delta2=1.0, w_star=None,
@@ -1348,7 +1338,7 @@ class DecayCheck:
         d = {f.name: getattr(self, f.name) for f in dataclasses.fields(self)
              if f.name not in ("t", "V", "ratio", "report")}
         d["report"] = self.report.to_dict()
-        return _jsonable(d)
+        return to_jsonable(d)
 
     def __str__(self) -> str:
         f = lambda v: f"{v:.4g}"
@@ -1617,10 +1607,6 @@ def region_plot(p: Manipulator, kp_range, kd_range, k, variant="corrected", alph
     -------
     matplotlib.figure.Figure
     """
-    from matplotlib.figure import Figure
-    from matplotlib.lines import Line2D
-    from matplotlib.patches import Patch
-    from matplotlib.ticker import MaxNLocator
 
     var = _get_variant(variant)
     p = _check_params(p)
@@ -1664,84 +1650,3 @@ def region_plot(p: Manipulator, kp_range, kd_range, k, variant="corrected", alph
     delta = f", δ1 = {x['delta1']:g} 1/m², δ2 = {x['delta2']:g}" if var.uses_delta else ""
     ax.set_title(f"{var.name} conditions ({var.section}), k = {x['k']:g}, {which}{delta}", fontsize=9)
     return fig
-
-
-# --------------------------------------------------------------------------------------------
-# command line: `flexmodal lyapunov`
-# --------------------------------------------------------------------------------------------
-def add_cli_arguments(parser: argparse.ArgumentParser) -> argparse.ArgumentParser:
-    """Add the options of ``flexmodal lyapunov`` to ``parser`` (options it already has are kept)."""
-    specs = [
-        (("--kp",), dict(type=float, default=60.0, help="hub proportional gain [N m/rad] (default 60)")),
-        (("--kd",), dict(type=float, default=30.0, help="hub derivative gain [N m s/rad] (default 30)")),
-        (("--k",), dict(type=float, default=20.0, help="tip gain (default 20)")),
-        (("--alpha",), dict(type=float, default=None,
-                            help="alpha [1/s]; default: the best alpha (best_decay)")),
-        (("--variant",), dict(choices=VARIANTS, default=None,
-                              help="conditions to check; default: paper, with corrected beside it")),
-        (("--delta1",), dict(type=float, default=None, help="corrected variant's delta1 [1/m^2] (1/(2L^2))")),
-        (("--delta2",), dict(type=float, default=None, help="corrected variant's delta2 (default 1)")),
-        (("--json",), dict(action="store_true", help="print JSON instead of tables")),
-    ]
-    specs += [((f"--{n}",), dict(type=float, default=None, help=f"{n} (default: Table 1, {getattr(PAPER, n):g})"))
-              for n in ("EI", "rho", "L", "Im", "m")]
-    for flags, kw in specs:
-        try:
-            parser.add_argument(*flags, **kw)
-        except argparse.ArgumentError:  # the host parser already defines it (e.g. --EI)
-            pass
-    return parser
-
-
-def _cli_params(args) -> Manipulator:
-    vals = {n: getattr(args, n, None) for n in ("EI", "rho", "L", "Im", "m")}
-    return PAPER.with_(**{n: v for n, v in vals.items() if v is not None})
-
-
-def _cli_one(p, args, variant):
-    # with no --variant, --delta1/--delta2 go to the corrected set only; with --variant paper they
-    # are passed on, so that conditions() rejects them
-    own = variant == "corrected" or args.variant == variant
-    deltas = (args.delta1, args.delta2) if own else (None, None)
-    if args.alpha is not None:
-        return conditions(p, args.kp, args.kd, args.k, args.alpha, variant, *deltas)
-    return best_decay(p, args.kp, args.kd, args.k, variant, ("alpha",), *deltas)
-
-
-def _cli_report(r):
-    return r if isinstance(r, ConditionReport) else r.report
-
-
-def run_cli(args) -> int:
-    """Run ``flexmodal lyapunov``; 0 if certified, 1 if not, 2 for bad input.
-
-    With no ``--variant`` the paper's printed conditions decide the exit status and the corrected
-    ones are printed beside them. With no ``--alpha`` the best alpha is used (:func:`best_decay`).
-    """
-    try:
-        p = _cli_params(args)
-        variants = (args.variant,) if args.variant else VARIANTS
-        results = {v: _cli_one(p, args, v) for v in variants}
-    except ValueError as exc:
-        print(f"flexmodal lyapunov: error: {exc}", file=sys.stderr)
-        return 2
-    primary = _cli_report(results[variants[0]])
-    if args.json:
-        print(json.dumps({v: r.to_dict() for v, r in results.items()}, indent=2))
-    else:
-        for r in results.values():
-            print(r)
-            print()
-        if len(results) > 1:
-            print(compare_table([_cli_report(r) for r in results.values()]))
-            print()
-        verdict = ("certified" if primary.feasible else
-                   f"NOT certified: {primary.failing[0] if args.alpha is not None else _binding(results[variants[0]])}")
-        print(f"{primary.variant} variant: {verdict}")
-    return 0 if primary.feasible else 1
-
-
-def _binding(r) -> str:
-    if isinstance(r, DecayOptimum) and not r.feasible:
-        return f"no alpha works; binding: {r.binding}: {r.reason}"
-    return _cli_report(r).failing[0]

@@ -3,19 +3,23 @@ reduced models, side by side with the paper (docs/reproduction.md)."""
 
 from __future__ import annotations
 
-import json
 import math
-import multiprocessing as mp
 import os
 import sys
 import time
-from concurrent.futures import ProcessPoolExecutor
 
 
-from .files import atomic_write
-from .params import PAPER, Manipulator
+from flexmodal.io import write_json, write_text
+from flexmodal.params import PAPER, Manipulator
+from flexmodal.controllers import RBFNN, AdaptiveBoundary, BoundaryPDRBF
+from flexmodal.sweep import run_sweep
+from flexmodal.specs import build_model
+from flexmodal.engine.run import simulate
+from flexmodal.disturbances import as_disturbance
+from flexmodal.reproduce.figures import write_figures
+from flexmodal.reproduce.report import write_report
 
-__all__ = ["PAPER_TABLE2", "PAPER_TABLE3", "CONTROLLERS", "scenario", "run", "table2_rows"]
+__all__ = ["PAPER_TABLE2", "PAPER_TABLE3", "CONTROLLERS", "scenario", "run", "table2_rows", "faster_check"]
 
 #: Table 2 of the paper (order of the paper's columns: [5] adaptive, [8] RBF, proposed). "mean M" is
 #: the tip force, printed in N·m in the paper (a unit error: it is a force in N).
@@ -36,9 +40,8 @@ _METRICS = ("response_time", "max_deformation_rate", "mean_M", "mean_tau")
 
 
 def _controller(name):
-    from . import controllers as c
 
-    return {"AdaptiveBoundary": c.AdaptiveBoundary, "RBFNN": c.RBFNN, "BoundaryPDRBF": c.BoundaryPDRBF}[name]()
+    return {"AdaptiveBoundary": AdaptiveBoundary, "RBFNN": RBFNN, "BoundaryPDRBF": BoundaryPDRBF}[name]()
 
 
 def scenario(grid="paper", quick=False):
@@ -58,8 +61,6 @@ def scenario(grid="paper", quick=False):
 
 def _run_one(job):
     """Worker: one (controller, model) simulation, saved to disk; returns its summary."""
-    from .models import build_model
-    from .simulate import simulate
 
     ctrl_name, spec, method, t_final, disturbance, params, path = job
     t0 = time.perf_counter()
@@ -124,23 +125,6 @@ def _fmt(v, nd=4):
     return f"{v:.{nd}g}"
 
 
-def _write_json(path, obj):
-    def clean(o):
-        if isinstance(o, dict):
-            return {k: clean(v) for k, v in o.items()}
-        if isinstance(o, (list, tuple)):
-            return [clean(v) for v in o]
-        if isinstance(o, float) and not math.isfinite(o):
-            return None if math.isnan(o) else ("inf" if o > 0 else "-inf")
-        return o
-
-    atomic_write(path, lambda fh: json.dump(clean(obj), fh, indent=1, allow_nan=False))
-
-
-def _write_text(path, text):
-    atomic_write(path, lambda fh: fh.write(text))
-
-
 def _table2_md(rows, faster) -> str:
     lines = ["| controller | model | response time [s] | max deformation rate [m/s] | mean M (tip force) [N] | "
              "mean τ [N·m] | paper: t_r / rate / M / τ |", "|---|---|---|---|---|---|---|"]
@@ -181,7 +165,6 @@ def run(out="results", grid="paper", disturbance="constant", t_final=20.0, quick
     workers : int
         Processes for the runs (spawned with single-threaded BLAS).
     """
-    from .disturbances import as_disturbance
 
     as_disturbance(disturbance)  # validate early
     if not (isinstance(t_final, (int, float)) and math.isfinite(t_final) and t_final > 0):
@@ -196,33 +179,17 @@ def run(out="results", grid="paper", disturbance="constant", t_final=20.0, quick
     say(f"flexmodal reproduce: {len(jobs)} runs ({len(CONTROLLERS)} controllers × {len(jobs) // len(CONTROLLERS)} "
         f"models), t_final = {t_final:g} s, dt = 5e-4 s, disturbance {disturbance!r}, {workers} worker(s)")
     t0 = time.perf_counter()
-    summaries = [None] * len(jobs)
     order = sorted(range(len(jobs)), key=lambda i: jobs[i][1] != scenario(grid, quick)[0][0])  # slow runs first
-    if workers and workers > 1:
-        os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
-        os.environ.setdefault("OMP_NUM_THREADS", "1")
-        with ProcessPoolExecutor(max_workers=workers, mp_context=mp.get_context("spawn")) as ex:
-            futs = {ex.submit(_run_one, jobs[i]): i for i in order}
-            from concurrent.futures import as_completed
-
-            for k, fu in enumerate(as_completed(futs), 1):
-                i = futs[fu]
-                summaries[i] = s = fu.result()
-                say(_progress_line(k, len(jobs), s, time.perf_counter() - t0))
-    else:
-        for k, i in enumerate(order, 1):
-            summaries[i] = s = _run_one(jobs[i])
-            say(_progress_line(k, len(jobs), s, time.perf_counter() - t0))
+    summaries = run_sweep(_run_one, jobs, workers=workers, order=order,
+                          on_result=lambda k, i, s: say(_progress_line(k, len(jobs), s, time.perf_counter() - t0)))
     rows = table2_rows(summaries)
     faster = faster_check([r for r in rows if r.get("response_time") is not None])
-    _write_json(os.path.join(out, "table2.json"), {"rows": rows, "faster_claim": faster, "paper": PAPER_TABLE2,
+    write_json(os.path.join(out, "table2.json"), {"rows": rows, "faster_claim": faster, "paper": PAPER_TABLE2,
                                                     "disturbance": disturbance, "t_final": t_final, "grid": grid})
-    _write_text(os.path.join(out, "table2.md"), _table2_md(rows, faster))
+    write_text(os.path.join(out, "table2.md"), _table2_md(rows, faster))
     say("figures ...")
-    from .reproduce_figures import write_figures
 
     figs = write_figures(out, summaries)
-    from .reproduce_report import write_report
 
     write_report(out, summaries, rows, faster, figs, grid=grid, disturbance=disturbance, t_final=t_final, p=p)
     elapsed = time.perf_counter() - t0

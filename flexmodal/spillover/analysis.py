@@ -14,14 +14,14 @@ import math
 from dataclasses import dataclass, field
 
 import numpy as np
-import scipy.linalg as sla
 
-from .analysis.closed_loop import closed_loop_poles, max_real
-from .controllers import AdaptiveBoundary, BoundaryPD, BoundaryPDRBF, JointPD, RBFNN
-from .controllers.observer import design_lqg
-from .models import build_model, parse_spec
-from .params import PAPER, Manipulator
-from .sweep import run_sweep
+from flexmodal.analysis.linearize import closed_loop_poles, max_real
+from flexmodal.controllers import AdaptiveBoundary, BoundaryPD, BoundaryPDRBF, JointPD, RBFNN
+from flexmodal.controllers.observer import design_lqg
+from flexmodal.specs import build_model, parse_spec
+from flexmodal.params import PAPER, Manipulator
+from flexmodal.reductions.modal import lowest_modes
+from flexmodal.sweep import run_sweep
 
 __all__ = ["study", "SpilloverStudy", "residual_couplings", "boundary_law_table", "decay_table",
            "BOUNDARY_LAWS", "STABILITY_TOL"]
@@ -47,11 +47,8 @@ def _finite(v):
 
 def _modes_of(model, n):
     """Lowest n elastic modes (omega, mass-normalized shapes) of a second-order model."""
-    M = model.M.toarray() if hasattr(model.M, "toarray") else np.asarray(model.M)
-    K = model.K.toarray() if hasattr(model.K, "toarray") else np.asarray(model.K)
-    w2, V = sla.eigh(K, M)
-    keep = w2 > 1e-8 * model.p.omega0**2
-    return np.sqrt(w2[keep][:n]), V[:, keep][:, :n]
+    lam, V = lowest_modes(model, n)
+    return np.sqrt(lam[1:]), V[:, 1:]
 
 
 def residual_couplings(truth, n_design, inputs=("tau",), outputs=("lL",), n_residual=6) -> list:
@@ -202,6 +199,11 @@ def _gain_point(args):
 _MODEL_CACHE: dict = {}
 
 
+def clear_model_cache() -> None:
+    """Forget the models the sweep workers of this process built (for timing a cold sweep)."""
+    _MODEL_CACHE.clear()
+
+
 def _cached_model(spec, params_items):
     key = (spec, params_items)
     if key not in _MODEL_CACHE:
@@ -213,128 +215,3 @@ def gain_sweep(spec, kps, kds, k=20.0, p: Manipulator = PAPER, workers=None, sch
     """max Re of BoundaryPD's closed loop over a (kp, kd) grid on model ``spec``."""
     pts = [(spec, float(a), float(b), float(k), p.to_dict()) for a in kps for b in kds]
     return run_sweep(_gain_point, pts, workers=workers, scheduler=scheduler)
-
-
-# --- the study as a command ----------------------------------------------------------------------
-FULL = {
-    "designs": ["amm:1", "amm:2", "amm:3", "amm:4", "galerkin:1", "galerkin:2", "galerkin:3", "galerkin:4"],
-    "truth": "fem:40",
-    "laws_on": ["fd:20", "fd:100", "fem:20", "fem:40", "fem:20/element", "amm:2", "amm:4", "galerkin:4", "galerkin:8",
-                "balanced:12"],
-    "decay": ["fd:10", "fd:20", "fd:40", "fd:80", "fd:160", "fem:4", "fem:8", "fem:16", "fem:32", "fem:64",
-              "fem:4/element", "fem:8/element", "fem:16/element", "fem:32/element", "amm:1", "amm:2", "amm:4", "amm:8",
-              "galerkin:1", "galerkin:2", "galerkin:4", "galerkin:8", "galerkin:16"],
-    "maps": ("fd:100", ["amm:4", "galerkin:6"]),
-}
-QUICK = {
-    "designs": ["amm:1", "amm:2", "galerkin:2"],
-    "truth": "fem:20",
-    "laws_on": ["fd:20", "fem:8", "fem:8/element", "amm:2", "galerkin:4"],
-    "decay": ["fd:10", "fd:20", "fd:40", "fem:4", "fem:8", "fem:16", "fem:4/element", "fem:8/element", "amm:1", "amm:2",
-              "amm:4", "galerkin:2", "galerkin:4", "galerkin:8"],
-    "maps": ("fd:40", ["amm:4", "galerkin:6"]),
-}
-
-
-def _clean(obj):
-    if isinstance(obj, dict):
-        return {k: _clean(v) for k, v in obj.items()}
-    if isinstance(obj, list):
-        return [_clean(v) for v in obj]
-    if isinstance(obj, float) and not math.isfinite(obj):
-        return None
-    return obj
-
-
-def run_study(out="results/spillover", designs=None, truth=None, quick=False, workers=None, scheduler=None,
-              p: Manipulator = PAPER, sensor_noise=1e-4, progress=print) -> dict:
-    """Run the spillover study and write tables and figures to ``out``; returns a summary."""
-    import json
-    import os
-
-    from .lyapunov import best_decay
-    from .plotting import closed_loop_map, decay_plot, spillover_margin_plot
-    from .files import atomic_savefig, atomic_write
-    from .sweep import write_table
-
-    cfg = dict(QUICK if quick else FULL)
-    designs = list(designs or cfg["designs"])
-    truth_spec = truth or cfg["truth"]
-    os.makedirs(out, exist_ok=True)
-    say = progress or (lambda *a: None)
-    truth_model = build_model(truth_spec, p)
-    say(f"[1/4] observer-based designs on {', '.join(designs)}, closed on {truth_model.name}")
-    recs = []
-    for spec in designs:
-        dm = build_model(spec, p)
-        r = study(dm, truth_model, sensor_noise=sensor_noise).records[0]
-        r["design_family"] = spec.split(":")[0]
-        recs.append(r)
-    laws = []
-    say(f"[2/4] boundary laws on {len(cfg['laws_on'])} models")
-    law_tab = boundary_law_table(cfg["laws_on"], p=p, workers=workers, scheduler=scheduler)
-    for spec in designs:  # the paper's boundary laws on the same design/truth pairs
-        for law in ("BoundaryPD", "BoundaryPDRBF"):
-            r = study(build_model(spec, p), truth_model, design=BOUNDARY_LAWS[law](), keep_poles=False).records[0]
-            r["design_family"] = spec.split(":")[0]
-            laws.append(r)
-    say(f"[3/4] decay rate against discretization on {len(cfg['decay'])} models")
-    dec = decay_table(cfg["decay"], p=p, workers=workers, scheduler=scheduler)
-    lam_c = best_decay(p, 60, 30, 20, "corrected").decay_rate
-    say("[4/4] figures")
-    records = recs + laws
-    atomic_write(os.path.join(out, "spillover.json"),
-                  lambda fh: json.dump(_clean(records), fh, indent=1, allow_nan=False))
-    write_table(_clean(law_tab), os.path.join(out, "boundary_laws"))
-    write_table(_clean(dec), os.path.join(out, "decay"))
-    figs = {}
-    figs["spillover_margin.png"] = spillover_margin_plot(recs)
-    figs["spillover_margin_boundary_laws.png"] = spillover_margin_plot(
-        laws, title="the paper's boundary laws: design model (dashed) against truth model (solid)")
-    figs["decay_vs_grid.png"] = decay_plot(dec, certified=lam_c)
-    full_spec, reduced = cfg["maps"]
-    full = build_model(full_spec, p)
-    red = [build_model(s, p) for s in reduced]
-    for law in ("BoundaryPD", "BoundaryPDRBF", "AdaptiveBoundary", "RBFNN"):
-        poles = {m.name: closed_loop_poles(m, BOUNDARY_LAWS[law]()) for m in [full] + red}
-        figs[f"eig_map_{law}.png"] = closed_loop_map(poles, title=f"{law}: closed-loop eigenvalues, full vs reduced")
-    spill = next((r for r in recs if r["stable_on_design"] and not r["stable_on_truth"]), None)
-    if spill is not None:
-        dm = build_model(spill["design"].split("/")[0], p)
-        ctrl = design_lqg(dm, sensor_noise=sensor_noise)
-        poles = {dm.name: closed_loop_poles(dm, ctrl), truth_model.name: closed_loop_poles(truth_model, ctrl)}
-        figs["eig_map_LQG.png"] = closed_loop_map(poles, title=f"LQG designed on {dm.name} (tau -> l(L)), "
-                                                  f"closed on its model and on {truth_model.name}", zoom=(-4, 0.2, 0, 450))
-    for name, fig in figs.items():
-        atomic_savefig(fig, os.path.join(out, name))
-    summary = {
-        "out": out, "truth": truth_model.name, "certified_decay_rate": lam_c,
-        "spillover_cases": [(r["design"], r["max_real_design"], r["max_real_truth"]) for r in recs
-                            if r["stable_on_design"] and not r["stable_on_truth"]],
-        "unstable_laws": sorted({(r["model"], r["controller"]) for r in law_tab if not r["stable"]}),
-        "figures": sorted(figs),
-    }
-    return summary
-
-
-def add_cli_arguments(ap):
-    ap.add_argument("--design", default=None, help="comma-separated design models (default amm:1..4,galerkin:1..4)")
-    ap.add_argument("--truth", default=None, help="truth model (default fem:40)")
-    ap.add_argument("--out", default="results/spillover", help="output folder (default results/spillover)")
-    ap.add_argument("--workers", type=int, default=None, help="local worker processes for the sweeps")
-    ap.add_argument("--scheduler", default=None, help="Dask scheduler address (needs flexmodal[dask])")
-    ap.add_argument("--sensor-noise", type=float, default=1e-4, help="Kalman sensor-noise intensity (default 1e-4)")
-    ap.add_argument("--quick", action="store_true", help="small models and sets (under a minute)")
-    return ap
-
-
-def run_cli(args) -> int:
-    designs = [s.strip() for s in args.design.split(",")] if args.design else None
-    s = run_study(args.out, designs=designs, truth=args.truth, quick=args.quick, workers=args.workers,
-                  scheduler=args.scheduler, sensor_noise=args.sensor_noise)
-    print(f"wrote {s['out']}: spillover.json, boundary_laws.csv/json, decay.csv/json, {', '.join(s['figures'])}")
-    for d, a, b in s["spillover_cases"]:
-        print(f"  spillover: design on {d} stable (max Re {a:.3g}), unstable on {s['truth']} (max Re {b:.3g})")
-    for m, c in s["unstable_laws"]:
-        print(f"  unstable boundary law: {c} on {m}")
-    return 0

@@ -2,7 +2,7 @@ r"""Balanced truncation of a full model, with the hub's rigid mode kept exactly 
 
 A hub-beam model has a double integrator (the rigid rotation) and, undamped, purely imaginary
 elastic poles; balanced truncation needs neither. The model is therefore split in its modal
-coordinates :math:`q = V\eta` (all mass-normalized eigenvectors, :mod:`flexmodal.galerkin`):
+coordinates :math:`q = V\eta` (all mass-normalized eigenvectors, :mod:`flexmodal.reductions.modal`):
 
 .. math::
 
@@ -44,9 +44,10 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.linalg as sla
 
-from .galerkin import galerkin
-from .params import check_finite
-from .system import FirstOrderSystem, SecondOrderSystem, check_count
+from flexmodal.lti import frequency_response
+from flexmodal.reductions.modal import galerkin
+from flexmodal.params import check_count, check_finite
+from flexmodal.system import FirstOrderSystem, SecondOrderSystem
 
 __all__ = ["balanced", "BalancedTruncation", "ModalSplit", "modal_split", "METHODS", "BACKENDS"]
 
@@ -231,7 +232,6 @@ class BalancedTruncation:
         The default grid is 4000 log-spaced points over 0.1 ... 10 max(omega_k) plus every
         natural frequency of the full and the reduced elastic part (where the peaks are).
         """
-        from .analysis.modal import frequency_response
 
         Ar, Br, Cr = self.elastic_reduced(n_states)
         sp_ = self.split

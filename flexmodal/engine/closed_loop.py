@@ -28,10 +28,11 @@ from __future__ import annotations
 
 import numpy as np
 
-from .controllers.backend import CASADI, NUMPY
-from .controllers.base import Controller, references
-from .params import check_finite
-from .system import INPUTS
+from flexmodal.controllers.backend import CASADI, NUMPY
+from flexmodal.controllers.base import Controller, references
+from flexmodal.params import check_finite
+from flexmodal.system import INPUTS
+import casadi as ca
 
 __all__ = ["ClosedLoop"]
 
@@ -269,7 +270,6 @@ class ClosedLoop:
     def casadi_functions(self):
         """casadi Functions f(z, d) and J(z, d) = df/dz of the same closed loop."""
         if self._jac is None:
-            import casadi as ca
 
             z = ca.MX.sym("z", self.n_z)
             d = ca.MX.sym("d", 2)

@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..closedloop import ClosedLoop
+from flexmodal.engine.closed_loop import ClosedLoop
 
 __all__ = ["closed_loop_poles", "closed_loop_matrix", "max_real", "slowest_decay"]
 

@@ -1,13 +1,8 @@
 """``flexmodal eig``: open-loop eigenvalues, frequency convergence and Bode plots of several models.
 
 Writes into ``--out``: ``eigenvalues.png``, ``convergence.png``, ``bode_<input>_<output>.png``,
-``frequencies.json``, ``frequencies.md`` and ``convergence.json``; prints the frequency table (or,
-with ``--json``, the table and the list of files as JSON). Hook into the main parser with::
-
-    e = sub.add_parser("eig", help=...)
-    eig_cli.add_arguments(e)
-    _add_params(e)                      # optional: --EI ... --m (default Table 1)
-    e.set_defaults(func=eig_cli.run)
+``frequencies.json``, ``frequencies.md`` and ``convergence.json``, each whole or not at all; prints
+the frequency table (or, with ``--json``, the table and the list of files as JSON).
 """
 
 from __future__ import annotations
@@ -16,9 +11,10 @@ import argparse
 import json
 from pathlib import Path
 
-from ..models import build_model, parse_spec
-from ..params import PAPER, Manipulator
-from .modal import bode_compare, convergence_plot, convergence_study, eigen_plot, frequency_table
+from flexmodal.specs import build_model, parse_spec
+from flexmodal.cli.common import add_params, params_from
+from flexmodal.io import atomic_savefig, write_json, write_text
+from flexmodal.analysis.modal import bode_compare, convergence_plot, convergence_study, eigen_plot, frequency_table
 
 __all__ = ["add_arguments", "run", "CONVERGENCE_SIZES"]
 
@@ -38,18 +34,14 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     """Add the ``eig`` options to ``parser``."""
     parser.add_argument("--models", default=DEFAULT_MODELS,
                         help=f"comma-separated model specs (default {DEFAULT_MODELS}); "
-                             "see flexmodal.models.build_model")
+                             "see flexmodal.specs.build_model")
     parser.add_argument("--out", default="results/eig", help="output directory (default results/eig)")
     parser.add_argument("--n", type=int, default=6, help="number of nonzero frequencies (default 6)")
     parser.add_argument("--bode", default="tau:theta,tau:lL",
                         help="comma-separated input:output channels for Bode plots (default tau:theta,tau:lL)")
     parser.add_argument("--no-convergence", action="store_true", help="skip the convergence sweep")
     parser.add_argument("--json", action="store_true", help="print JSON instead of a table")
-
-
-def _params(args) -> Manipulator:
-    """Parameters from ``--EI ... --m`` if the parser has them, else Table 1."""
-    return Manipulator(*(getattr(args, nm, getattr(PAPER, nm)) for nm in ("EI", "rho", "L", "Im", "m")))
+    add_params(parser)
 
 
 def _specs(text: str) -> list[str]:
@@ -80,27 +72,26 @@ def convergence_families(specs: list[str]) -> dict:
 
 
 def _save(fig, path: Path) -> str:
-    fig.savefig(path, dpi=120)
-    return str(path)
+    return atomic_savefig(fig, path, dpi=120)
 
 
 def run(args) -> int:
     """Build the models, write the figures and tables, print the frequency table."""
-    p = _params(args)
+    p = params_from(args)
     specs = _specs(args.models)
     models = {m.name: m for m in (build_model(s, p) for s in specs)}
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     table = frequency_table(models, args.n)
-    (out / "frequencies.json").write_text(table.to_json())
-    (out / "frequencies.md").write_text(table.to_markdown() + "\n")
+    write_text(out / "frequencies.json", table.to_json())
+    write_text(out / "frequencies.md", table.to_markdown() + "\n")
     files = [str(out / "frequencies.json"), str(out / "frequencies.md")]
     files.append(_save(eigen_plot(models, n_error=args.n, max_freq=2.0 * table.exact[-1]), out / "eigenvalues.png"))
     for u, y in _channels(args.bode):
         files.append(_save(bode_compare(models, u, y), out / f"bode_{u}_{y}.png"))
     if not args.no_convergence:
         study = convergence_study(p, convergence_families(specs), n=min(3, args.n))
-        (out / "convergence.json").write_text(json.dumps(study.to_dict(), indent=2))
+        write_json(out / "convergence.json", study.to_dict(), indent=2)
         files += [str(out / "convergence.json"), _save(convergence_plot(study), out / "convergence.png")]
     if args.json:
         print(json.dumps({"frequencies": table.to_dict(), "files": files}, indent=2))

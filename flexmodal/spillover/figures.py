@@ -5,7 +5,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from .analysis.closed_loop import max_real
+from flexmodal.analysis.linearize import max_real
+from matplotlib.figure import Figure
+from matplotlib.ticker import MaxNLocator
 
 __all__ = ["closed_loop_map", "spillover_margin_plot", "decay_plot"]
 
@@ -21,7 +23,6 @@ def closed_loop_map(poles_by_model: dict, title: str = "", zoom=(-40.0, 1.0, 0.0
     poles_by_model : mapping name -> complex array
     zoom : (re_min, re_max, im_min, im_max) of the right panel [1/s, rad/s]
     """
-    from matplotlib.figure import Figure
 
     fig = Figure(figsize=(13, 5.2), layout="constrained")
     ax_o, ax_z = fig.subplots(1, 2)
@@ -56,8 +57,6 @@ def spillover_margin_plot(records: list, title: str = ""):
 
     One pair of curves (design dashed, truth solid) per (controller, design family, truth).
     """
-    from matplotlib.figure import Figure
-    from matplotlib.ticker import MaxNLocator
 
     fig = Figure(figsize=(8, 5), layout="constrained")
     ax = fig.subplots()
@@ -84,7 +83,6 @@ def spillover_margin_plot(records: list, title: str = ""):
 
 def decay_plot(records: list, certified=None):
     """Slowest closed-loop decay rate of BoundaryPD against model size, per model family."""
-    from matplotlib.figure import Figure
 
     fig = Figure(figsize=(12, 5), layout="constrained")
     axes = fig.subplots(1, 2, sharey=True)

@@ -1,41 +1,9 @@
-r"""Assumed-mode (Lagrange / Rayleigh-Ritz) reduction of the hub-beam-payload model (docs/reductions.md §1).
+r"""The Ritz machinery every reduction of the link is built on (docs/reductions.md §1–§2).
 
-The deflection is expanded in ``n`` admissible shapes that satisfy the geometric boundary
-conditions :math:`\phi_j(0) = \phi_j'(0) = 0`,
-
-.. math::
-
-    y(x, t) = \sum_{j=1}^{n} \phi_j(x)\, q_j(t), \qquad q = (\theta, q_1, \dots, q_n),
-    \qquad l(x, t) = x\theta + y(x, t),                                      \tag{R1}
-
-and Lagrange's equations of the kinetic and potential energies of docs/model.md give
-:math:`M_q\ddot q + K_q q = B u` with (spec §5.2, docs eq. (R2))
-
-.. math::
-
-    M_{\theta\theta} = I_m + \rho L^3/3 + mL^2, \quad
-    M_{\theta j} = \int_0^L \rho x\phi_j\,dx + mL\phi_j(L), \quad
-    M_{ij} = \int_0^L \rho\phi_i\phi_j\,dx + m\phi_i(L)\phi_j(L),
-
-    K_{ij} = \int_0^L EI\,\phi_i''\phi_j''\,dx, \qquad
-    B = \begin{pmatrix} 1 & L \\ 0 & \phi_1(L) \\ \vdots & \vdots \\ 0 & \phi_n(L)\end{pmatrix}
-    \text{ for } (\tau, F) \text{ (and the same columns for } p_1, p_2).
-
-Both are one case of the Ritz matrices of *inertial* shapes :math:`\psi_k` with
-:math:`l = \sum_k \psi_k\eta_k` (here :math:`\psi_0 = x`, :math:`\psi_j = \phi_j`), docs eq. (R3):
-
-.. math::
-
-    M_{kl} = I_m\psi_k'(0)\psi_l'(0) + \int_0^L\rho\psi_k\psi_l\,dx + m\psi_k(L)\psi_l(L), \qquad
-    K_{kl} = \int_0^L EI\,\psi_k''\psi_l''\,dx,
-
-which :func:`ritz_matrices` assembles with Gauss-Legendre quadrature and which
-:mod:`flexmodal.galerkin` reuses. Measurements come from the shapes (docs eq. (R4)):
-:math:`\theta = \sum\psi_k'(0)\eta_k`, :math:`y(L) = \sum(\psi_k(L) - L\psi_k'(0))\eta_k`,
-:math:`l_{xxx}(L) = \sum\psi_k'''(L)\eta_k`, :math:`l_{xx}(0) = \sum\psi_k''(0)\eta_k`. Whatever
-the basis gets wrong at the boundary is therefore visible in the measurements: the clamped-free
-cantilever modes have :math:`\phi_j'''(L) = 0`, so their ``lxxx_L`` vanishes identically (to
-round-off), although the true tip shear :math:`-m\ddot l(L)/EI` does not.
+Gauss–Legendre quadrature on [0, L], the admissible deflection bases (clamped-free and
+clamped-mass exact shapes, Legendre polynomials, the rigid mode beside them), the Ritz mass and
+stiffness matrices (R3) and the second-order system they define, with measurements from the shapes
+(R4). :mod:`flexmodal.reductions.assumed` and :mod:`flexmodal.reductions.modal` both use them.
 """
 
 from __future__ import annotations
@@ -45,14 +13,14 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.polynomial import legendre as leg
 
-from .exact import ExactModes, exact_modes
-from .params import Manipulator
-from .system import SecondOrderSystem, check_count, input_matrix, mechanical_outputs
+from flexmodal.params import Manipulator, check_count
+from flexmodal.pde.exact import ExactModes, exact_modes
+from flexmodal.system import SecondOrderSystem, input_matrix, mechanical_outputs
 
-__all__ = ["assumed_modes", "shape_basis", "ritz_matrices", "ritz_system", "gauss_legendre", "default_quadrature",
-           "BASES", "ExactShapeBasis", "PolynomialBasis", "RigidPlusBasis", "InertialField"]
+__all__ = ["shape_basis", "ritz_matrices", "ritz_system", "gauss_legendre", "default_quadrature", "BASES",
+           "ExactShapeBasis", "PolynomialBasis", "RigidPlusBasis", "InertialField"]
 
-#: Admissible deflection bases of :func:`assumed_modes`.
+#: Admissible deflection bases of :func:`flexmodal.assumed_modes`.
 BASES = ("clamped-free", "clamped-mass", "polynomial")
 
 
@@ -239,35 +207,3 @@ def ritz_system(p: Manipulator, shapes, M, K, name: str, description: str) -> Se
                              tip_shear="basis")
 
 
-def assumed_modes(p: Manipulator, n_modes: int, basis: str = "clamped-free") -> SecondOrderSystem:
-    r"""Assumed-mode model :math:`M_q\ddot q + K_q q = Bu` in :math:`q = (\theta, q_1, \dots, q_n)`.
-
-    Lagrange's equations of (R1) with the matrices of docs eq. (R2) (spec §5.2). Being a
-    Rayleigh-Ritz model of a conservative system, its frequencies are upper bounds of the exact
-    ones and decrease monotonically with ``n_modes`` (nested bases).
-
-    Parameters
-    ----------
-    p : Manipulator
-    n_modes : int
-        Number of elastic shapes n >= 1; the model has n + 1 degrees of freedom (theta first).
-    basis : {"clamped-free", "clamped-mass", "polynomial"}
-        See :func:`shape_basis`.
-
-    Returns
-    -------
-    SecondOrderSystem
-        Named ``amm:n/basis``; ``field(q, x)`` gives :math:`y = \sum\phi_j(x)q_j`; ``tip_shear`` is
-        ``"basis"`` (:math:`\sum\phi_j'''(L)q_j`, identically 0 for ``clamped-free``).
-
-    Raises
-    ------
-    ValueError
-        If ``n_modes < 1`` or the basis is unknown.
-    """
-    n = check_count("n_modes", n_modes, 1)
-    phi = shape_basis(p, n, basis)
-    shapes = RigidPlusBasis(phi)
-    M, K = ritz_matrices(p, shapes, default_quadrature(n))
-    return ritz_system(p, shapes, M, K, name=f"amm:{n}/{basis}",
-                       description=f"assumed modes, {n} {basis} shapes (Lagrange/Ritz, theta + y = sum phi_j q_j)")

@@ -6,8 +6,9 @@ import os
 
 import numpy as np
 
-from .files import atomic_savefig
-from .result import load_result
+from flexmodal.io import atomic_savefig
+from flexmodal.engine.result import load_result
+from matplotlib.figure import Figure
 
 __all__ = ["write_figures"]
 
@@ -50,7 +51,6 @@ def _lines(fig_axes, runs, panels):
 
 def _two_panels(out, name, runs, panels, title, legend_ax=0, yscale=None, extra=None):
     """A 1x2 figure of signals of every run, overlaid; returns the file name."""
-    from matplotlib.figure import Figure
 
     fig = Figure(figsize=(11, 4.2), layout="constrained")
     axes = fig.subplots(1, 2)
@@ -68,7 +68,6 @@ def _two_panels(out, name, runs, panels, title, legend_ax=0, yscale=None, extra=
 
 def write_figures(out, summaries) -> list:
     """Write Figs. 3-7 for every controller; returns the file names."""
-    from matplotlib.figure import Figure
 
     names = []
     by_ctrl: dict = {}

@@ -9,28 +9,14 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .files import atomic_write
+from flexmodal.io import atomic_write, to_jsonable
+import matplotlib.pyplot as plt
 
 __all__ = ["Result", "load_result", "SETTLING_BAND"]
 
 #: The response time is the first time after which |theta - theta_d| stays within this fraction of
 #: |theta_d| (the 2 % band).
 SETTLING_BAND = 0.02
-
-
-def _jsonable(v):
-    if isinstance(v, dict):
-        return {str(k): _jsonable(x) for k, x in v.items()}
-    if isinstance(v, (list, tuple)):
-        return [_jsonable(x) for x in v]
-    if isinstance(v, (np.floating, float)):
-        v = float(v)
-        return v if np.isfinite(v) else None
-    if isinstance(v, (np.integer,)):
-        return int(v)
-    if isinstance(v, np.ndarray):
-        return _jsonable(v.tolist())
-    return v
 
 
 @dataclass
@@ -116,7 +102,6 @@ class Result:
     # ------------------------------------------------------------------------------------------
     def plot(self, fig=None, label=None):
         """Paper-style panels: hub angle, hub rate, tip deflection, deformation rate, tau, F."""
-        import matplotlib.pyplot as plt
 
         if fig is None:
             fig, _ = plt.subplots(3, 2, figsize=(10, 8), sharex=True, constrained_layout=True)
@@ -145,7 +130,7 @@ class Result:
         arrays = {f"sig_{k}": np.asarray(v) for k, v in self.signals.items()}
         return atomic_write(path, lambda fh: np.savez_compressed(
             fh, t=self.t, t_frames=self.t_frames, field_x=self.field_x, field_y=self.field_y,
-            meta=np.array(json.dumps(_jsonable(meta))), **arrays), binary=True, suffix=".npz.tmp")
+            meta=np.array(json.dumps(to_jsonable(meta))), **arrays), binary=True, suffix=".npz.tmp")
 
 
 def load_result(path) -> Result:

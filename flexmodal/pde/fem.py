@@ -33,8 +33,8 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.sparse as sp
 
-from .params import Manipulator
-from .system import INPUTS, SecondOrderSystem, check_count, input_matrix, mechanical_outputs
+from flexmodal.params import Manipulator, check_count
+from flexmodal.system import INPUTS, SecondOrderSystem, input_matrix, mechanical_outputs
 
 __all__ = ["fem_model", "hermite"]
 

@@ -15,7 +15,7 @@ Two sources (docs/reductions.md §2):
   :math:`l_{xxx}(L) = \sum_k W_k'''(L)\eta_k`, :math:`l_{xx}(0) = \sum_k W_k''(0)\eta_k`.
   ``basis="pinned-free"`` uses instead the unconstrained modes of the bare beam
   (:math:`I_m = m = 0`, :math:`\tan\beta L = \tanh\beta L`), which do not depend on the hub or the
-  payload; the matrices are then the Ritz matrices (R3) of :mod:`flexmodal.assumed_modes`.
+  payload; the matrices are then the Ritz matrices (R3) of :mod:`flexmodal.reductions.ritz`.
 
 * a :class:`~flexmodal.system.SecondOrderSystem` (``galerkin(fem_model(p, 100), 6)``): projection
   onto its lowest mass-normalized eigenvectors :math:`V` (docs eq. (R7)),
@@ -40,10 +40,10 @@ import scipy.linalg as sla
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
-from .assumed_modes import default_quadrature, ritz_matrices, ritz_system
-from .exact import exact_modes
-from .params import Manipulator
-from .system import Output, SecondOrderSystem, check_count
+from flexmodal.reductions.ritz import default_quadrature, ritz_matrices, ritz_system
+from flexmodal.pde.exact import exact_modes
+from flexmodal.params import Manipulator, check_count
+from flexmodal.system import Output, SecondOrderSystem
 
 __all__ = ["galerkin", "lowest_modes", "ProjectedField", "GALERKIN_BASES"]
 
@@ -77,7 +77,7 @@ def lowest_modes(model: SecondOrderSystem, n_modes: int) -> tuple[np.ndarray, np
         (n_modes + 1,) eigenvalues :math:`\omega_k^2` [rad²/s²], the rigid one set to exactly 0.
     V : numpy.ndarray
         (n_dof, n_modes + 1) eigenvectors with :math:`V^TMV = I`, each signed so that its tip
-        displacement :math:`l(L)` is >= 0 (the convention of :func:`~flexmodal.exact.exact_modes`).
+        displacement :math:`l(L)` is >= 0 (the convention of :func:`~flexmodal.pde.exact.exact_modes`).
 
     Raises
     ------

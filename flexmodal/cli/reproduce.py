@@ -1,0 +1,28 @@
+"""``flexmodal reproduce``: the paper reproduction (docs/reproduction.md)."""
+
+from __future__ import annotations
+
+from flexmodal.cli.common import add_params, params_from
+from flexmodal.reproduce import run as reproduce
+
+__all__ = ["add_arguments", "run"]
+
+
+def add_arguments(rp) -> None:
+    """Add the ``reproduce`` options to ``rp``."""
+    rp.add_argument("--out", default="results", help="output folder (default results)")
+    rp.add_argument("--grid", choices=("paper", "coarse"), default="paper",
+                    help="full model: paper = FD dx = 0.01 (100 segments), coarse = 20 segments")
+    rp.add_argument("--disturbance", choices=("constant", "sinusoidal", "none"), default="constant")
+    rp.add_argument("--t-final", type=float, default=None, help="simulated time [s] (default 20; 4 with --quick)")
+    rp.add_argument("--workers", type=int, default=2, help="worker processes (default 2)")
+    rp.add_argument("--quick", action="store_true", help="coarse grid and 4 s runs; still writes every file")
+    add_params(rp)
+
+
+def run(args) -> int:
+    t_final = args.t_final if args.t_final is not None else (4.0 if args.quick else 20.0)
+    res = reproduce(args.out, grid="coarse" if args.quick else args.grid, disturbance=args.disturbance, t_final=t_final,
+              quick=args.quick, workers=args.workers, p=params_from(args))
+    failed = [s for s in res["summaries"] if "error" in s]
+    return 1 if failed and len(failed) == len(res["summaries"]) else 0
