@@ -10,6 +10,12 @@ same named measurements, each a linear map :math:`y = C x + D_u u` of the state 
 tip shear defined by the payload's force balance, of the input), the same ``statespace()`` export
 to python-control, and ``first_order()``, which is what simulations and analyses consume. So no
 analysis or controller ever asks which discretization made its model.
+
+Every model with shapes also has the same **field map** (docs/simulation.md §4): a
+:class:`FieldMap` ``rows(x, derivative)`` with :math:`\partial_x^d y(x) = \Phi_d(x)\,q`, evaluated
+by ``model.field(q, x, derivative=d)`` on both system types (and ``field_rate`` on the first-order
+form, :math:`y_t = \Phi_d A x`). ``field_nodes`` names the grid on which the map is piecewise
+polynomial (FD nodes, FE element ends), so that quadratures can be exact.
 """
 
 from __future__ import annotations
@@ -29,6 +35,9 @@ __all__ = [
     "INPUTS",
     "MEASUREMENTS",
     "Output",
+    "FieldMap",
+    "PlainField",
+    "as_field_map",
     "SecondOrderSystem",
     "FirstOrderSystem",
 ]
@@ -60,6 +69,53 @@ class Output:
     cv: np.ndarray
     ca: np.ndarray | None = None
     du: np.ndarray | None = None
+
+
+class FieldMap:
+    r"""A model's field map: rows :math:`\Phi_d(x)` with :math:`\partial_x^d y(x) = \Phi_d(x)\,q`.
+
+    Subclasses implement :meth:`evaluate` and set :attr:`max_derivative`; calling the map checks
+    ``derivative`` first. ``nodes`` are the positions [m] between which the map is one polynomial
+    (the FD nodes, the FE element ends), or None for a smooth map (modal shapes).
+    """
+
+    #: Highest x-derivative the map evaluates (0..3).
+    max_derivative: int = 3
+
+    @property
+    def nodes(self) -> np.ndarray | None:
+        return None
+
+    def evaluate(self, x: np.ndarray, derivative: int) -> np.ndarray:  # pragma: no cover - abstract
+        raise NotImplementedError
+
+    def __call__(self, x, derivative: int = 0) -> np.ndarray:
+        """Rows (len(x), n) of the ``derivative``-th x-derivative of y at the positions ``x`` [m]."""
+        d = check_count("derivative", derivative, 0)
+        if d > self.max_derivative:
+            raise ValueError(f"derivative must be <= {self.max_derivative} for the field map "
+                             f"{type(self).__name__}, got {derivative!r}")
+        return self.evaluate(np.atleast_1d(np.asarray(x, dtype=float)), d)
+
+
+@dataclass(frozen=True)
+class PlainField(FieldMap):
+    """A callable ``fn(x) -> rows`` of the deflection alone, as a :class:`FieldMap` (no derivatives)."""
+
+    fn: Callable
+    max_derivative = 0
+
+    def evaluate(self, x, derivative):
+        return np.asarray(self.fn(x), dtype=float)
+
+
+def as_field_map(fmap) -> FieldMap | None:
+    """``fmap`` itself if it is a :class:`FieldMap` (or None), else :class:`PlainField` (fmap)."""
+    if fmap is None or isinstance(fmap, FieldMap):
+        return fmap
+    if not callable(fmap):
+        raise TypeError(f"a field map must be callable, got {type(fmap).__name__}")
+    return PlainField(fmap)
 
 
 def _dense(a) -> np.ndarray:
@@ -113,8 +169,10 @@ class FirstOrderSystem(_Signals):
     output_names : tuple of str
     p : Manipulator
     name, description : str
-    field_rows : callable or None
-        ``field_rows(x)`` returns the matrix mapping the state to y at the positions x.
+    field_rows : FieldMap or None
+        ``field_rows(x, derivative=0)`` returns the matrix mapping the state to the
+        ``derivative``-th x-derivative of y at the positions x (a plain callable of x is wrapped
+        by :func:`as_field_map`); None when the states have no shape (balanced truncation).
     energy_matrix : numpy.ndarray or None
         Q with energy = x'Qx/2 (kinetic plus potential), where the state has a physical meaning.
     """
@@ -133,6 +191,7 @@ class FirstOrderSystem(_Signals):
 
     def __post_init__(self):
         n = self.A.shape[0]
+        object.__setattr__(self, "field_rows", as_field_map(self.field_rows))
         if not self.state_names:
             object.__setattr__(self, "state_names", tuple(f"x{i}" for i in range(n)))
 
@@ -154,12 +213,43 @@ class FirstOrderSystem(_Signals):
         i = self.index(name)
         return self.C[i], self.D[i]
 
-    def field(self, x_state, x) -> np.ndarray:
-        """Deflection y at the positions x for state(s) ``x_state`` (n_states,) or (n_states, n_t)."""
+    @property
+    def has_field(self) -> bool:
+        """Whether the states have a shape (a field map); False for balanced truncations."""
+        return self.field_rows is not None
+
+    @property
+    def field_nodes(self) -> np.ndarray | None:
+        """Positions [m] between which the field map is one polynomial, or None (smooth or no field)."""
+        return None if self.field_rows is None else self.field_rows.nodes
+
+    def _rows(self, x, derivative) -> np.ndarray:
         if self.field_rows is None:
             raise ValueError(f"model {self.name!r} has no field: its states have no shape "
                              "(balanced truncation); reconstruct y(x, t) from a model with shapes")
-        return self.field_rows(np.atleast_1d(np.asarray(x, dtype=float))) @ np.asarray(x_state)
+        return self.field_rows(x, derivative)
+
+    def field(self, x_state, x, derivative: int = 0) -> np.ndarray:
+        r""":math:`\partial_x^d y` at the positions x for state(s) ``x_state`` (n_states,) or (n_states, n_t).
+
+        ``derivative`` d = 0..3 (at most the field map's ``max_derivative``); ValueError for a
+        model without a field.
+        """
+        return self._rows(x, derivative) @ np.asarray(x_state)
+
+    def field_rate(self, x_state, x, derivative: int = 0) -> np.ndarray:
+        r"""The time derivative :math:`\partial_x^d y_t = \Phi_d(x)\,A\,x` of :meth:`field`.
+
+        Exact when the field does not depend on the input directly (:math:`\Phi_d B = 0`), as for
+        every mechanical model (x = (q, qdot): the rows meet only q, B only qdot); otherwise
+        ValueError, since the rate would need the input.
+        """
+        R = self._rows(x, derivative)
+        RB = R @ self.B
+        if np.any(np.abs(RB) > 1e-12 * max(1.0, float(np.abs(R).max()) * float(np.abs(self.B).max()))):
+            raise ValueError(f"the field of model {self.name!r} responds to the input directly "
+                             "(field rows times B is not 0): its rate needs the input")
+        return (R @ self.A) @ np.asarray(x_state)
 
     def energy(self, x_state) -> np.ndarray:
         if self.energy_matrix is None:
@@ -192,8 +282,9 @@ class SecondOrderSystem(_Signals):
         The named measurements as linear maps of (q, qdot[, qddot, u]).
     p : Manipulator
     name, description : str
-    field_map : callable
-        ``field_map(x)`` -> matrix Phi with y(x) = Phi q.
+    field_map : FieldMap or None
+        ``field_map(x, derivative=0)`` -> matrix :math:`\Phi_d` with :math:`\partial_x^d y(x) =
+        \Phi_d q` (a plain callable of x is wrapped by :func:`as_field_map`).
     tip_shear : str
         How ``lxxx_L`` is measured (see each model's docstring).
     """
@@ -210,20 +301,36 @@ class SecondOrderSystem(_Signals):
     tip_shear: str = "flux"
     _cache: dict = field(default_factory=dict, repr=False, compare=False)
 
+    def __post_init__(self):
+        object.__setattr__(self, "field_map", as_field_map(self.field_map))
+
     @property
     def n_dof(self) -> int:
         return self.M.shape[0]
+
+    @property
+    def has_field(self) -> bool:
+        return self.field_map is not None
+
+    @property
+    def field_nodes(self) -> np.ndarray | None:
+        """Positions [m] between which the field map is one polynomial, or None (smooth or no field)."""
+        return None if self.field_map is None else self.field_map.nodes
 
     @property
     def output_names(self) -> tuple:
         return tuple(self.outputs)
 
     # --- evaluation ----------------------------------------------------------------------
-    def field(self, q, x) -> np.ndarray:
-        """Deflection y at positions ``x`` for q of shape (n_dof,) or (n_dof, n_t)."""
+    def field(self, q, x, derivative: int = 0) -> np.ndarray:
+        r""":math:`\partial_x^d y` at positions ``x`` for q of shape (n_dof,) or (n_dof, n_t).
+
+        ``derivative`` d = 0..3 (at most the field map's ``max_derivative``: 1 for the FD nodal
+        field, whose higher derivatives vanish inside the segments). The rate is ``field(qdot, x)``.
+        """
         if self.field_map is None:
             raise ValueError(f"model {self.name!r} has no field")
-        return self.field_map(np.atleast_1d(np.asarray(x, dtype=float))) @ np.asarray(q)
+        return self.field_map(x, derivative) @ np.asarray(q)
 
     def energy(self, q, qdot) -> np.ndarray:
         r"""Kinetic plus potential energy :math:`\tfrac12\dot q^T M\dot q + \tfrac12 q^T K q` [J]."""
@@ -311,14 +418,22 @@ class SecondOrderSystem(_Signals):
 
 
 @dataclass(frozen=True)
-class _PadField:
+class _PadField(FieldMap):
     """Field rows of a second-order model extended by zeros for the velocity half of the state."""
 
-    fmap: Callable
+    fmap: FieldMap
     n: int
 
-    def __call__(self, x):
-        Phi = self.fmap(x)
+    @property
+    def max_derivative(self) -> int:
+        return self.fmap.max_derivative
+
+    @property
+    def nodes(self):
+        return self.fmap.nodes
+
+    def evaluate(self, x, derivative):
+        Phi = self.fmap(x, derivative)
         return np.hstack([Phi, np.zeros_like(Phi)])
 
 

@@ -34,29 +34,43 @@ import numpy as np
 import scipy.sparse as sp
 
 from flexmodal.params import Manipulator, check_count
-from flexmodal.system import SecondOrderSystem, input_matrix, mechanical_outputs
+from flexmodal.system import FieldMap, SecondOrderSystem, input_matrix, mechanical_outputs
 
 __all__ = ["fd_model"]
 
 
 @dataclass(frozen=True)
-class NodalField:
-    """y(x) by linear interpolation of the nodal deflections (y_0 = 0)."""
+class NodalField(FieldMap):
+    """y(x) by linear interpolation of the nodal deflections (y_0 = 0), and its slope.
+
+    ``derivative=1`` is the segment slope (y_{i+1} - y_i)/dx, exact for the interpolant; at a node
+    it is the slope of the segment to its right (of the last segment at x = L). Higher derivatives
+    of a piecewise-linear field vanish inside every segment, so ``max_derivative`` is 1.
+    """
 
     L: float
     n_segments: int
+    max_derivative = 1
 
-    def __call__(self, x):
+    @property
+    def nodes(self) -> np.ndarray:
+        return np.linspace(0.0, self.L, self.n_segments + 1)
+
+    def evaluate(self, x, derivative):
         N = self.n_segments
-        s = np.clip(np.asarray(x, dtype=float) / self.L * N, 0, N)
+        s = np.clip(x / self.L * N, 0, N)
         i = np.minimum(np.floor(s).astype(int), N - 1)
         f = s - i
+        if derivative == 1:
+            left, right = np.full(s.size, -N / self.L), np.full(s.size, N / self.L)
+        else:
+            left, right = 1 - f, f
         Phi = np.zeros((s.size, N + 1))
         rows = np.arange(s.size)
         # node j is dof j (theta is dof 0 and node 0 is clamped: y_0 = 0 contributes nothing)
-        left = i
-        np.add.at(Phi, (rows[left > 0], left[left > 0]), (1 - f)[left > 0])
-        Phi[rows, i + 1] += f
+        inner = i > 0
+        np.add.at(Phi, (rows[inner], i[inner]), left[inner])
+        Phi[rows, i + 1] += right
         return Phi
 
 

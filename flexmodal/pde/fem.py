@@ -34,7 +34,7 @@ import numpy as np
 import scipy.sparse as sp
 
 from flexmodal.params import Manipulator, check_count
-from flexmodal.system import INPUTS, SecondOrderSystem, input_matrix, mechanical_outputs
+from flexmodal.system import INPUTS, FieldMap, SecondOrderSystem, input_matrix, mechanical_outputs
 
 __all__ = ["fem_model", "hermite"]
 
@@ -65,20 +65,26 @@ def _element_dofs(e: int) -> list[int]:
 
 
 @dataclass(frozen=True)
-class HermiteField:
-    """y(x) from the Hermite interpolation of the nodal deflections and slopes."""
+class HermiteField(FieldMap):
+    """y(x) and its x-derivatives (0..3) from the Hermite interpolation of the nodal deflections
+    and slopes; the third derivative is constant on each element (at a node: the element to its
+    right, the last one at x = L)."""
 
     L: float
     n_elements: int
-    derivative: int = 0
+    max_derivative = 3
 
-    def __call__(self, x):
+    @property
+    def nodes(self) -> np.ndarray:
+        return np.linspace(0.0, self.L, self.n_elements + 1)
+
+    def evaluate(self, x, derivative):
         N, h = self.n_elements, self.L / self.n_elements
-        x = np.clip(np.asarray(x, dtype=float), 0, self.L)
+        x = np.clip(x, 0, self.L)
         e = np.minimum((x / h).astype(int), N - 1)
         xi = x / h - e
         Phi = np.zeros((x.size, 2 * N + 1))
-        H = hermite(xi, h, self.derivative)
+        H = hermite(xi, h, derivative)
         for r in range(x.size):
             for k, d in enumerate(_element_dofs(e[r])):
                 if d >= 0:

@@ -33,7 +33,6 @@ the reduced model has ``n_modes + 1`` degrees of freedom.
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Callable
 
 import numpy as np
 import scipy.linalg as sla
@@ -43,7 +42,7 @@ import scipy.sparse.linalg as spla
 from flexmodal.reductions.ritz import default_quadrature, ritz_matrices, ritz_system
 from flexmodal.pde.exact import exact_modes
 from flexmodal.params import Manipulator, check_count
-from flexmodal.system import Output, SecondOrderSystem
+from flexmodal.system import FieldMap, Output, SecondOrderSystem
 
 __all__ = ["galerkin", "lowest_modes", "ProjectedField", "GALERKIN_BASES"]
 
@@ -54,14 +53,23 @@ _DENSE_LIMIT = 1500  # dense generalized eigh up to this many dofs, shift-invert
 
 
 @dataclass(frozen=True)
-class ProjectedField:
-    """Field rows of a source model composed with the reduction basis: y(x) = Phi(x) V eta."""
+class ProjectedField(FieldMap):
+    """Field rows of a source model composed with the reduction basis: y(x) = Phi(x) V eta
+    (every derivative and the nodes of the source's field map)."""
 
-    fmap: Callable
+    fmap: FieldMap
     V: np.ndarray
 
-    def __call__(self, x) -> np.ndarray:
-        return self.fmap(x) @ self.V
+    @property
+    def max_derivative(self) -> int:
+        return self.fmap.max_derivative
+
+    @property
+    def nodes(self):
+        return self.fmap.nodes
+
+    def evaluate(self, x, derivative) -> np.ndarray:
+        return self.fmap(x, derivative) @ self.V
 
 
 def _dense(a) -> np.ndarray:

@@ -15,7 +15,7 @@ from numpy.polynomial import legendre as leg
 
 from flexmodal.params import Manipulator, check_count
 from flexmodal.pde.exact import ExactModes, exact_modes
-from flexmodal.system import SecondOrderSystem, input_matrix, mechanical_outputs
+from flexmodal.system import FieldMap, SecondOrderSystem, input_matrix, mechanical_outputs
 
 __all__ = ["shape_basis", "ritz_matrices", "ritz_system", "gauss_legendre", "default_quadrature", "BASES",
            "ExactShapeBasis", "PolynomialBasis", "RigidPlusBasis", "InertialField"]
@@ -94,15 +94,19 @@ class RigidPlusBasis:
 
 
 @dataclass(frozen=True)
-class InertialField:
-    r"""Deflection rows :math:`y(x) = \sum_k (\psi_k(x) - x\psi_k'(0))\eta_k` of inertial shapes."""
+class InertialField(FieldMap):
+    r"""Deflection rows :math:`y(x) = \sum_k (\psi_k(x) - x\psi_k'(0))\eta_k` of inertial shapes,
+    and their x-derivatives (0..3, from the shapes' own derivatives; smooth, so ``nodes`` is None)."""
 
     shapes: object
 
-    def __call__(self, x) -> np.ndarray:
-        x = np.atleast_1d(np.asarray(x, dtype=float))
-        slope = self.shapes(0.0, 1)[:, 0]
-        return (self.shapes(x) - np.outer(slope, x)).T
+    def evaluate(self, x, derivative) -> np.ndarray:
+        rows = self.shapes(x, derivative)
+        if derivative == 0:
+            rows = rows - np.outer(self.shapes(0.0, 1)[:, 0], x)
+        elif derivative == 1:
+            rows = rows - self.shapes(0.0, 1)[:, 0][:, None]
+        return rows.T
 
 
 def _unit_l2(basis_values_at_quad: np.ndarray, w: np.ndarray, L: float) -> np.ndarray:
