@@ -36,6 +36,7 @@ __all__ = [
     "MEASUREMENTS",
     "Output",
     "FieldMap",
+    "DerivedField",
     "PlainField",
     "as_field_map",
     "SecondOrderSystem",
@@ -109,6 +110,18 @@ class PlainField(FieldMap):
         return np.asarray(self.fn(x), dtype=float)
 
 
+class DerivedField(FieldMap):
+    """A field map built on another one, ``self.fmap``: it has the same derivatives and nodes."""
+
+    @property
+    def max_derivative(self) -> int:
+        return self.fmap.max_derivative
+
+    @property
+    def nodes(self):
+        return self.fmap.nodes
+
+
 def as_field_map(fmap) -> FieldMap | None:
     """``fmap`` itself if it is a :class:`FieldMap` (or None), else :class:`PlainField` (fmap)."""
     if fmap is None or isinstance(fmap, FieldMap):
@@ -132,6 +145,20 @@ class _Signals:
 
     def has(self, name: str) -> bool:
         return name in self.output_names
+
+    def _field_map(self) -> FieldMap | None:  # pragma: no cover - abstract
+        raise NotImplementedError
+
+    @property
+    def has_field(self) -> bool:
+        """Whether the states have a shape (a field map); False for balanced truncations."""
+        return self._field_map() is not None
+
+    @property
+    def field_nodes(self) -> np.ndarray | None:
+        """Positions [m] between which the field map is one polynomial, or None (smooth or no field)."""
+        fmap = self._field_map()
+        return None if fmap is None else fmap.nodes
 
     def statespace(self, inputs=None, outputs=None):
         """A ``control.StateSpace`` with the named inputs and measurements as labels.
@@ -213,15 +240,8 @@ class FirstOrderSystem(_Signals):
         i = self.index(name)
         return self.C[i], self.D[i]
 
-    @property
-    def has_field(self) -> bool:
-        """Whether the states have a shape (a field map); False for balanced truncations."""
-        return self.field_rows is not None
-
-    @property
-    def field_nodes(self) -> np.ndarray | None:
-        """Positions [m] between which the field map is one polynomial, or None (smooth or no field)."""
-        return None if self.field_rows is None else self.field_rows.nodes
+    def _field_map(self):
+        return self.field_rows
 
     def _rows(self, x, derivative) -> np.ndarray:
         if self.field_rows is None:
@@ -308,14 +328,8 @@ class SecondOrderSystem(_Signals):
     def n_dof(self) -> int:
         return self.M.shape[0]
 
-    @property
-    def has_field(self) -> bool:
-        return self.field_map is not None
-
-    @property
-    def field_nodes(self) -> np.ndarray | None:
-        """Positions [m] between which the field map is one polynomial, or None (smooth or no field)."""
-        return None if self.field_map is None else self.field_map.nodes
+    def _field_map(self):
+        return self.field_map
 
     @property
     def output_names(self) -> tuple:
@@ -418,19 +432,11 @@ class SecondOrderSystem(_Signals):
 
 
 @dataclass(frozen=True)
-class _PadField(FieldMap):
+class _PadField(DerivedField):
     """Field rows of a second-order model extended by zeros for the velocity half of the state."""
 
     fmap: FieldMap
     n: int
-
-    @property
-    def max_derivative(self) -> int:
-        return self.fmap.max_derivative
-
-    @property
-    def nodes(self):
-        return self.fmap.nodes
 
     def evaluate(self, x, derivative):
         Phi = self.fmap(x, derivative)

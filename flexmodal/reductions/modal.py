@@ -42,7 +42,7 @@ import scipy.sparse.linalg as spla
 from flexmodal.reductions.ritz import default_quadrature, ritz_matrices, ritz_system
 from flexmodal.pde.exact import exact_modes
 from flexmodal.params import Manipulator, check_count
-from flexmodal.system import FieldMap, Output, SecondOrderSystem
+from flexmodal.system import DerivedField, FieldMap, Output, SecondOrderSystem
 
 __all__ = ["galerkin", "lowest_modes", "ProjectedField", "GALERKIN_BASES"]
 
@@ -53,20 +53,12 @@ _DENSE_LIMIT = 1500  # dense generalized eigh up to this many dofs, shift-invert
 
 
 @dataclass(frozen=True)
-class ProjectedField(FieldMap):
+class ProjectedField(DerivedField):
     """Field rows of a source model composed with the reduction basis: y(x) = Phi(x) V eta
     (every derivative and the nodes of the source's field map)."""
 
     fmap: FieldMap
     V: np.ndarray
-
-    @property
-    def max_derivative(self) -> int:
-        return self.fmap.max_derivative
-
-    @property
-    def nodes(self):
-        return self.fmap.nodes
 
     def evaluate(self, x, derivative) -> np.ndarray:
         return self.fmap(x, derivative) @ self.V
