@@ -71,7 +71,7 @@ def test_W1_and_Walpha_by_hand_on_the_fd_nodes(run20):
     dx = PAPER.L / N
     x = np.arange(N + 1) * dx
     F = functional(run20, alpha)
-    X = run20._frames
+    X = run20.states  # the plant state (q, qdot) at the frames
     q, qd = X[:, : N + 1], X[:, N + 1:]
     th, th_t = q[:, 0], qd[:, 0]
     y = np.hstack([np.zeros((len(q), 1)), q[:, 1:]])
@@ -267,12 +267,23 @@ def test_verify_decay_bad_input(run20, kwargs, match):
         verify_decay(run20, **kwargs)
 
 
+def test_a_loaded_result_with_its_model_gives_the_same_functional(run20, tmp_path):
+    path = run20.save(tmp_path / "run")
+    back = flexmodal.load_result(path, model=flexmodal.fd_model(PAPER, 20))
+    np.testing.assert_array_equal(functional(back, 0.5).value, functional(run20, 0.5).value)
+    c, c_live = verify_decay(back, alpha=0.5), verify_decay(run20, alpha=0.5)
+    assert c.applies and c.holds and c.fitted_rate == c_live.fitted_rate
+
+
 def test_results_the_functional_cannot_use(run20, tmp_path):
-    loaded = flexmodal.load_result(run20.save(tmp_path / "run"))
-    with pytest.raises(ValueError, match="plant states"):
+    loaded = flexmodal.load_result(run20.save(tmp_path / "run"))  # no model: no field map
+    with pytest.raises(ValueError, match="plant states.*load_result\\(path, model=...\\)"):
         functional(loaded, 0.5)
     # the energy identity needs only the signals
     assert energy_balance(loaded).relative_residual == pytest.approx(energy_balance(run20).relative_residual)
+    balanced = flexmodal.simulate(flexmodal.balanced(flexmodal.fem_model(PAPER, 8), 6), LAW, 0.05)
+    with pytest.raises(ValueError, match="has no field"):
+        functional(balanced, 0.5)
     joint = flexmodal.simulate(flexmodal.fd_model(PAPER, 20), JointPD(KP, KD), 0.05)
     assert functional(joint, 0.5).certificate is None  # kp only: V evaluates, no certificate
     with pytest.raises(ValueError, match="no gain"):

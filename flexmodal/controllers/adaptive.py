@@ -49,6 +49,7 @@ class AdaptiveBoundary(JointPD):
     m_bounds: tuple = (0.01, 1.0)
 
     nonlinear_tip_rate = True
+    law = "adaptive-boundary"
 
     def __post_init__(self):
         super().__post_init__()

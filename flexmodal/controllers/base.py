@@ -84,6 +84,14 @@ class Controller:
     #: True when the nonlinear part returns a state-dependent tip-rate gain c_nl (adaptive payload).
     nonlinear_tip_rate = False
 
+    #: The law's kind: which equation of docs/controllers.md it implements ("joint-pd" (C0),
+    #: "boundary-pd" (C1), "boundary-pd-rbf" (C3)-(C4), "adaptive-boundary" (C5), "rbf-nn" (C6),
+    #: "observer-lqr" (C7); "custom" otherwise). Each law sets it next to its equation; results
+    #: record it, and analyses that hold for one law only (the Lyapunov certificate of (C1))
+    #: recognise the law by it, not by its class name. A subclass that changes the equations must
+    #: set its own kind.
+    law = "custom"
+
     def uses_tip_rate(self, p: Manipulator) -> bool:
         """Whether the law feeds back the tip-shear rate l_xxxt(L)."""
         return self.tip_rate_gain(p) != 0.0 or self.nonlinear_tip_rate

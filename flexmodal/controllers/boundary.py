@@ -19,6 +19,7 @@ class JointPD(Controller):
 
     kp: float = 60.0
     kd: float = 30.0
+    law = "joint-pd"
 
     def __post_init__(self):
         object.__setattr__(self, "kp", positive("kp", self.kp))
@@ -52,6 +53,7 @@ class BoundaryPD(JointPD):
 
     k: float = 20.0
     tip_rate_term: bool = True
+    law = "boundary-pd"
 
     def __post_init__(self):
         super().__post_init__()

@@ -36,6 +36,7 @@ class RBFNN(Controller):
     gamma: float = 200.0
     sigma: float = 0.01
     width: float = 0.5
+    law = "rbf-nn"
 
     def __post_init__(self):
         for nm in ("k1", "k2"):

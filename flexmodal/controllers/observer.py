@@ -40,6 +40,7 @@ class ObserverLQR(Controller):
     inputs: tuple = ("tau",)
     outputs: tuple = ("lL",)
     design_name: str = ""
+    law = "observer-lqr"
 
     def __post_init__(self):
         n = self.A.shape[0]

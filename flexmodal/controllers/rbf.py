@@ -75,6 +75,7 @@ class BoundaryPDRBF(BoundaryPD):
     regressor_alpha: float = 0.0
     width: float = 0.5
     paper_sign: bool = False
+    law = "boundary-pd-rbf"
 
     def __post_init__(self):
         super().__post_init__()

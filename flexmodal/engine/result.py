@@ -1,22 +1,87 @@
-"""Simulation results: named signals, controller states, field y(x, t), metrics, plots, files
-(docs/simulation.md §4)."""
+"""Simulation results: named signals, plant and controller states, the field y(x, t) and its
+derivatives, metrics, plots, files (docs/simulation.md §4)."""
 
 from __future__ import annotations
 
 import json
 import os
 from dataclasses import dataclass, field
+from typing import Mapping
 
 import numpy as np
 
 from flexmodal.io import atomic_write, to_jsonable
 import matplotlib.pyplot as plt
 
-__all__ = ["Result", "load_result", "SETTLING_BAND"]
+__all__ = ["Result", "ControllerRecord", "load_result", "SETTLING_BAND"]
 
 #: The response time is the first time after which |theta - theta_d| stays within this fraction of
 #: |theta_d| (the 2 % band).
 SETTLING_BAND = 0.02
+
+#: Inputs a law's linear gains act on (docs/controllers.md): ``gains[input][signal]``.
+_LAW_INPUTS = ("tau", "F")
+
+
+@dataclass(frozen=True)
+class ControllerRecord:
+    """What a run records of its control law (``Result.controller``).
+
+    Attributes
+    ----------
+    name : str
+        The law's class name (for display only; recognise a law by ``law``).
+    law : str or None
+        :attr:`flexmodal.controllers.Controller.law`, e.g. ``"boundary-pd"`` for eq. (C1) of
+        docs/controllers.md; None for a file written before laws recorded their kind.
+    parameters : dict
+        The law's parameters by name (``kp``, ``kd``, ``k``, ``learning_rate``, ...), as its
+        ``describe()`` gives them.
+    gains : dict
+        The linear gains ``{input: {signal: value}}`` with input ``"tau"`` or ``"F"`` (the part
+        :math:`G(y - y_d)` of docs/controllers.md), evaluated for the run's parameters; empty for an
+        old file.
+    state_names : tuple of str
+        The law's own states (their signals are ``Result.controller_states``).
+    linear : bool or None
+        The law has no nonlinear/adaptive part (None for an old file).
+    """
+
+    name: str
+    law: str | None
+    parameters: Mapping
+    gains: Mapping
+    state_names: tuple = ()
+    linear: bool | None = None
+
+    @classmethod
+    def of(cls, controller, p) -> "ControllerRecord":
+        """The record of ``controller`` (a :class:`flexmodal.controllers.Controller`) on parameters ``p``."""
+        desc = dict(controller.describe())
+        name = desc.pop("controller", type(controller).__name__)
+        gains = {inp: {} for inp in _LAW_INPUTS}
+        for (inp, sig), v in controller.gains(p).items():
+            gains[inp][sig] = float(v)
+        return cls(name, controller.law, desc, gains, tuple(controller.state_names), bool(controller.is_linear))
+
+    @classmethod
+    def from_dict(cls, d: Mapping) -> "ControllerRecord":
+        """Inverse of :meth:`to_dict`; a plain ``describe()`` dict (old files) gives law = None."""
+        d = dict(d)
+        if "parameters" not in d:  # a describe() dict: {"controller": name, **parameters}
+            name = d.pop("controller", "?")
+            return cls(name, None, d, {}, (), None)
+        return cls(d["name"], d.get("law"), dict(d["parameters"]), {k: dict(v) for k, v in d["gains"].items()},
+                   tuple(d.get("state_names", ())), d.get("linear"))
+
+    def to_dict(self) -> dict:
+        return to_jsonable({"name": self.name, "law": self.law, "parameters": dict(self.parameters),
+                            "gains": {k: dict(v) for k, v in self.gains.items()},
+                            "state_names": list(self.state_names), "linear": self.linear})
+
+    def gain(self, inp: str, signal: str) -> float:
+        """The linear gain from ``signal`` to ``inp`` (0 when the law has none)."""
+        return float(self.gains.get(inp, {}).get(signal, 0.0))
 
 
 @dataclass
@@ -36,6 +101,16 @@ class Result:
         Parameters, controller, model, method, dt, versions.
     t_frames, field_x, field_y : numpy.ndarray
         Stored deflection frames y(x, t) on a grid (for plots and saved results).
+    states : numpy.ndarray or None
+        The plant's state at the frame times, shape (len(t_frames), n_states) (for a mechanical
+        model x = (q, qdot)); None for a file written before results kept it.
+    state_names : tuple of str
+        Names of the plant states (the model's ``state_names``).
+    model : FirstOrderSystem or None
+        The simulated plant (first-order form); its field map gives :meth:`field` and
+        :meth:`field_rate`. A loaded result has it only if ``load_result(path, model=...)`` got it.
+    controller : ControllerRecord or None
+        The law (kind, parameters, gains, states); made from ``meta["controller"]`` when not given.
     """
 
     t: np.ndarray
@@ -45,8 +120,22 @@ class Result:
     t_frames: np.ndarray
     field_x: np.ndarray
     field_y: np.ndarray
-    _model_field: object = field(default=None, repr=False)
-    _frames: np.ndarray | None = field(default=None, repr=False)
+    states: np.ndarray | None = None
+    state_names: tuple = ()
+    model: object = field(default=None, repr=False)
+    controller: ControllerRecord | None = None
+
+    def __post_init__(self):
+        if self.controller is None and isinstance(self.meta.get("controller"), Mapping):
+            self.controller = ControllerRecord.from_dict(self.meta["controller"])
+        if self.states is not None:
+            self.states = np.asarray(self.states, dtype=float)
+            if self.states.ndim != 2 or self.states.shape[0] != len(self.t_frames):
+                raise ValueError(f"states must have shape (len(t_frames) = {len(self.t_frames)}, n_states), "
+                                 f"got {self.states.shape}")
+        if self.model is not None and self.states is not None and self.model.n_states != self.states.shape[1]:
+            raise ValueError(f"model {self.model.name!r} has {self.model.n_states} states, the run "
+                             f"{self.states.shape[1]}")
 
     def __getitem__(self, name: str) -> np.ndarray:
         try:
@@ -61,12 +150,54 @@ class Result:
     def names(self):
         return tuple(self.signals)
 
-    def field(self, x) -> np.ndarray:
-        """Deflection y(x, t) [m], shape (len(t_frames), len(x))."""
+    @property
+    def controller_states(self) -> np.ndarray:
+        """The law's states on the full time grid, shape (len(t), n_xi), in ``controller.state_names`` order."""
+        names = self.controller.state_names if self.controller is not None else ()
+        return np.stack([np.asarray(self[nm], dtype=float) for nm in names], axis=1) if names else \
+            np.zeros((len(self.t), 0))
+
+    @property
+    def frame_indices(self) -> np.ndarray:
+        """Indices of ``t_frames`` in ``t`` (the frames are a subset of the time grid)."""
+        t, tf = np.asarray(self.t, dtype=float), np.asarray(self.t_frames, dtype=float)
+        idx = np.clip(np.searchsorted(t, tf), 0, len(t) - 1)
+        near = np.where(np.abs(t[idx - 1] - tf) < np.abs(t[idx] - tf), idx - 1, idx)
+        idx = np.where(idx > 0, near, idx)
+        if np.any(np.abs(t[idx] - tf) > 1e-9 * max(1.0, float(np.abs(t).max()))):
+            raise ValueError("t_frames are not times of t; cannot line the frames up with the signals")
+        return idx
+
+    def _missing(self, what: str) -> str | None:
+        """Why ``what`` cannot be evaluated from the model (None if it can)."""
+        if self.states is None:
+            return (f"{what} needs the plant states at the frames; this Result has none (a file written "
+                    "before results kept them)")
+        if self.model is None:
+            return (f"{what} needs the model's field map; pass the model to load_result(path, model=...) "
+                    "for a loaded result")
+        return None
+
+    def field(self, x, derivative: int = 0) -> np.ndarray:
+        r""":math:`\partial_x^d y(x, t)` [m^(1-d)] at the frames, shape (len(t_frames), len(x)).
+
+        From the model's own field map (docs/simulation.md §4) when the result has its states and
+        model; otherwise, for ``derivative=0`` only, interpolated on the stored grid ``field_x``.
+        """
         x = np.atleast_1d(np.asarray(x, dtype=float))
-        if self._model_field is not None and self._frames is not None:
-            return (self._model_field(self._frames.T, x)).T
+        why = self._missing(f"field(x, derivative={derivative!r})")
+        if why is None:
+            return self.model.field(self.states.T, x, derivative).T
+        if derivative != 0:
+            raise ValueError(why)
         return np.array([np.interp(x, self.field_x, row) for row in self.field_y])
+
+    def field_rate(self, x, derivative: int = 0) -> np.ndarray:
+        r""":math:`\partial_x^d y_t(x, t)` at the frames, shape (len(t_frames), len(x)), from the model."""
+        why = self._missing("field_rate")
+        if why is not None:
+            raise ValueError(why)
+        return self.model.field_rate(self.states.T, np.atleast_1d(np.asarray(x, dtype=float)), derivative).T
 
     # ------------------------------------------------------------------------------------------
     def metrics(self) -> dict:
@@ -122,22 +253,61 @@ class Result:
 
     # ------------------------------------------------------------------------------------------
     def save(self, path) -> str:
-        """Write ``path`` (.npz with the signals and JSON metadata), atomically."""
+        """Write ``path`` (.npz with the signals, the plant states and JSON metadata), atomically."""
         path = os.fspath(path)
         if not path.endswith(".npz"):
             path += ".npz"
-        meta = dict(self.meta, theta_d=self.theta_d, signal_names=list(self.signals))
+        meta = dict(self.meta, theta_d=self.theta_d, signal_names=list(self.signals),
+                    state_names=list(self.state_names))
+        if self.controller is not None:
+            meta["controller_record"] = self.controller.to_dict()
         arrays = {f"sig_{k}": np.asarray(v) for k, v in self.signals.items()}
+        if self.states is not None:
+            arrays["states"] = self.states
         return atomic_write(path, lambda fh: np.savez_compressed(
             fh, t=self.t, t_frames=self.t_frames, field_x=self.field_x, field_y=self.field_y,
             meta=np.array(json.dumps(to_jsonable(meta))), **arrays), binary=True, suffix=".npz.tmp")
 
 
-def load_result(path) -> Result:
-    """Read a result written by :meth:`Result.save`."""
+def load_result(path, model=None) -> Result:
+    """Read a result written by :meth:`Result.save`.
+
+    Parameters
+    ----------
+    path : str or path-like
+    model : SecondOrderSystem or FirstOrderSystem, optional
+        The run's model, to give the loaded result its field map back (:meth:`Result.field` with
+        derivatives, :meth:`Result.field_rate`). It must carry the run's name, parameters and
+        number of states (ValueError otherwise).
+
+    Files written before results kept the plant states and the controller record still load:
+    ``states`` is then None and ``controller`` is read from ``meta["controller"]`` (law None).
+    """
     with np.load(os.fspath(path), allow_pickle=False) as z:
         meta = json.loads(str(z["meta"]))
         names = meta.pop("signal_names")
         theta_d = meta.pop("theta_d")
+        state_names = tuple(meta.pop("state_names", ()))
+        record = meta.pop("controller_record", None)
         signals = {k: z[f"sig_{k}"] for k in names}
-        return Result(z["t"], signals, theta_d, meta, z["t_frames"], z["field_x"], z["field_y"])
+        states = z["states"] if "states" in z.files else None
+        arrays = (z["t"], z["t_frames"], z["field_x"], z["field_y"])
+    fo = None if model is None else _check_model(model.first_order(), meta, states)
+    t, t_frames, field_x, field_y = arrays
+    return Result(t, signals, theta_d, meta, t_frames, field_x, field_y, states, state_names, fo,
+                  None if record is None else ControllerRecord.from_dict(record))
+
+
+def _check_model(fo, meta: dict, states):
+    """``fo`` if it is the model of the run described by ``meta``; ValueError naming what differs."""
+    run = meta.get("model", {})
+    if fo.name != run.get("name") or fo.n_states != run.get("n_states"):
+        raise ValueError(f"model {fo.name!r} ({fo.n_states} states) is not the run's model "
+                         f"{run.get('name')!r} ({run.get('n_states')} states)")
+    if fo.p.to_dict() != meta.get("parameters"):
+        raise ValueError(f"model {fo.name!r} has other parameters than the run: {fo.p.to_dict()} "
+                         f"!= {meta.get('parameters')}")
+    if states is None:
+        raise ValueError("the file has no plant states (written before results kept them): a model "
+                         "gives it no field derivatives")
+    return fo

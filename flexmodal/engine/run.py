@@ -11,7 +11,7 @@ from flexmodal.engine.closed_loop import ClosedLoop
 from flexmodal.disturbances import as_disturbance
 from flexmodal.engine.integrate import integrate
 from flexmodal.params import check_finite, check_positive
-from flexmodal.engine.result import Result
+from flexmodal.engine.result import ControllerRecord, Result
 import casadi
 import control
 import scipy
@@ -102,10 +102,8 @@ def _make_result(cl, t, Z, dist, method, dt, n_field):
     idx = np.arange(0, len(t), step)
     frames = X[idx]
     xg = np.linspace(0.0, fo.p.L, n_field)
-    field_fn = None
-    if fo.field_rows is not None:
-        field_y = (fo.field_rows(xg) @ frames.T).T
-        field_fn = fo.field
+    if fo.has_field:
+        field_y = fo.field(frames.T, xg).T
     else:
         field_y = np.full((len(idx), n_field), np.nan)
     meta = {
@@ -118,4 +116,5 @@ def _make_result(cl, t, Z, dist, method, dt, n_field):
         "folded_tip_rate": cl.folded,
         "versions": _versions(),
     }
-    return Result(t, signals, cl.theta_d, meta, t[idx], xg, field_y, field_fn, frames)
+    return Result(t, signals, cl.theta_d, meta, t[idx], xg, field_y, frames, tuple(fo.state_names), fo,
+                  ControllerRecord.of(ctrl, fo.p))
