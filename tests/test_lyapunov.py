@@ -430,3 +430,23 @@ def test_study_script(tmp_path):
     assert (tmp_path / "lyapunov_region.png").exists()
     blob = _strict_loads((tmp_path / "lyapunov_table1.json").read_text())
     assert blob["reports"]["paper@0.25"]["failing_names"] == ["eps1"]
+
+
+def test_package_exports_and_module_of_each_name():
+    """The public names of flexmodal.lyapunov (a contract) and the module of the package that implements each."""
+    import flexmodal.lyapunov as lyap
+
+    where = {
+        "conditions": ("VARIANTS", "CHECKS", "FREE", "ALPHA1_MARGIN", "ConditionReport", "conditions", "compare_table"),
+        "alpha": ("FeasibleAlpha", "feasible_alpha"),
+        "optimize": ("DecayOptimum", "best_decay", "default_bounds"),
+        "functional": ("Functional", "functional", "EnergyBalance", "energy_balance"),
+        "verify": ("DECAY_FLOOR", "DecayCheck", "verify_decay", "PTermDrift", "p_term_drift"),
+        "region": ("region_plot",),
+    }
+    assert sorted(lyap.__all__) == sorted(n for names in where.values() for n in names)
+    for module, names in where.items():
+        for name in names:
+            obj = getattr(lyap, name)
+            if callable(obj):
+                assert obj.__module__ == f"flexmodal.lyapunov.{module}", name
