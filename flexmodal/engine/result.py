@@ -154,8 +154,9 @@ class Result:
     def controller_states(self) -> np.ndarray:
         """The law's states on the full time grid, shape (len(t), n_xi), in ``controller.state_names`` order."""
         names = self.controller.state_names if self.controller is not None else ()
-        return np.stack([np.asarray(self[nm], dtype=float) for nm in names], axis=1) if names else \
-            np.zeros((len(self.t), 0))
+        if not names:
+            return np.zeros((len(self.t), 0))
+        return np.stack([np.asarray(self[nm], dtype=float) for nm in names], axis=1)
 
     @property
     def frame_indices(self) -> np.ndarray:
