@@ -15,7 +15,7 @@ from flexmodal import controllers, disturbances
 from flexmodal._version import __version__
 from flexmodal.engine import ClosedLoop, Result, SimulationDiverged, load_result, simulate
 from flexmodal.params import PAPER, Manipulator
-from flexmodal.pde import ExactModes, exact_frequencies, exact_modes, fd_model, fem_model
+from flexmodal.pde import ExactModes, PDEModel, exact_frequencies, exact_modes, fd_model, fem_model, pde_model
 from flexmodal.reductions import assumed_modes, balanced, galerkin
 from flexmodal.specs import build_model
 from flexmodal.system import INPUTS, MEASUREMENTS, FirstOrderSystem, SecondOrderSystem
@@ -24,4 +24,5 @@ __all__ = [
     "Manipulator", "PAPER", "exact_frequencies", "exact_modes", "ExactModes", "fd_model", "fem_model",
     "SecondOrderSystem", "FirstOrderSystem", "INPUTS", "MEASUREMENTS", "build_model", "__version__",
     "assumed_modes", "galerkin", "balanced", "simulate", "Result", "load_result", "ClosedLoop", "SimulationDiverged", "controllers", "disturbances",
+    "pde_model", "PDEModel",
 ]

@@ -5,6 +5,7 @@ from __future__ import annotations
 from flexmodal.params import Manipulator
 from flexmodal.pde.fd import fd_model
 from flexmodal.pde.fem import fem_model
+from flexmodal.pde.transcendental import pde_model
 from flexmodal.reductions.assumed import assumed_modes
 from flexmodal.reductions.modal import galerkin
 from flexmodal.reductions.balancing import balanced
@@ -13,7 +14,9 @@ __all__ = ["build_model", "parse_spec"]
 
 
 def parse_spec(spec: str) -> tuple[str, int, dict]:
-    """Split ``"kind:N[/option]"`` into (kind, N, options)."""
+    """Split ``"kind:N[/option]"`` into (kind, N, options); ``"pde"`` (the PDE itself) is (pde, 0, {})."""
+    if isinstance(spec, str) and spec.strip().lower() == "pde":
+        return "pde", 0, {}
     if not isinstance(spec, str) or ":" not in spec:
         raise ValueError(f"model spec must look like 'fd:100', 'fem:40', 'amm:4', 'galerkin:6' or "
                          f"'balanced:12', got {spec!r}")
@@ -27,10 +30,12 @@ def parse_spec(spec: str) -> tuple[str, int, dict]:
 
 
 def build_model(spec: str, p: Manipulator):
-    """Build a model from a spec string (``fd:N``, ``fem:N[/element]``, ``amm:N[/basis]``,
+    """Build a model from a spec string (``pde``, ``fd:N``, ``fem:N[/element]``, ``amm:N[/basis]``,
     ``galerkin:N``, ``balanced:N``)."""
     kind, n, opts = parse_spec(spec)
     opt = opts.get("option")
+    if kind == "pde":
+        return pde_model(p)
     if kind == "fd":
         return fd_model(p, n)
     if kind == "fem":
@@ -41,4 +46,4 @@ def build_model(spec: str, p: Manipulator):
         return galerkin(p, n, basis=opt or "exact")
     if kind == "balanced":
         return balanced(fem_model(p, 40), n)
-    raise ValueError(f"unknown model kind {kind!r} in {spec!r}; use fd, fem, amm, galerkin or balanced")
+    raise ValueError(f"unknown model kind {kind!r} in {spec!r}; use pde, fd, fem, amm, galerkin or balanced")

@@ -6,6 +6,7 @@ from __future__ import annotations
 import numpy as np
 
 from flexmodal.engine.closed_loop import ClosedLoop
+from flexmodal.params import check_count
 
 __all__ = ["closed_loop_poles", "closed_loop_matrix", "max_real", "slowest_decay"]
 
@@ -22,9 +23,22 @@ def closed_loop_matrix(model, controller, theta_d=0.5) -> np.ndarray:
     return cl.jacobian(cl.equilibrium())
 
 
-def closed_loop_poles(model, controller, theta_d=0.5) -> np.ndarray:
-    """Eigenvalues [1/s] of the linearized closed loop, sorted by real part (largest first)."""
-    lam = np.linalg.eigvals(closed_loop_matrix(model, controller, theta_d))
+def closed_loop_poles(model, controller, theta_d=0.5, n=None) -> np.ndarray:
+    """Eigenvalues [1/s] of the linearized closed loop, sorted by real part (largest first).
+
+    Parameters
+    ----------
+    n : int, optional
+        Keep only the n eigenvalues of smallest modulus. A model with its own
+        ``closed_loop_poles(controller, n, theta_d)`` (the PDE model: infinitely many eigenvalues,
+        docs/model.md §6.3) answers itself, with n = 20 by default.
+    """
+    if hasattr(model, "closed_loop_poles"):
+        lam = model.closed_loop_poles(controller, n=20 if n is None else n, theta_d=theta_d)
+    else:
+        lam = np.linalg.eigvals(closed_loop_matrix(model, controller, theta_d))
+        if n is not None:
+            lam = lam[np.argsort(np.abs(lam), kind="stable")][: check_count("n", n, 1)]
     return lam[np.argsort(-lam.real, kind="stable")]
 
 

@@ -30,7 +30,7 @@ from scipy.optimize import brentq
 from flexmodal.pde.exact import exact_frequencies
 from flexmodal.specs import build_model
 from flexmodal.params import Manipulator, check_count
-from flexmodal.lti import frequency_response, sort_complex, transmission_zeros
+from flexmodal.lti import frequency_response as lti_frequency_response, sort_complex, transmission_zeros
 from flexmodal.system import INPUTS, SecondOrderSystem
 import control
 from matplotlib.figure import Figure
@@ -162,12 +162,9 @@ def frequency_table(models, n: int = 6, p: Manipulator | None = None) -> Frequen
 
 
 # --- poles and zeros -----------------------------------------------------------------------------------
-def _tip_zero_char(lam: float) -> float:
-    """Real characteristic function of the tau -> l(L) zeros (see :func:`exact_tip_zeros`)."""
-    b = lam * np.exp(1j * np.pi / 4)
-    ch, sh, c, sn = np.cosh(b), np.sinh(b), np.cos(b), np.sin(b)
-    A = np.array([[ch - c, sh, sn], [ch + c, sh, -sn], [sh - sn, ch, -c]])
-    return float((np.linalg.det(A) * np.exp(-1j * np.pi / 4)).real / abs(ch) ** 2)
+def _tip_zero_char(y: float) -> float:
+    """sin y + cos y tanh y: zero exactly where tan y = -tanh y (bounded for every y)."""
+    return float(np.sin(y) + np.cos(y) * np.tanh(y))
 
 
 def exact_tip_zeros(p: Manipulator, n: int) -> np.ndarray:
@@ -176,27 +173,24 @@ def exact_tip_zeros(p: Manipulator, n: int) -> np.ndarray:
     On the zero dynamics :math:`l(L,t) \equiv 0`; with :math:`F = 0` the payload's balance then
     gives :math:`l_{xxx}(L) = 0`, the hub equation only defines :math:`\tau`, so
     :math:`l = W(x)e^{st}` solves :math:`EI\,W'''' = -\rho s^2 W`, :math:`W(0) = W(L) = W''(L) =
-    W'''(L) = 0` (docs eq. (R12)). With :math:`\beta L = \lambda e^{i\pi/4}` (real s) and
-    :math:`W = c_1(\cosh\beta x - \cos\beta x) + c_2\sinh\beta x + c_4\sin\beta x`,
+    W'''(L) = 0` (docs eq. (R12)). For real s, :math:`\beta L = \lambda e^{i\pi/4}` and the
+    solutions are :math:`e^{\pm a x}\cos ax`, :math:`e^{\pm a x}\sin ax` with
+    :math:`aL = y = \lambda/\sqrt2`; the four conditions reduce to the closed form
 
     .. math::
 
-        \det\begin{pmatrix}\cosh\beta L - \cos\beta L & \sinh\beta L & \sin\beta L\\
-        \cosh\beta L + \cos\beta L & \sinh\beta L & -\sin\beta L\\
-        \sinh\beta L - \sin\beta L & \cosh\beta L & -\cos\beta L\end{pmatrix} = 0,
-        \qquad s = \pm\lambda^2\sqrt{EI/(\rho L^4)} .
+        \tan y = -\tanh y, \qquad s = \pm 2y^2\sqrt{EI/(\rho L^4)},
 
-    The zeros are real pairs :math:`\pm s_k` (non-minimum phase) and depend on neither
-    :math:`I_m` nor :math:`m`. Table 1: 42.2815, 228.486, 564.217, 1049.16 1/s.
+    solved as :math:`\sin y + \cos y\tanh y = 0` (bounded: no cosh/sinh cancellation), one root
+    in each :math:`((k - \tfrac12)\pi, k\pi)`. The zeros are real pairs :math:`\pm s_k`
+    (non-minimum phase) and depend on neither :math:`I_m` nor :math:`m`. Table 1: 42.2815,
+    228.486, 564.217, 1049.16 1/s. (An unscaled 3×3 cosh/sinh determinant, used before, lost every
+    digit past λ ≈ 25, from the 6th zero on.)
     """
     n = check_count("n", n, 1)
-    if n > 60:
-        raise ValueError("exact_tip_zeros evaluates cosh without scaling; n <= 60")
-    grid = np.arange(0.5, 4.5 * (n + 2), np.pi / 64)
-    f = np.array([_tip_zero_char(x) for x in grid])
-    idx = np.nonzero(np.sign(f[:-1]) != np.sign(f[1:]))[0][:n]
-    lam = np.array([brentq(_tip_zero_char, grid[i], grid[i + 1], xtol=1e-14) for i in idx])
-    return p.omega0 * lam**2
+    y = np.array([brentq(_tip_zero_char, (k - 0.5) * np.pi, k * np.pi, xtol=1e-15, rtol=4 * np.finfo(float).eps)
+                  for k in range(1, n + 1)])
+    return 2.0 * p.omega0 * y**2
 
 
 def poles_zeros(model, input: str = "tau", output: str = "theta", method: str = "pencil"):
@@ -220,6 +214,8 @@ def poles_zeros(model, input: str = "tau", output: str = "theta", method: str = 
         ``statespace``.
     """
 
+    if hasattr(model, "poles_zeros"):  # a model that answers itself (the PDE: transcendental)
+        return model.poles_zeros(input, output)
     if input not in INPUTS:
         raise ValueError(f"unknown input {input!r}; inputs are {INPUTS}")
     sys = model.statespace(inputs=[input], outputs=[output])
@@ -231,6 +227,17 @@ def poles_zeros(model, input: str = "tau", output: str = "theta", method: str = 
     else:
         raise ValueError(f"unknown zeros method {method!r}; use 'pencil' or 'control'")
     return poles, zeros
+
+
+def frequency_response(model, omega, inputs=None, outputs=None, sigma: float = 0.0) -> np.ndarray:
+    """H(sigma + j omega) of any model: complex (n_outputs, n_inputs, len(omega)).
+
+    A model with its own ``frequency_response`` (the PDE model, exact) answers itself; every
+    state-space model goes through :func:`flexmodal.lti.frequency_response`.
+    """
+    if hasattr(model, "frequency_response"):
+        return model.frequency_response(omega, inputs, outputs, sigma=sigma)
+    return lti_frequency_response(model, omega, inputs, outputs, sigma=sigma)
 
 
 def _phase_deg(h: np.ndarray) -> np.ndarray:

@@ -1,0 +1,152 @@
+r"""Roots of an entire function given by its logarithm, and their count (docs/model.md §6.3).
+
+The functions here take ``logf(s) -> log f(s)`` (vectorized; the phase may be returned modulo
+2π) for an entire function :math:`f`:
+
+* :func:`newton` refines guesses with Newton's method, the derivative from a central difference
+  of ratios :math:`f(s\pm h)/f(s) = e^{\log f(s\pm h) - \log f(s)}` (no phase unwrapping);
+* :func:`winding_number` counts the zeros inside the circle :math:`|s - c| = R` by the argument
+  principle, :math:`N = \frac{1}{2\pi}\oint d\arg f`, sampling the circle until every phase
+  increment is below 0.5 rad (bisecting only where needed).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+__all__ = ["newton", "newton_distinct", "with_multiplicity", "winding_number", "distinct", "gap_radius"]
+
+
+def newton(logf, guesses, rtol=1e-12, maxiter=40, mult=1):
+    """Newton iteration on f for all guesses at once (step times ``mult``: quadratic convergence
+    to a root of that multiplicity).
+
+    Returns
+    -------
+    roots : numpy.ndarray (complex)
+    converged : numpy.ndarray (bool)
+        A step fell below rtol |s|, or the last step (after ``maxiter``, round-off jitter) is below
+        1e3 rtol |s|; diverged iterations are False.
+    """
+    s = np.array(guesses, dtype=complex).ravel()
+    done = np.zeros(s.size, dtype=bool)
+    ok = np.zeros(s.size, dtype=bool)
+    last = np.full(s.size, np.inf)
+    for _ in range(maxiter):
+        act = np.nonzero(~done)[0]
+        if act.size == 0:
+            break
+        x = s[act]
+        h = 1e-6 * np.maximum(np.abs(x), 1e-3)
+        l0, lp, lm = np.split(logf(np.concatenate([x, x + h, x - h])), 3)
+        with np.errstate(invalid="ignore", over="ignore"):
+            dlog = (np.exp(lp - l0) - np.exp(lm - l0)) / (2 * h)  # f'/f
+            step = -np.broadcast_to(mult, s.shape)[act] / dlog
+        exact = ~np.isfinite(l0.real) & (l0.real < 0)  # f = 0 exactly
+        step[exact] = 0.0
+        bad = ~np.isfinite(step)
+        step[bad] = 0.0
+        lim = 0.25 * np.maximum(np.abs(x), 1.0)  # damp wild steps
+        big = np.abs(step) > lim
+        step[big] *= lim[big] / np.abs(step[big])
+        s[act] = x + step
+        last[act] = np.abs(step) / np.maximum(np.abs(x), 1e-3)
+        fin = np.abs(step) <= rtol * np.maximum(np.abs(x), 1e-3)
+        done[act[fin | bad]] = True
+        ok[act[fin]] = True
+    ok |= ~done & (last <= 1e3 * rtol)  # ran out of iterations on round-off jitter only
+    return s, ok
+
+
+def newton_distinct(logf, guesses, known=(), rtol=1e-7):
+    """Newton from every guess; a guess that lands on a root already found is retried on the
+    deflated function f(s)/prod(s - r_k) (over the roots near it), so close or multiple roots are
+    all found. ``known`` roots are deflated from the start. Returns the new distinct roots."""
+    roots = list(np.asarray(known, dtype=complex))
+    n_known = len(roots)
+    r, ok = newton(logf, guesses)
+    for g, z, good in zip(np.ravel(guesses), r, ok):
+        for _ in range(4):  # at most a four-fold cluster per guess
+            if good and all(abs(z - w) > rtol * max(abs(z), 1.0) for w in roots):
+                roots.append(complex(z))
+                break
+            near = [w for w in roots if abs(w - g) <= 0.05 * max(abs(g), 1.0)]
+            if not near:
+                break
+            defl = (lambda nr: lambda s: logf(s) - sum(np.log(s - w) for w in nr))(near)
+            zz, oo = newton(defl, [g * (1 + 1e-5) + 1e-5j * max(abs(g), 1.0)])
+            z, good = zz[0], bool(oo[0])
+    return np.array(roots[n_known:], dtype=complex)
+
+
+def with_multiplicity(logf, roots):
+    """Each distinct root repeated by its multiplicity (winding number on a small circle around
+    it); multiple roots re-refined with the multiplicity-weighted Newton step. Roots with winding
+    number 0 (not roots) are dropped."""
+    roots = np.asarray(roots, dtype=complex)
+    out = []
+    for i, z in enumerate(roots):
+        others = np.delete(roots, i)
+        rho = 1e-3 * max(abs(z), 1.0)
+        if others.size:
+            rho = min(rho, 0.4 * np.abs(others - z).min())
+        m = winding_number(logf, rho, center=z, n_start=64)
+        if m > 1:
+            zz, ok = newton(logf, [z], mult=m)
+            z = zz[0] if ok[0] and abs(zz[0] - z) < rho else z
+        out += [z] * max(m, 0)
+    return np.array(out, dtype=complex)
+
+
+def _phases(logf, t, center, radius):
+    return logf(center + radius * np.exp(1j * t)).imag
+
+
+def winding_number(logf, radius, center=0.0, n_start=1024, max_step=0.5, max_points=2_000_000):
+    """Number of zeros of f inside |s - center| < radius (argument principle).
+
+    Raises
+    ------
+    ValueError
+        If f vanishes on the circle (a root on the contour) or the sampling does not resolve the
+        phase within ``max_points`` samples.
+    """
+    if not radius > 0:
+        raise ValueError(f"radius must be > 0, got {radius!r}")
+    t = np.linspace(0.0, 2 * np.pi, n_start + 1)
+    ph = _phases(logf, t, center, radius)
+    while True:
+        if not np.all(np.isfinite(ph)):
+            raise ValueError(f"the function vanishes on the circle |s - {center}| = {radius}; choose another radius")
+        d = np.angle(np.exp(1j * np.diff(ph)))
+        coarse = np.abs(d) > max_step
+        if not np.any(coarse):
+            return int(np.rint(d.sum() / (2 * np.pi)))
+        if t.size > max_points:
+            raise ValueError(f"argument principle: phase not resolved with {t.size} points on |s| = {radius}")
+        idx = np.nonzero(coarse)[0]
+        tm = 0.5 * (t[idx] + t[idx + 1])
+        pm = _phases(logf, tm, center, radius)
+        t = np.insert(t, idx + 1, tm)
+        ph = np.insert(ph, idx + 1, pm)
+
+
+def distinct(roots, rtol=1e-7) -> np.ndarray:
+    """Drop duplicates (|a - b| <= rtol max(|a|, 1)), keeping the first occurrence."""
+    out = []
+    for z in roots:
+        if all(abs(z - w) > rtol * max(abs(z), 1.0) for w in out):
+            out.append(z)
+    return np.array(out, dtype=complex)
+
+
+def gap_radius(moduli, n):
+    """A radius between the n-th and the next larger distinct modulus (geometric mean), or None."""
+    m = np.sort(np.asarray(moduli, dtype=float))
+    if m.size <= n:
+        return None
+    lo = m[n - 1]
+    nxt = m[n:][m[n:] > lo * (1 + 1e-9)]
+    if nxt.size == 0:
+        return None
+    return float(np.sqrt(lo * nxt[0]))
