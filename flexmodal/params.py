@@ -9,7 +9,8 @@ from dataclasses import dataclass
 import numpy as np
 
 __all__ = ["Manipulator", "PAPER", "check_positive", "check_finite", "check_count", "check_choice", "check_hub",
-           "HUBS"]
+           "HUBS", "check_range", "check_bool", "check_names", "check_size", "check_array", "check_manipulator",
+           "scaled_ratio"]
 
 #: Hub conditions of the exact modes: a free hub (inertia Im) or a clamped one.
 HUBS = ("free", "clamped")
@@ -61,6 +62,94 @@ def check_hub(hub) -> str:
     return check_choice("hub", hub, HUBS)
 
 
+def check_range(name: str, value, lo=None, hi=None, lo_open=False, hi_open=False) -> float:
+    """Return ``float(value)`` if finite and within ``[lo, hi]`` (ends open on request), else raise
+    ``ValueError`` stating the allowed range; ``None`` leaves an end unbounded."""
+    v = check_finite(name, value)
+    low_bad = lo is not None and (v <= lo if lo_open else v < lo)
+    high_bad = hi is not None and (v >= hi if hi_open else v > hi)
+    if low_bad or high_bad:
+        left = "(-inf" if lo is None else ("(" if lo_open else "[") + f"{lo:g}"
+        right = "inf)" if hi is None else f"{hi:g}" + (")" if hi_open else "]")
+        raise ValueError(f"{name} must lie in {left}, {right}, got {value!r}")
+    return v
+
+
+def check_bool(name: str, value) -> bool:
+    """Return ``value`` if it is a bool (Python or numpy), else raise ``TypeError``: no truthy
+    strings or numbers (``"False"`` is not False)."""
+    if not isinstance(value, (bool, np.bool_)):
+        raise TypeError(f"{name} must be True or False, got {value!r}")
+    return bool(value)
+
+
+def check_names(name: str, value, allowed, what: str = "signal") -> tuple:
+    """Validate names of signals: a single string is one name, otherwise a non-empty sequence of
+    distinct strings, each in ``allowed``. Returns a tuple."""
+    allowed = tuple(allowed)
+    if isinstance(value, str):
+        value = (value,)
+    try:
+        names = tuple(value)
+    except TypeError:
+        raise TypeError(f"{name} must be a {what} name or a sequence of them, got {value!r}") from None
+    if not names:
+        raise ValueError(f"{name} is empty; choose {what}s from {allowed}")
+    for nm in names:
+        if not isinstance(nm, str):
+            raise TypeError(f"{name} must hold {what} names (strings), got {nm!r}")
+        if nm not in allowed:
+            raise ValueError(f"unknown {what} {nm!r} in {name}; {what}s are {allowed}")
+    dup = sorted({nm for nm in names if names.count(nm) > 1})
+    if dup:
+        raise ValueError(f"{name} names {', '.join(map(repr, dup))} more than once")
+    return names
+
+
+def check_size(name: str, value, limit: int, minimum: int = 1, why: str = "") -> int:
+    """A count with an upper limit for sizes whose cost grows steeply (the message states the
+    limit and, in ``why``, what the cost is)."""
+    v = check_count(name, value, minimum)
+    if v > limit:
+        raise ValueError(f"{name} = {v} exceeds the limit {limit}" + (f" ({why})" if why else ""))
+    return v
+
+
+def check_array(name: str, value, shape=None) -> np.ndarray:
+    """A float array with only finite entries (and the given shape), else ``ValueError``."""
+    try:
+        a = np.asarray(value, dtype=float)
+    except (TypeError, ValueError):
+        raise ValueError(f"{name} must be an array of real numbers, got {value!r}") from None
+    if shape is not None and a.shape != tuple(shape):
+        raise ValueError(f"{name} must have shape {tuple(shape)}, got {a.shape}")
+    if not np.all(np.isfinite(a)):
+        bad = np.flatnonzero(~np.isfinite(a.ravel()))
+        raise ValueError(f"{name} must be finite; entry {int(bad[0])} is {a.ravel()[bad[0]]!r}")
+    return a
+
+
+def check_manipulator(p, name: str = "p") -> "Manipulator":
+    """Return ``p`` if it is a :class:`Manipulator`, else ``TypeError`` (a dict is not one:
+    use ``Manipulator(**d)``)."""
+    if not isinstance(p, Manipulator):
+        hint = "; build one with Manipulator(**d)" if isinstance(p, dict) else ""
+        raise TypeError(f"{name} must be a flexmodal Manipulator, got {type(p).__name__}{hint}")
+    return p
+
+
+def scaled_ratio(num: float, *factors) -> float:
+    """``num / prod(base**power)`` for positive ``(base, power)`` factors, evaluated with logarithms
+    so that no intermediate product overflows or underflows; ``inf`` if the ratio itself exceeds
+    double precision, 0 if it underflows or ``num`` is 0."""
+    if num == 0.0:
+        return 0.0
+    e = math.log(num) - sum(power * math.log(base) for base, power in factors)
+    if e > 709.78:
+        return math.inf
+    return math.exp(e)
+
+
 @dataclass(frozen=True)
 class Manipulator:
     r"""Single flexible link on a rotating hub with a tip payload (SI units).
@@ -104,17 +193,17 @@ class Manipulator:
     @property
     def omega0(self) -> float:
         """Frequency scale sqrt(EI / (rho L^4)) [rad/s]; omega = (beta L)^2 * omega0."""
-        return math.sqrt(self.EI / (self.rho * self.L**4))
+        return math.sqrt(scaled_ratio(self.EI, (self.rho, 1), (self.L, 4)))
 
     @property
     def mass_ratio(self) -> float:
         """Tip-mass ratio mu = m / (rho L)."""
-        return self.m / (self.rho * self.L)
+        return scaled_ratio(self.m, (self.rho, 1), (self.L, 1))
 
     @property
     def inertia_ratio(self) -> float:
         """Hub-inertia ratio iota = Im / (rho L^3)."""
-        return self.Im / (self.rho * self.L**3)
+        return scaled_ratio(self.Im, (self.rho, 1), (self.L, 3))
 
     @property
     def J(self) -> float:

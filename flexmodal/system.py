@@ -271,8 +271,10 @@ class SecondOrderSystem(_Signals):
             lam = spla.eigsh(sp.csc_matrix(K), k=k, M=sp.csc_matrix(M), sigma=-1e-2 * scale,
                              which="LM", return_eigenvectors=False)
             lam = np.sort(lam)
-        lam = lam[lam > 1e-8 * scale]
-        return np.sqrt(lam[:n])
+        # the free hub has exactly one rigid mode: drop it by position, not by a threshold (a heavy hub
+        # and payload put the slowest elastic mode at lambda^4 = 3 (1/mu + 1/iota), far below any cutoff)
+        lam = lam[1:] if hub == "free" else lam
+        return np.sqrt(np.maximum(lam[:n], 0.0))
 
     # --- first-order form ------------------------------------------------------------------
     def first_order(self) -> FirstOrderSystem:

@@ -12,67 +12,128 @@ With :math:`\lambda = \beta L`, :math:`\beta^4 = \rho\omega^2/EI`, :math:`\mu = 
     \iota\lambda^3 F_c(\lambda) + \sin\lambda\cosh\lambda - \cos\lambda\sinh\lambda
     + 2\mu\lambda\sin\lambda\sinh\lambda = 0 \quad\text{(hub free)}
 
-Both are divided by :math:`\cosh\lambda` (no overflow) and by a positive polynomial in
-:math:`\lambda` (so every sample is O(1)); the roots are bracketed on a grid finer than the
-asymptotic spacing :math:`\pi` and refined with Brent's method.
+The root search works in these nondimensional numbers only. Each equation is divided by
+:math:`\cosh\lambda` and written with the bounded weights :math:`v = 1/(1+\mu\lambda)`,
+:math:`\bar v = \mu\lambda/(1+\mu\lambda)`, :math:`w = \iota\lambda^3/(1+\iota\lambda^3)`:
+
+.. math::
+
+    f_c = v\,(\operatorname{sech}\lambda + \cos\lambda) + \bar v\,A(\lambda), \qquad
+    f = w\,f_c + (1-w)\,\big(-v\,A(\lambda) + 2\bar v\sin\lambda\tanh\lambda\big),
+
+with :math:`A = \cos\lambda\tanh\lambda - \sin\lambda` (a Taylor series below
+:math:`\lambda = 1`, where it cancels to :math:`-\tfrac23\lambda^3`). Every sample is O(1) for
+any :math:`\mu, \iota \in [0, \infty]`, and the limits are exact: :math:`\iota \to \infty`
+(:math:`w = 1`) is the clamped hub, :math:`\mu \to \infty` (:math:`v = 0`) a pinned tip. The
+roots are bracketed on a grid (geometric below :math:`\lambda = 1`, where a heavy hub and
+payload put the slowest mode at :math:`\lambda_1^4 \approx 3(1/\mu + 1/\iota)`, then spacing
+:math:`\pi/64`), counted, and refined with Brent's method under an iteration cap.
 """
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
 from scipy.optimize import brentq
 
-from flexmodal.params import Manipulator, check_count, check_hub
+from flexmodal.params import Manipulator, check_count, check_hub, check_manipulator
 
 __all__ = ["exact_frequencies", "exact_eigenvalues", "exact_modes", "ExactModes"]
 
+#: Brent iterations per root; the bracket shrinks at least geometrically, so 200 is never reached
+#: for a continuous function.
+MAX_BRENT_ITER = 200
+#: Below this lambda the slowest mode cannot be represented (lambda^3 of the hub weight underflows);
+#: finite mu, iota < 1.8e308 keep lambda_1 above 1e-77, so only overflowing ratios reach it.
+_LAM_FLOOR = 1e-90
+# Taylor coefficients of (cos x sinh x - sin x cosh x): sum_j (-1)^(j+1) 4^(j+1) x^(4j+3) / (4j+3)!
+_A_SERIES = [(-1) ** (j + 1) * 4 ** (j + 1) / math.factorial(4 * j + 3) for j in range(7)]
+
+
+def _weights(q):
+    """(1/(1+q), q/(1+q)) for q in [0, inf], without inf/inf."""
+    with np.errstate(divide="ignore", over="ignore", invalid="ignore"):
+        return 1.0 / (1.0 + q), np.where(q <= 1.0, q / (1.0 + q), 1.0 / (1.0 + 1.0 / q))
+
+
+def _a(lam):
+    """A(lam) = cos(lam) tanh(lam) - sin(lam), to full relative precision also for small lam."""
+    x4 = lam**4
+    series = lam**3 * np.polyval(_A_SERIES[::-1], x4) / np.cosh(np.minimum(lam, 1.0))
+    return np.where(lam < 1.0, series, np.cos(lam) * np.tanh(lam) - np.sin(lam))
 
 
 def _char(lam, mu, iota, hub):
-    """Scaled characteristic function (same sign as the true one for lam > 0)."""
+    """Scaled characteristic function (same sign as the true one for lam > 0), bounded by 4."""
     lam = np.asarray(lam, dtype=float)
     s, c, t = np.sin(lam), np.cos(lam), np.tanh(lam)
     sech = 1.0 / np.cosh(np.minimum(lam, 700.0))
-    fc = sech + c + mu * lam * (c * t - s)  # F_c / cosh
+    a = _a(lam)
+    with np.errstate(over="ignore"):
+        q_tip, q_hub = mu * lam, iota * lam**3
+    v, vbar = _weights(q_tip)
+    fc = v * (sech + c) + vbar * a
     if hub == "clamped":
-        return fc / (1.0 + mu * lam)
-    g = s - c * t + 2.0 * mu * lam * s * t  # pinned part / cosh
-    return (iota * lam**3 * fc + g) / ((1.0 + iota * lam**3) * (1.0 + mu * lam))
+        return fc
+    w0, w1 = _weights(q_hub)
+    return w1 * fc + w0 * (-v * a + 2.0 * vbar * s * t)
+
+
+def _search_start(mu, iota, hub) -> float:
+    """A lambda below the first root: 0.2 min(1, (1/mu + 1/iota)^(1/4)) (clamped hub: 1/iota = 0)."""
+    with np.errstate(divide="ignore"):
+        soft = (1.0 / mu if mu > 0 else math.inf) + (0.0 if hub == "clamped" else (1.0 / iota if iota > 0 else math.inf))
+    return 0.2 * min(1.0, soft**0.25)
 
 
 def exact_eigenvalues(p: Manipulator, n: int, hub: str = "free") -> np.ndarray:
     """First ``n`` roots :math:`\\lambda_k = \\beta_k L` of the characteristic equation (F1)/(F2).
 
-    Every root is returned once, in increasing order. The bracketing grid has spacing pi/64; the
-    roots of these equations are separated by at least about pi/2 for mu, iota in [0, 100].
+    Every root is returned once, in increasing order. The brackets are the sign changes of the
+    scaled function on a grid up to :math:`(n + 3)\\pi` (the roots approach a spacing of
+    :math:`\\pi` from above, so at least ``n`` lie there); finding fewer raises ``ValueError``.
+
+    Raises
+    ------
+    ValueError
+        If the mass ratios put the slowest mode below what double precision resolves (both
+        :math:`\\mu` and :math:`\\iota` beyond about 1e300), or fewer than ``n`` roots are bracketed.
     """
+    p = check_manipulator(p)
     n = check_count("n", n, 1)
     hub = check_hub(hub)
     mu, iota = p.mass_ratio, p.inertia_ratio
+    lo = _search_start(mu, iota, hub)
+    if lo < _LAM_FLOOR:
+        raise ValueError(f"mass ratios mu = m/(rho L) = {mu:.3g} and iota = Im/(rho L^3) = {iota:.3g} put the slowest "
+                         f"mode at beta L < {_LAM_FLOOR:g} (a zero-frequency limit: both ratios overflow double precision); "
+                         "reduce m or Im relative to rho L")
+    hi = (n + 3) * np.pi
+    near = np.geomspace(lo, 1.0, max(2, int(math.ceil(math.log(1.0 / lo) / math.log(1.02))) + 1))
+    grid = np.concatenate([near[:-1], np.arange(1.0, hi + np.pi / 64, np.pi / 64)])
+    f = _char(grid, mu, iota, hub)
+    if not np.all(np.isfinite(f)):
+        raise ValueError(f"characteristic function not finite for mu = {mu:.3g}, iota = {iota:.3g}")
+    idx = np.nonzero(np.sign(f[:-1]) * np.sign(f[1:]) <= 0)[0]
     roots: list[float] = []
-    step = np.pi / 64
-    lo = 1e-3
-    while len(roots) < n:
-        hi = lo + (n - len(roots) + 2) * np.pi
-        grid = np.arange(lo, hi + step, step)
-        f = _char(grid, mu, iota, hub)
-        idx = np.nonzero(np.sign(f[:-1]) * np.sign(f[1:]) <= 0)[0]
-        for j in idx:
-            a, b = grid[j], grid[j + 1]
-            if f[j] == 0.0:
-                r = a
-            elif f[j + 1] == 0.0:
-                continue  # counted as the left end of the next interval
-            else:
-                r = brentq(_char, a, b, args=(mu, iota, hub), xtol=1e-15, rtol=4 * np.finfo(float).eps,
-                           maxiter=200)
-            roots.append(r)
-            if len(roots) == n:
-                break
-        lo = grid[-1]
-    return np.array(roots)
+    for j in idx:
+        if f[j + 1] == 0.0 and j + 1 < len(f) - 1:
+            continue  # counted as the left end of the next interval
+        if f[j] == 0.0:
+            roots.append(grid[j])
+        else:
+            try:
+                roots.append(brentq(_char, grid[j], grid[j + 1], args=(mu, iota, hub), xtol=1e-300,
+                                    rtol=4 * np.finfo(float).eps, maxiter=MAX_BRENT_ITER))
+            except RuntimeError as exc:
+                raise ValueError(f"root {len(roots) + 1} did not converge in {MAX_BRENT_ITER} Brent iterations "
+                                 f"(mu = {mu:.3g}, iota = {iota:.3g}): {exc}") from None
+        if len(roots) == n:
+            return np.array(roots)
+    raise ValueError(f"found {len(roots)} of the {n} roots in (0, {hi:.4g}] for mu = {mu:.3g}, iota = {iota:.3g}: "
+                     "the characteristic function is not resolved in double precision there")
 
 
 def exact_frequencies(p: Manipulator, n: int, hub: str = "free") -> np.ndarray:
@@ -94,7 +155,16 @@ def exact_frequencies(p: Manipulator, n: int, hub: str = "free") -> np.ndarray:
     numpy.ndarray
         Shape (n,), increasing.
     """
-    return p.omega0 * exact_eigenvalues(p, n, hub) ** 2
+    lam = exact_eigenvalues(p, n, hub)
+    return _omega0(p) * lam**2
+
+
+def _omega0(p: Manipulator) -> float:
+    w0 = p.omega0
+    if not 0.0 < w0 < math.inf:
+        raise ValueError(f"the frequency scale sqrt(EI/(rho L^4)) = {w0:g} rad/s of EI = {p.EI:g}, rho = {p.rho:g}, "
+                         f"L = {p.L:g} is outside double precision")
+    return w0
 
 
 @dataclass(frozen=True)
@@ -211,6 +281,7 @@ def exact_modes(p: Manipulator, n: int, hub: str = "free") -> ExactModes:
     -------
     ExactModes
     """
+    p = check_manipulator(p)
     n = check_count("n", n, 1)
     hub = check_hub(hub)
     lam = exact_eigenvalues(p, n, hub)
@@ -220,7 +291,7 @@ def exact_modes(p: Manipulator, n: int, hub: str = "free") -> ExactModes:
         A = _bc_matrix(p, b, hub)
         _, _, vt = np.linalg.svd(A)
         coefs.append(vt[-1])
-    omega = p.omega0 * lam**2
+    omega = _omega0(p) * lam**2
     beta = betas
     coef = np.array(coefs)
     if hub == "free":
@@ -233,4 +304,7 @@ def exact_modes(p: Manipulator, n: int, hub: str = "free") -> ExactModes:
     WL = modes(p.L)[:, 0]
     sign = np.where(np.abs(WL) > 1e-12 * np.abs(modes(p.L, 1)[:, 0]).max(), np.sign(WL), 1.0)
     coef = coef / (g * sign)[:, None]
+    if not np.all(np.isfinite(coef)):
+        raise ValueError(f"exact mode shapes are not finite for EI = {p.EI:g}, rho = {p.rho:g}, L = {p.L:g}, "
+                         f"Im = {p.Im:g}, m = {p.m:g}: the boundary terms exceed double precision")
     return ExactModes(p, hub, omega, beta, coef)
