@@ -4,6 +4,7 @@ the one JSON policy for non-finite numbers."""
 from __future__ import annotations
 
 import csv
+import glob
 import json
 import math
 import os
@@ -12,7 +13,10 @@ import tempfile
 import numpy as np
 
 __all__ = ["atomic_write", "atomic_savefig", "file_mode", "to_jsonable", "from_jsonable_float", "write_json",
-           "write_text", "write_table"]
+           "write_text", "write_table", "check_out_dir", "remove_temporaries", "TEMP_PREFIX"]
+
+#: Prefix of every temporary file of :func:`atomic_write` (``<prefix>XXXXXXXX<suffix>``).
+TEMP_PREFIX = ".flexmodal-"
 
 
 def file_mode() -> int:
@@ -30,7 +34,7 @@ def atomic_write(path, write, binary=False, suffix=".tmp") -> str:
     path = os.fspath(path)
     d = os.path.dirname(os.path.abspath(path))
     os.makedirs(d, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=d, suffix=suffix)
+    fd, tmp = tempfile.mkstemp(dir=d, prefix=TEMP_PREFIX, suffix=suffix)
     try:
         with os.fdopen(fd, "wb" if binary else "w", **({} if binary else {"newline": ""})) as fh:
             write(fh)
@@ -41,6 +45,37 @@ def atomic_write(path, write, binary=False, suffix=".tmp") -> str:
             os.unlink(tmp)
         raise
     return path
+
+
+def remove_temporaries(folder, since: float | None = None) -> list:
+    """Remove :func:`atomic_write` temporaries in ``folder`` (modified at or after ``since``, a
+    ``time.time()`` value), e.g. those a killed worker process could not remove; returns them."""
+    gone = []
+    for f in glob.glob(os.path.join(os.fspath(folder), glob.escape(TEMP_PREFIX) + "*")):
+        try:
+            if since is None or os.path.getmtime(f) >= since - 1.0:
+                os.unlink(f)
+                gone.append(f)
+        except FileNotFoundError:
+            pass
+    return gone
+
+
+def check_out_dir(path, name: str = "--out") -> str:
+    """``path`` if it is a folder or can be created as one, else ``ValueError`` (it or one of its
+    parents is a file)."""
+    path = os.fspath(path)
+    probe = os.path.abspath(path)
+    while True:
+        if os.path.exists(probe):
+            if not os.path.isdir(probe):
+                what = "is a file" if probe == os.path.abspath(path) else f"lies under the file {probe!r}"
+                raise ValueError(f"{name} {path!r} {what}; it must be a folder")
+            return path
+        parent = os.path.dirname(probe)
+        if parent == probe:
+            return path
+        probe = parent
 
 
 def atomic_savefig(fig, path, dpi=110) -> str:

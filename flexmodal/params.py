@@ -85,8 +85,9 @@ def check_bool(name: str, value) -> bool:
 
 def check_names(name: str, value, allowed, what: str = "signal") -> tuple:
     """Validate names of signals: a single string is one name, otherwise a non-empty sequence of
-    distinct strings, each in ``allowed``. Returns a tuple."""
-    allowed = tuple(allowed)
+    distinct strings, each in ``allowed`` (``None``: membership is left to the caller). Returns a
+    tuple."""
+    allowed = None if allowed is None else tuple(allowed)
     if isinstance(value, str):
         value = (value,)
     try:
@@ -94,11 +95,11 @@ def check_names(name: str, value, allowed, what: str = "signal") -> tuple:
     except TypeError:
         raise TypeError(f"{name} must be a {what} name or a sequence of them, got {value!r}") from None
     if not names:
-        raise ValueError(f"{name} is empty; choose {what}s from {allowed}")
+        raise ValueError(f"{name} is empty; choose {what}s" + ("" if allowed is None else f" from {allowed}"))
     for nm in names:
         if not isinstance(nm, str):
             raise TypeError(f"{name} must hold {what} names (strings), got {nm!r}")
-        if nm not in allowed:
+        if allowed is not None and nm not in allowed:
             raise ValueError(f"unknown {what} {nm!r} in {name}; {what}s are {allowed}")
     dup = sorted({nm for nm in names if names.count(nm) > 1})
     if dup:

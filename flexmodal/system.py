@@ -22,7 +22,7 @@ import scipy.linalg as sla
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
-from flexmodal.params import Manipulator, check_count, check_hub
+from flexmodal.params import Manipulator, check_count, check_hub, check_names
 import control
 
 __all__ = [
@@ -82,16 +82,15 @@ class _Signals:
 
         Parameters
         ----------
-        inputs, outputs : sequence of str, optional
-            Subsets of :data:`INPUTS` and of the model's measurements (default: all).
+        inputs, outputs : str or sequence of str, optional
+            Subsets of :data:`INPUTS` and of the model's measurements (default: all); a single
+            string is one name. Empty, duplicated or unknown names raise ``ValueError``.
         """
 
         fo = self.first_order()
-        inputs = list(INPUTS if inputs is None else inputs)
-        outputs = list(fo.output_names if outputs is None else outputs)
-        for nm in inputs:
-            if nm not in INPUTS:
-                raise ValueError(f"unknown input {nm!r}; inputs are {INPUTS}")
+        inputs = list(INPUTS if inputs is None else check_names("inputs", inputs, INPUTS, "input"))
+        # unknown measurements: KeyError from index(), as everywhere else
+        outputs = list(fo.output_names if outputs is None else check_names("outputs", outputs, None, "measurement"))
         iu = [INPUTS.index(nm) for nm in inputs]
         iy = [fo.index(nm) for nm in outputs]
         return control.ss(fo.A, fo.B[:, iu], fo.C[iy], fo.D[np.ix_(iy, iu)], inputs=inputs,

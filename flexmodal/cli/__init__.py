@@ -10,6 +10,7 @@ import argparse
 import sys
 
 from flexmodal.cli import eig, lyapunov, modes, reproduce, spillover
+from flexmodal.sweep import Interrupted, interruptible
 
 __all__ = ["main", "build_parser", "COMMANDS"]
 
@@ -34,13 +35,23 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv=None) -> int:
+    """Run one command; exit status 0 (or the command's own), 2 for bad input, 128 + signal
+    number after SIGINT (130) or SIGTERM (143), with worker processes stopped and no temporary
+    files left (docs/architecture.md, "Validation and interruption rules")."""
     ap = build_parser()
     args = ap.parse_args(argv)
     try:
-        return int(args.func(args) or 0)
-    except ValueError as exc:
+        with interruptible():
+            return int(args.func(args) or 0)
+    except (ValueError, TypeError) as exc:
         print(f"flexmodal {args.command}: error: {exc}", file=sys.stderr)
         return 2
+    except Interrupted as exc:
+        print(f"flexmodal {args.command}: {exc}; workers stopped, temporary files removed", file=sys.stderr)
+        return 128 + exc.signum
+    except KeyboardInterrupt:
+        print(f"flexmodal {args.command}: interrupted", file=sys.stderr)
+        return 130
 
 
 if __name__ == "__main__":  # pragma: no cover

@@ -13,7 +13,7 @@ from pathlib import Path
 
 from flexmodal.specs import build_model, parse_spec
 from flexmodal.cli.common import add_params, params_from
-from flexmodal.io import atomic_savefig, write_json, write_text
+from flexmodal.io import atomic_savefig, check_out_dir, write_json, write_text
 from flexmodal.analysis.modal import bode_compare, convergence_plot, convergence_study, eigen_plot, frequency_table
 
 __all__ = ["add_arguments", "run", "CONVERGENCE_SIZES"]
@@ -77,6 +77,7 @@ def _save(fig, path: Path) -> str:
 
 def run(args) -> int:
     """Build the models, write the figures and tables, print the frequency table."""
+    check_out_dir(args.out)
     p = params_from(args)
     specs = _specs(args.models)
     models = {m.name: m for m in (build_model(s, p) for s in specs)}

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from flexmodal.cli.common import add_params, params_from
+from flexmodal.io import check_out_dir
 from flexmodal.reproduce import run as reproduce
 
 __all__ = ["add_arguments", "run"]
@@ -21,6 +22,7 @@ def add_arguments(rp) -> None:
 
 
 def run(args) -> int:
+    check_out_dir(args.out)
     t_final = args.t_final if args.t_final is not None else (4.0 if args.quick else 20.0)
     res = reproduce(args.out, grid="coarse" if args.quick else args.grid, disturbance=args.disturbance, t_final=t_final,
               quick=args.quick, workers=args.workers, p=params_from(args))

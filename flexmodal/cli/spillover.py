@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from flexmodal.cli.common import add_params, params_from
+from flexmodal.io import check_out_dir
 from flexmodal.spillover.report import run_study
 
 __all__ = ["add_arguments", "run"]
@@ -21,6 +22,7 @@ def add_arguments(ap):
 
 
 def run(args) -> int:
+    check_out_dir(args.out)
     designs = [s.strip() for s in args.design.split(",")] if args.design else None
     s = run_study(args.out, designs=designs, truth=args.truth, quick=args.quick, workers=args.workers,
                   scheduler=args.scheduler, sensor_noise=args.sensor_noise, p=params_from(args))

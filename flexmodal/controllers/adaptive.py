@@ -57,7 +57,7 @@ class AdaptiveBoundary(JointPD):
         lo, hi = (positive("m_bounds[0]", self.m_bounds[0]), positive("m_bounds[1]", self.m_bounds[1]))
         if not lo < hi:
             raise ValueError(f"m_bounds must satisfy m_min < m_max, got {self.m_bounds!r}")
-        if not lo <= self.m_hat0 <= hi:
+        if not lo <= positive("m_hat0", self.m_hat0) <= hi:
             raise ValueError(f"m_hat0 = {self.m_hat0!r} must lie in m_bounds {self.m_bounds!r}")
         object.__setattr__(self, "m_bounds", (lo, hi))
         object.__setattr__(self, "state_names", ("m_hat",))

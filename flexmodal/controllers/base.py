@@ -21,7 +21,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from flexmodal.params import Manipulator, check_positive
+from flexmodal.params import Manipulator, check_bool, check_positive
 from flexmodal.controllers.backend import NUMPY
 
 __all__ = ["Controller", "references"]
@@ -102,5 +102,19 @@ class Controller:
         return d
 
 
+#: Largest gain or rate a law accepts: beyond it the closed loop's fastest eigenvalue exceeds
+#: what a double-precision step resolves (kp = 1e300 is an input error, not a stiff problem).
+MAX_GAIN = 1e12
+
+
 def positive(name, value, allow_zero=False):
-    return check_positive(name, value, allow_zero)
+    """A finite number in (0, MAX_GAIN] (or [0, MAX_GAIN]), else ``ValueError`` stating the range."""
+    v = check_positive(name, value, allow_zero)
+    if v > MAX_GAIN:
+        raise ValueError(f"{name} = {value!r} exceeds {MAX_GAIN:g}: the closed loop would be too stiff to resolve")
+    return v
+
+
+def boolean(name, value):
+    """A bool (no truthy strings: "False" is refused), else ``TypeError``."""
+    return check_bool(name, value)

@@ -5,7 +5,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 from flexmodal.params import Manipulator
-from flexmodal.controllers.base import Controller, positive
+from flexmodal.controllers.base import Controller, boolean, positive
 
 __all__ = ["BoundaryPD", "JointPD"]
 
@@ -56,6 +56,7 @@ class BoundaryPD(JointPD):
     def __post_init__(self):
         super().__post_init__()
         object.__setattr__(self, "k", positive("k", self.k))
+        object.__setattr__(self, "tip_rate_term", boolean("tip_rate_term", self.tip_rate_term))
 
     def gains(self, p: Manipulator) -> dict:
         g = super().gains(p)

@@ -39,12 +39,15 @@ class RBFNN(Controller):
 
     def __post_init__(self):
         for nm in ("k1", "k2"):
+            if isinstance(getattr(self, nm), (str, bytes)) or not hasattr(getattr(self, nm), "__len__"):
+                raise ValueError(f"{nm} must be a pair of gains (theta, l(L)), got {getattr(self, nm)!r}")
             v = tuple(positive(f"{nm}[{i}]", x) for i, x in enumerate(getattr(self, nm)))
             if len(v) != 2:
                 raise ValueError(f"{nm} must have two entries (theta, l(L)), got {getattr(self, nm)!r}")
             object.__setattr__(self, nm, v)
         object.__setattr__(self, "gamma", positive("gamma", self.gamma))
         object.__setattr__(self, "sigma", positive("sigma", self.sigma, allow_zero=True))
+        object.__setattr__(self, "width", positive("width", self.width))
         n = RBF_CENTRES.shape[1]
         object.__setattr__(self, "state_names", tuple(f"Wtau_{j}" for j in range(n)) + tuple(f"WF_{j}" for j in range(n)))
 

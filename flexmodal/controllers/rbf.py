@@ -17,7 +17,7 @@ import numpy as np
 from flexmodal.params import Manipulator
 from flexmodal.controllers.backend import NUMPY
 from flexmodal.controllers.boundary import BoundaryPD
-from flexmodal.controllers.base import positive
+from flexmodal.controllers.base import boolean, positive
 
 __all__ = ["RBF_CENTRES", "rbf_features", "BoundaryPDRBF"]
 
@@ -83,6 +83,7 @@ class BoundaryPDRBF(BoundaryPD):
         object.__setattr__(self, "sigma", positive("sigma", self.sigma, allow_zero=True))
         object.__setattr__(self, "regressor_alpha", positive("regressor_alpha", self.regressor_alpha, allow_zero=True))
         object.__setattr__(self, "width", positive("width", self.width))
+        object.__setattr__(self, "paper_sign", boolean("paper_sign", self.paper_sign))
         n = RBF_CENTRES.shape[1]
         object.__setattr__(self, "state_names", tuple(f"W1_{j}" for j in range(n)) + tuple(f"W2_{j}" for j in range(n)))
 

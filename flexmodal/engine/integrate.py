@@ -81,7 +81,7 @@ def _check_finite_state(cl, z, t, z_prev):
     worst = bad[0] if bad else max(vals, key=lambda nm: abs(vals[nm]))
     raise SimulationDiverged(f"simulation diverged at t = {t:.6g} s: signal {worst!r} = {vals[worst]:.3g} "
                              f"(state norm {np.abs(z_prev).max():.3g} one step before); reduce dt, use an "
-                             "implicit method, or check the closed loop's stability "
+                             "implicit method, or check the closed loop's stability and the inputs (x0, gains) "
                              "(flexmodal.analysis.closed_loop_poles)")
 
 

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import json
 import os
+import zipfile
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -64,6 +65,9 @@ class Result:
     def field(self, x) -> np.ndarray:
         """Deflection y(x, t) [m], shape (len(t_frames), len(x))."""
         x = np.atleast_1d(np.asarray(x, dtype=float))
+        L = float(self.field_x[-1]) if len(self.field_x) else 0.0
+        if not np.all(np.isfinite(x)) or x.min() < 0.0 or x.max() > L * (1 + 1e-12):
+            raise ValueError(f"field positions x must lie in [0, L] = [0, {L:g}] m, got {x.min():g} ... {x.max():g}")
         if self._model_field is not None and self._frames is not None:
             return (self._model_field(self._frames.T, x)).T
         return np.array([np.interp(x, self.field_x, row) for row in self.field_y])
@@ -133,11 +137,54 @@ class Result:
             meta=np.array(json.dumps(to_jsonable(meta))), **arrays), binary=True, suffix=".npz.tmp")
 
 
+_ARRAYS = ("t", "t_frames", "field_x", "field_y", "meta")
+
+
 def load_result(path) -> Result:
-    """Read a result written by :meth:`Result.save`."""
-    with np.load(os.fspath(path), allow_pickle=False) as z:
-        meta = json.loads(str(z["meta"]))
-        names = meta.pop("signal_names")
-        theta_d = meta.pop("theta_d")
-        signals = {k: z[f"sig_{k}"] for k in names}
-        return Result(z["t"], signals, theta_d, meta, z["t_frames"], z["field_x"], z["field_y"])
+    """Read a result written by :meth:`Result.save`.
+
+    Raises
+    ------
+    FileNotFoundError
+        If ``path`` does not exist.
+    ValueError
+        Naming the file and what is wrong, for anything that is not a whole flexmodal result:
+        empty, truncated or corrupt archives, random bytes, pickled objects, missing keys,
+        unreadable metadata, signals of the wrong length.
+    """
+    path = os.fspath(path)
+    if not os.path.isfile(path):
+        raise FileNotFoundError(f"no result file {path!r}")
+    bad = lambda what: ValueError(f"{path!r} is not a flexmodal result file: {what}")
+    if os.path.getsize(path) == 0:
+        raise bad("the file is empty")
+    if not zipfile.is_zipfile(path):
+        raise bad("not an .npz archive (truncated or not written by Result.save)")
+    try:
+        with np.load(path, allow_pickle=False) as z:
+            missing = [k for k in _ARRAYS if k not in z.files]
+            if missing:
+                raise bad(f"missing arrays {missing}")
+            meta = json.loads(str(z["meta"]))
+            if not isinstance(meta, dict) or "signal_names" not in meta or "theta_d" not in meta:
+                raise bad("metadata lacks signal_names or theta_d")
+            names = meta.pop("signal_names")
+            theta_d = float(meta.pop("theta_d"))
+            lost = [k for k in names if f"sig_{k}" not in z.files]
+            if lost:
+                raise bad(f"signals {lost} are listed but not stored")
+            signals = {k: z[f"sig_{k}"] for k in names}
+            arrays = {k: z[k] for k in _ARRAYS[:4]}
+    except ValueError as exc:
+        if str(exc).startswith(repr(path)):
+            raise
+        if "allow_pickle" in str(exc):
+            raise bad("it holds pickled Python objects, which Result.save never writes (not loaded)") from None
+        raise bad(f"unreadable content ({type(exc).__name__}: {str(exc)[:120]})") from None
+    except (OSError, EOFError, KeyError, TypeError, zipfile.BadZipFile, json.JSONDecodeError) as exc:
+        raise bad(f"corrupt archive ({type(exc).__name__}: {str(exc)[:120]})") from None
+    n = len(arrays["t"])
+    short = [k for k, v in signals.items() if np.shape(v) != (n,)]
+    if short:
+        raise bad(f"signals {short[:3]} do not match the {n} time points")
+    return Result(arrays["t"], signals, theta_d, meta, arrays["t_frames"], arrays["field_x"], arrays["field_y"])

@@ -2,15 +2,18 @@
 
 from __future__ import annotations
 
+import ctypes
+import glob
 import math
+import os
 import platform
 
 import numpy as np
 
 from flexmodal.engine.closed_loop import ClosedLoop
 from flexmodal.disturbances import as_disturbance
-from flexmodal.engine.integrate import integrate
-from flexmodal.params import check_finite, check_positive
+from flexmodal.engine.integrate import METHODS, SimulationDiverged, integrate
+from flexmodal.params import check_array, check_bool, check_choice, check_range, check_size, check_positive
 from flexmodal.engine.result import Result
 import casadi
 import control
@@ -21,11 +24,35 @@ from flexmodal._version import __version__
 __all__ = ["simulate"]
 
 _MAX_FRAMES = 801
+#: Largest stored y(x, t) grid.
+MAX_FIELD_POINTS = 10_001
+#: Largest |theta_d| [rad]: beyond it the states exceed the divergence guard of the integrator.
+MAX_THETA_D = 1e6
+#: Largest stored trajectory (time steps x closed-loop states x 8 bytes).
+MAX_TRAJECTORY_BYTES = 2e9
+_BLAS_ENV = ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS")
+
+
+def blas_info() -> dict:
+    """numpy's BLAS and its thread count at run time (results differ at 1e-9 between thread
+    counts), read from the loaded OpenBLAS when there is one, and the threading variables."""
+    cfg = np.show_config(mode="dicts").get("Build Dependencies", {}).get("blas", {})
+    info = {"name": cfg.get("name"), "version": cfg.get("version"), "threads": None,
+            "environment": {k: os.environ[k] for k in _BLAS_ENV if k in os.environ}}
+    for lib in glob.glob(os.path.join(os.path.dirname(np.__file__), os.pardir, "numpy.libs", "*openblas*")):
+        handle = ctypes.CDLL(lib)  # the already loaded library: dlopen returns the same handle
+        for sym in ("scipy_openblas_get_num_threads64_", "openblas_get_num_threads64_", "openblas_get_num_threads"):
+            fn = getattr(handle, sym, None)
+            if fn is not None:
+                info["threads"] = int(fn())
+                return info
+    return info
 
 
 def _versions():
     return {"flexmodal": __version__, "numpy": np.__version__, "scipy": scipy.__version__,
-            "control": control.__version__, "casadi": casadi.__version__, "python": platform.python_version()}
+            "control": control.__version__, "casadi": casadi.__version__, "python": platform.python_version(),
+            "blas": blas_info()}
 
 
 def simulate(model, controller, t_final, dt=5e-4, theta_d=0.5, disturbance=None, method="auto",
@@ -42,7 +69,7 @@ def simulate(model, controller, t_final, dt=5e-4, theta_d=0.5, disturbance=None,
     dt : float
         Time step [s], > 0 (default 5e-4, the paper's).
     theta_d : float
-        Hub set-point [rad].
+        Hub set-point [rad], ``|theta_d| <= 1e6``.
     disturbance : None, str, (p1, p2), callable or Disturbance
         Boundary disturbances (flexmodal.disturbances).
     method : {"auto", "exact", "trbdf2", "trapezoidal", "explicit"}
@@ -52,9 +79,9 @@ def simulate(model, controller, t_final, dt=5e-4, theta_d=0.5, disturbance=None,
     progress : bool
         Show a progress bar on stderr.
     x0 : array, optional
-        Initial plant state (default: rest at theta = 0).
+        Initial plant state, finite, of the model's state size (default: rest at theta = 0).
     n_field : int
-        Number of points of the stored y(x, t) grid.
+        Number of points of the stored y(x, t) grid, 2 to 10001.
 
     Returns
     -------
@@ -63,21 +90,38 @@ def simulate(model, controller, t_final, dt=5e-4, theta_d=0.5, disturbance=None,
     Raises
     ------
     SimulationDiverged
-        If the run diverges (names the time and the signal).
+        If the run diverges (names the time and the signal). Inputs are validated first
+        (ValueError/TypeError), so a divergence is the step or the closed loop's stability.
     """
+    if not hasattr(model, "first_order"):
+        raise TypeError(f"model must be a flexmodal system (fd_model, fem_model, ...), got {type(model).__name__}")
     t_final = check_positive("t_final", t_final)
     dt = check_positive("dt", dt)
     if dt > t_final:
         raise ValueError(f"dt = {dt:g} s must not exceed t_final = {t_final:g} s")
-    theta_d = check_finite("theta_d", theta_d)
+    theta_d = check_range("theta_d", theta_d, -MAX_THETA_D, MAX_THETA_D)
+    method = check_choice("method", method, METHODS)
+    progress = check_bool("progress", progress)
+    n_field = check_size("n_field", n_field, MAX_FIELD_POINTS, 2)
     dist = as_disturbance(disturbance)
     cl = ClosedLoop(model, controller, theta_d)
+    if x0 is not None:
+        x0 = check_array("x0", x0, (cl.n,))
     n_steps = int(round(t_final / dt))
     if not math.isclose(n_steps * dt, t_final, rel_tol=1e-9):
         raise ValueError(f"t_final = {t_final:g} s is not a whole number of steps dt = {dt:g} s")
+    size = 8.0 * (n_steps + 1) * cl.n_z
+    if size > MAX_TRAJECTORY_BYTES:
+        raise ValueError(f"t_final/dt = {n_steps} steps of {cl.n_z} states would store {size / 1e9:.3g} GB, over the "
+                         f"limit {MAX_TRAJECTORY_BYTES / 1e9:g} GB: increase dt or shorten t_final")
     t = np.linspace(0.0, n_steps * dt, n_steps + 1)
     z0 = cl.initial_state(x0)
-    Z = integrate(cl, z0, t, dist, method=method, progress=progress)
+    try:
+        Z = integrate(cl, z0, t, dist, method=method, progress=progress)
+    except SimulationDiverged as exc:
+        raise SimulationDiverged(f"{exc}. The inputs passed validation (|theta_d| = {abs(theta_d):g} rad, "
+                                 f"max |x0| = {np.abs(z0[:cl.n]).max():g}), so the likely cause is the step "
+                                 f"dt = {dt:g} s or an unstable closed loop") from None
     return _make_result(cl, t, Z, dist, method, dt, n_field)
 
 

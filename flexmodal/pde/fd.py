@@ -33,7 +33,7 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.sparse as sp
 
-from flexmodal.params import Manipulator, check_count
+from flexmodal.params import Manipulator, check_manipulator, check_size
 from flexmodal.system import SecondOrderSystem, input_matrix, mechanical_outputs
 
 __all__ = ["fd_model"]
@@ -60,6 +60,10 @@ class NodalField:
         return Phi
 
 
+#: Largest grid fd_model builds (1 s to assemble).
+MAX_SEGMENTS = 100_000
+
+
 def fd_model(p: Manipulator, n_segments: int = 100) -> SecondOrderSystem:
     """Finite-difference full model on ``n_segments`` equal segments (docs/model.md eq. (D1)-(D4)).
 
@@ -74,7 +78,9 @@ def fd_model(p: Manipulator, n_segments: int = 100) -> SecondOrderSystem:
     SecondOrderSystem
         q = (theta, y_1, ..., y_N); M, K sparse symmetric.
     """
-    N = check_count("n_segments", n_segments, 4)
+    p = check_manipulator(p)
+    N = check_size("n_segments", n_segments, MAX_SEGMENTS, 4, "larger grids take minutes to integrate; "
+                   "dx = L/1e5 is already far below the model's accuracy")
     if p.Im == 0.0:
         raise ValueError("fd_model needs Im > 0: the ghost-node grid carries no mass at the hub node, so "
                          "with Im = 0 the motion theta = 1, y_i = -x_i has no kinetic energy and M is "

@@ -33,7 +33,7 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.sparse as sp
 
-from flexmodal.params import Manipulator, check_count
+from flexmodal.params import Manipulator, check_manipulator, check_size
 from flexmodal.system import INPUTS, SecondOrderSystem, input_matrix, mechanical_outputs
 
 __all__ = ["fem_model", "hermite"]
@@ -86,6 +86,10 @@ class HermiteField:
         return Phi
 
 
+#: Largest mesh fem_model builds.
+MAX_ELEMENTS = 4000
+
+
 def fem_model(p: Manipulator, n_elements: int = 20, tip_shear: str = "flux") -> SecondOrderSystem:
     """Cubic Hermite finite-element full model (docs/model.md eq. (E1)-(E3)).
 
@@ -101,7 +105,9 @@ def fem_model(p: Manipulator, n_elements: int = 20, tip_shear: str = "flux") -> 
     -------
     SecondOrderSystem
     """
-    N = check_count("n_elements", n_elements, 1)
+    p = check_manipulator(p)
+    N = check_size("n_elements", n_elements, MAX_ELEMENTS, 1, "the payload term is assembled densely: "
+                   "10000 elements take 14 s and 0.8 GB")
     if tip_shear not in _SHEARS:
         raise ValueError(f"tip_shear must be one of {_SHEARS}, got {tip_shear!r}")
     h = p.L / N

@@ -40,11 +40,15 @@ round-off), although the true tip shear :math:`-m\ddot l(L)/EI` does not.
 
 from __future__ import annotations
 
-from flexmodal.params import Manipulator, check_count
+from flexmodal.params import Manipulator, check_manipulator, check_size
 from flexmodal.reductions.ritz import RigidPlusBasis, default_quadrature, ritz_matrices, ritz_system, shape_basis
 from flexmodal.system import SecondOrderSystem
 
 __all__ = ["assumed_modes"]
+
+
+#: Largest number of assumed shapes (assumed_modes(p, 200) takes about 1 s).
+MAX_MODES = 200
 
 
 def assumed_modes(p: Manipulator, n_modes: int, basis: str = "clamped-free") -> SecondOrderSystem:
@@ -73,7 +77,9 @@ def assumed_modes(p: Manipulator, n_modes: int, basis: str = "clamped-free") -> 
     ValueError
         If ``n_modes < 1`` or the basis is unknown.
     """
-    n = check_count("n_modes", n_modes, 1)
+    p = check_manipulator(p)
+    n = check_size("n_modes", n_modes, MAX_MODES, 1, "the Ritz quadrature grows like n^3: 200 shapes take "
+                   "about 1 s, 1000 take minutes")
     phi = shape_basis(p, n, basis)
     shapes = RigidPlusBasis(phi)
     M, K = ritz_matrices(p, shapes, default_quadrature(n))

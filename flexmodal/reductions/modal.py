@@ -42,7 +42,7 @@ import scipy.sparse.linalg as spla
 
 from flexmodal.reductions.ritz import default_quadrature, ritz_matrices, ritz_system
 from flexmodal.pde.exact import exact_modes
-from flexmodal.params import Manipulator, check_count
+from flexmodal.params import Manipulator, check_count, check_size
 from flexmodal.system import Output, SecondOrderSystem
 
 __all__ = ["galerkin", "lowest_modes", "ProjectedField", "GALERKIN_BASES"]
@@ -137,6 +137,10 @@ def _galerkin_pinned_free(p: Manipulator, n: int) -> SecondOrderSystem:
                        description=f"Galerkin/Ritz on the bare beam's pinned-free modes: rigid + {n} elastic")
 
 
+#: Largest number of PDE modes galerkin() projects onto.
+MAX_GALERKIN_MODES = 200
+
+
 def galerkin(source, n_modes: int, basis: str = "exact") -> SecondOrderSystem:
     r"""Galerkin reduction onto the rigid mode plus ``n_modes`` elastic modes.
 
@@ -168,6 +172,9 @@ def galerkin(source, n_modes: int, basis: str = "exact") -> SecondOrderSystem:
     n = check_count("n_modes", n_modes, 1)
     if basis not in GALERKIN_BASES:
         raise ValueError(f"unknown Galerkin basis {basis!r}; choose one of {GALERKIN_BASES}")
+    if isinstance(source, Manipulator):
+        n = check_size("n_modes", n, MAX_GALERKIN_MODES, 1, "the exact modes and their quadrature grow like "
+                       "n^3: 200 modes take under 1 s, 1000 take minutes")
     if isinstance(source, SecondOrderSystem):
         if basis != "exact":
             raise ValueError("a SecondOrderSystem is projected onto its own modes: use basis='exact'")

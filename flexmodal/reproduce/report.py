@@ -82,7 +82,9 @@ def write_report(out, summaries, rows, faster, figs, grid, disturbance, t_final,
         f"{f['explicit_limit_fd10']:.3g} s, so the paper's dt fits a 10-segment grid.",
         f"2. **The Lyapunov conditions are infeasible as printed.** ε1 = α(3/2 − 2L² − 2L³/EI) = "
         f"{f['eps1_printed_alpha_0.25']:.4g} at α = 0.25, negative for every α > 0 when L = 1 m. The corrected set "
-        f"(docs/lyapunov.md) certifies λ = {f['corrected_best_decay']:.3g} 1/s at α = {f['corrected_best_alpha']:.3g}.",
+        + (f"(docs/lyapunov.md) certifies λ = {f['corrected_best_decay']:.3g} 1/s at α = {f['corrected_best_alpha']:.3g}."
+           if f["corrected_best_decay"] is not None else
+           "(docs/lyapunov.md) certifies no decay rate for these parameters: no α satisfies it."),
         "3. **The compensator sign doubles the disturbance.** The hub equation is I_m θ_tt = τ + p1 + EI y_xx(0); with "
         "τ = … + p̂1 and p̂1 ≈ p1 the disturbance is doubled, not cancelled. The paper's eq. (26) drops a +p1 term, "
         "which hides this. flexmodal uses τ = … − p̂1 by default.",

@@ -9,10 +9,10 @@ import sys
 import time
 
 
-from flexmodal.io import write_json, write_text
-from flexmodal.params import PAPER, Manipulator
+from flexmodal.io import check_out_dir, remove_temporaries, write_json, write_text
+from flexmodal.params import PAPER, Manipulator, check_bool, check_choice, check_count, check_manipulator
 from flexmodal.controllers import RBFNN, AdaptiveBoundary, BoundaryPDRBF
-from flexmodal.sweep import run_sweep
+from flexmodal.sweep import Interrupted, run_sweep
 from flexmodal.specs import build_model
 from flexmodal.engine.run import simulate
 from flexmodal.disturbances import as_disturbance
@@ -36,6 +36,7 @@ PAPER_TABLE3 = {"AdaptiveBoundary": (1.3190, 0.9203, 1.7620), "RBFNN": (6.6750, 
                 "BoundaryPDRBF": (0.3008, 0.1604, 0.6644)}
 
 CONTROLLERS = ("AdaptiveBoundary", "RBFNN", "BoundaryPDRBF")
+_DT = 5e-4  # the paper's step [s]
 _METRICS = ("response_time", "max_deformation_rate", "mean_M", "mean_tau")
 
 
@@ -66,7 +67,7 @@ def _run_one(job):
     t0 = time.perf_counter()
     model = build_model(spec, Manipulator(**params))
     try:
-        res = simulate(model, _controller(ctrl_name), t_final, dt=5e-4, theta_d=0.5, disturbance=disturbance,
+        res = simulate(model, _controller(ctrl_name), t_final, dt=_DT, theta_d=0.5, disturbance=disturbance,
                        method=method)
     except Exception as exc:  # a diverging or refused run is a result to report, not a crash
         return {"controller": ctrl_name, "spec": spec, "model": model.name, "method": method, "error": str(exc),
@@ -166,9 +167,24 @@ def run(out="results", grid="paper", disturbance="constant", t_final=20.0, quick
         Processes for the runs (spawned with single-threaded BLAS).
     """
 
-    as_disturbance(disturbance)  # validate early
-    if not (isinstance(t_final, (int, float)) and math.isfinite(t_final) and t_final > 0):
+    # validate everything before the first run (docs/architecture.md, "Validation and interruption rules")
+    p = check_manipulator(p)
+    grid = check_choice("grid", grid, ("paper", "coarse"))
+    disturbance = check_choice("disturbance", disturbance, ("constant", "sinusoidal", "none"))
+    as_disturbance(disturbance)
+    quick = check_bool("quick", quick)
+    progress = check_bool("progress", progress)
+    workers = check_count("workers", workers, 1)
+    if isinstance(t_final, bool) or not (isinstance(t_final, (int, float)) and math.isfinite(t_final) and t_final > 0):
         raise ValueError(f"t_final must be a positive number of seconds, got {t_final!r}")
+    n_steps = round(t_final / _DT)
+    if n_steps < 1 or not math.isclose(n_steps * _DT, t_final, rel_tol=1e-9):
+        raise ValueError(f"t_final = {t_final:g} s must be a whole number of steps dt = {_DT:g} s")
+    check_out_dir(out, "out")
+    for spec, _, _ in scenario(grid, quick):
+        build_model(spec, p)  # e.g. fd models refuse Im = 0: say so now, not after the first runs
+    for ctrl in CONTROLLERS:
+        _controller(ctrl)
     os.makedirs(os.path.join(out, "runs"), exist_ok=True)
     jobs = []
     for ctrl in CONTROLLERS:
@@ -178,10 +194,16 @@ def run(out="results", grid="paper", disturbance="constant", t_final=20.0, quick
     say = (lambda msg: print(msg, file=sys.stderr, flush=True)) if progress else (lambda msg: None)
     say(f"flexmodal reproduce: {len(jobs)} runs ({len(CONTROLLERS)} controllers × {len(jobs) // len(CONTROLLERS)} "
         f"models), t_final = {t_final:g} s, dt = 5e-4 s, disturbance {disturbance!r}, {workers} worker(s)")
-    t0 = time.perf_counter()
+    t0, started = time.perf_counter(), time.time()
     order = sorted(range(len(jobs)), key=lambda i: jobs[i][1] != scenario(grid, quick)[0][0])  # slow runs first
-    summaries = run_sweep(_run_one, jobs, workers=workers, order=order,
-                          on_result=lambda k, i, s: say(_progress_line(k, len(jobs), s, time.perf_counter() - t0)))
+    try:
+        summaries = run_sweep(_run_one, jobs, workers=workers, order=order,
+                              on_result=lambda k, i, s: say(_progress_line(k, len(jobs), s, time.perf_counter() - t0)))
+    except (Interrupted, KeyboardInterrupt):
+        # the workers are stopped; a worker killed mid-write may leave a temporary: remove it
+        for d in (os.path.join(out, "runs"), out):
+            remove_temporaries(d, since=started)
+        raise
     rows = table2_rows(summaries)
     faster = faster_check([r for r in rows if r.get("response_time") is not None])
     write_json(os.path.join(out, "table2.json"), {"rows": rows, "faster_claim": faster, "paper": PAPER_TABLE2,
