@@ -263,13 +263,18 @@ class SecondOrderSystem(_Signals):
         if n > ndof - (1 if hub == "free" else 0):
             raise ValueError(f"n = {n} exceeds the {ndof} degrees of freedom of {self.name!r}")
         scale = self.p.omega0**2
-        if ndof <= 300 or n + 2 >= ndof // 2:
-            lam = sla.eigh(_dense(K), _dense(M), eigvals_only=True)
-        else:
-            k = min(n + 1, ndof - 2)
-            lam = spla.eigsh(sp.csc_matrix(K), k=k, M=sp.csc_matrix(M), sigma=-1e-2 * scale,
-                             which="LM", return_eigenvectors=False)
-            lam = np.sort(lam)
+        try:
+            if ndof <= 300 or n + 2 >= ndof // 2:
+                lam = sla.eigh(_dense(K), _dense(M), eigvals_only=True)
+            else:
+                k = min(n + 1, ndof - 2)
+                lam = spla.eigsh(sp.csc_matrix(K), k=k, M=sp.csc_matrix(M), sigma=-1e-2 * scale,
+                                 which="LM", return_eigenvectors=False)
+                lam = np.sort(lam)
+        except (np.linalg.LinAlgError, spla.ArpackError) as exc:
+            raise ValueError(f"the eigenproblem of {self.name!r} is not resolved in double precision for mass ratios "
+                             f"m/(rho L) = {self.p.mass_ratio:.3g}, Im/(rho L^3) = {self.p.inertia_ratio:.3g} ({exc}); "
+                             "flexmodal.exact_frequencies handles any ratio") from None
         # the free hub has exactly one rigid mode: drop it by position, not by a threshold (a heavy hub
         # and payload put the slowest elastic mode at lambda^4 = 3 (1/mu + 1/iota), far below any cutoff)
         lam = lam[1:] if hub == "free" else lam

@@ -18,6 +18,7 @@ from pathlib import Path
 
 import numpy as np
 
+from flexmodal.io import atomic_savefig, write_text
 from flexmodal import PAPER, exact_frequencies, fd_model, fem_model
 from flexmodal.analysis import (bode_compare, convergence_plot, convergence_study, eigen_plot, exact_tip_zeros,
                                 frequency_table, poles_zeros)
@@ -71,7 +72,7 @@ def zeros_summary(models: dict, p, cutoff: float = 2500.0) -> dict:
 
 
 def _save(fig, path: Path) -> str:
-    fig.savefig(path, dpi=120)
+    atomic_savefig(fig, path, dpi=120)
     return str(path)
 
 
@@ -82,14 +83,14 @@ def main(quick: bool = False, out: str = "results/eig") -> dict:
     outdir.mkdir(parents=True, exist_ok=True)
     files = []
     study = convergence(p, quick)
-    (outdir / "convergence.md").write_text(study.to_markdown() + "\n")
-    (outdir / "convergence.json").write_text(json.dumps(study.to_dict(), indent=2))
+    write_text(outdir / "convergence.md", study.to_markdown() + "\n")
+    write_text(outdir / "convergence.json", json.dumps(study.to_dict(), indent=2))
     files += [_save(convergence_plot(study), outdir / "convergence.png")]
 
     models, bt = showcase_models(p, quick)
     table = frequency_table(models, 6)
-    (outdir / "frequencies.md").write_text(table.to_markdown() + "\n")
-    (outdir / "frequencies.json").write_text(table.to_json())
+    write_text(outdir / "frequencies.md", table.to_markdown() + "\n")
+    write_text(outdir / "frequencies.json", table.to_json())
     files.append(_save(eigen_plot(models, n_error=6, max_freq=2.0 * table.exact[-1]), outdir / "eigenvalues.png"))
     channels = (("tau", "lL"),) if quick else (("tau", "theta"), ("tau", "lL"), ("tau", "lxxx_L"))
     for u, y in channels:
@@ -99,7 +100,7 @@ def main(quick: bool = False, out: str = "results/eig") -> dict:
     balanced = {"source": bt.source.name, "n_states": r, "zeta": bt.zeta, "error": bt.sampled_error(r),
                 "bound": bt.error_bound(r), "sigma_next": float(bt.hsv[r]), "hsv": bt.hsv[:12].tolist()}
     summary = {"balanced": balanced, "zeros": zeros_summary(models, p)}
-    (outdir / "summary.json").write_text(json.dumps(summary, indent=2))
+    write_text(outdir / "summary.json", json.dumps(summary, indent=2))
     result = {nm: {"omega": table.omega[nm].tolist(), "rel_error": table.rel_error[nm].tolist()} for nm in models}
     result.update(summary)
     result["convergence"] = study.to_dict()

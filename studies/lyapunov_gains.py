@@ -19,6 +19,7 @@ from pathlib import Path
 from matplotlib.figure import Figure
 from scipy.optimize import brentq
 
+from flexmodal.io import atomic_savefig, write_text
 from flexmodal import PAPER
 from flexmodal.lyapunov import best_decay, conditions, feasible_alpha, region_plot
 
@@ -53,7 +54,7 @@ def main(quick: bool = False, out="results/lyapunov", write_json: bool = True) -
     for ax, variant in zip(fig.subplots(1, 2), ("corrected", "paper")):
         region_plot(PAPER, (1.0, 120.0), (1.0, 60.0), GAINS["k"], variant, n=n, ax=ax)
     figure = out / "lyapunov_region.png"
-    fig.savefig(figure, dpi=110 if quick else 150)
+    atomic_savefig(fig, figure, dpi=110 if quick else 150)
 
     numbers = {
         "paper_eps1_at_0.25": reports["paper@0.25"].eps1,
@@ -76,7 +77,7 @@ def main(quick: bool = False, out="results/lyapunov", write_json: bool = True) -
                 "best_decay": {k: b.to_dict() for k, b in best.items()},
                 "feasible_alpha": {k: f.to_dict() for k, f in fa.items()},
                 "numbers": {k: v for k, v in numbers.items() if k != "figure"}}
-        (out / "lyapunov_table1.json").write_text(json.dumps(blob, indent=2, default=str))
+        write_text(out / "lyapunov_table1.json", json.dumps(blob, indent=2, default=str))
     return numbers
 
 

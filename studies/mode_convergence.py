@@ -24,6 +24,7 @@ from pathlib import Path
 
 import numpy as np
 
+from flexmodal.io import atomic_savefig, write_text
 from flexmodal import PAPER
 from flexmodal.analysis import convergence_plot, convergence_study
 
@@ -83,7 +84,7 @@ def main(quick: bool = False, out: str = "results/modes", n_modes: int = 3) -> d
     fig.suptitle("frequency error against exact_frequencies (Table 1); p from the spec size N "
                  "(segments, elements, modes); fem has 2 elastic dofs per element")
     figure = outdir / "mode_convergence.png"
-    fig.savefig(figure, dpi=110 if quick else 130)
+    atomic_savefig(fig, figure, dpi=110 if quick else 130)
 
     md = [study.to_markdown(), "", "| family | sizes N | reference order | " +
           " | ".join(f"observed order, mode {k + 1}" for k in range(n_modes)) + " | note |",
@@ -92,11 +93,11 @@ def main(quick: bool = False, out: str = "results/modes", n_modes: int = 3) -> d
         ref = REFERENCE_ORDERS.get(fam)
         md.append(f"| {fam.replace(':{n}', '')} | {', '.join(map(str, sizes[fam]))} | {'–' if ref is None else f'{ref:g}'} | "
                   + " | ".join("–" if o is None else f"{o:.2f}" for o in orders[fam]) + f" | {NOTES.get(fam, '')} |")
-    (outdir / "mode_convergence.md").write_text("\n".join(md) + "\n")
+    write_text(outdir / "mode_convergence.md", "\n".join(md) + "\n")
     blob = {"exact": study.exact.tolist(), "sizes": sizes, "observed_orders": orders,
             "reference_orders": REFERENCE_ORDERS, "floor": FLOOR, "finest_max_rel_error": finest,
             "convergence": study.to_dict()}
-    (outdir / "mode_convergence.json").write_text(json.dumps(blob, indent=2))
+    write_text(outdir / "mode_convergence.json", json.dumps(blob, indent=2))
     return {"exact": study.exact.tolist(), "observed_orders": orders, "reference_orders": REFERENCE_ORDERS,
             "finest_max_rel_error": finest, "figure": str(figure)}
 
