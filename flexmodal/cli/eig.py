@@ -80,6 +80,7 @@ def run(args) -> int:
     check_out_dir(args.out)
     p = params_from(args)
     specs = _specs(args.models)
+    channels = _channels(args.bode)  # every option checked before the first model is built
     models = {m.name: m for m in (build_model(s, p) for s in specs)}
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
@@ -88,7 +89,7 @@ def run(args) -> int:
     write_text(out / "frequencies.md", table.to_markdown() + "\n")
     files = [str(out / "frequencies.json"), str(out / "frequencies.md")]
     files.append(_save(eigen_plot(models, n_error=args.n, max_freq=2.0 * table.exact[-1]), out / "eigenvalues.png"))
-    for u, y in _channels(args.bode):
+    for u, y in channels:
         files.append(_save(bode_compare(models, u, y), out / f"bode_{u}_{y}.png"))
     if not args.no_convergence:
         study = convergence_study(p, convergence_families(specs), n=min(3, args.n))

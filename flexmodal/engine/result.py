@@ -6,6 +6,7 @@ from __future__ import annotations
 import json
 import os
 import zipfile
+import zlib
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -181,7 +182,7 @@ def load_result(path) -> Result:
         if "allow_pickle" in str(exc):
             raise bad("it holds pickled Python objects, which Result.save never writes (not loaded)") from None
         raise bad(f"unreadable content ({type(exc).__name__}: {str(exc)[:120]})") from None
-    except (OSError, EOFError, KeyError, TypeError, zipfile.BadZipFile, json.JSONDecodeError) as exc:
+    except (OSError, EOFError, KeyError, TypeError, zipfile.BadZipFile, zlib.error, json.JSONDecodeError) as exc:
         raise bad(f"corrupt archive ({type(exc).__name__}: {str(exc)[:120]})") from None
     n = len(arrays["t"])
     short = [k for k, v in signals.items() if np.shape(v) != (n,)]

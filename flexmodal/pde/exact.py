@@ -285,13 +285,18 @@ def exact_modes(p: Manipulator, n: int, hub: str = "free") -> ExactModes:
     n = check_count("n", n, 1)
     hub = check_hub(hub)
     lam = exact_eigenvalues(p, n, hub)
+    omega = _omega0(p) * lam**2
     betas = lam / p.L
     coefs = []
     for b in betas:
-        A = _bc_matrix(p, b, hub)
+        with np.errstate(over="ignore", invalid="ignore"):
+            A = _bc_matrix(p, b, hub)
+        if not np.all(np.isfinite(A)):
+            raise ValueError(f"the boundary conditions of mode beta = {b:.3g} 1/m overflow double precision for "
+                             f"EI = {p.EI:g}, rho = {p.rho:g}, L = {p.L:g}, Im = {p.Im:g}, m = {p.m:g}; "
+                             "exact_frequencies still applies")
         _, _, vt = np.linalg.svd(A)
         coefs.append(vt[-1])
-    omega = _omega0(p) * lam**2
     beta = betas
     coef = np.array(coefs)
     if hub == "free":
