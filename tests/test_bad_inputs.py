@@ -458,3 +458,16 @@ def test_cli_argparse_errors_exit_2(argv):
     with pytest.raises(SystemExit) as info:
         main(argv)
     assert info.value.code == 2
+
+
+@pytest.mark.parametrize("argv, match", [
+    (["spillover", "--quick", "--workers", "0"], "workers must be an integer >= 1"),
+    (["spillover", "--quick", "--sensor-noise", "-1"], "sensor_noise must be > 0"),
+    (["spillover", "--quick", "--design", "amm:0"], "n_modes must be an integer >= 1"),
+    (["spillover", "--quick", "--truth", "fem:99999"], "exceeds the limit 4000"),
+])
+def test_cli_spillover_checks_before_work(tmp_path, capsys, argv, match):
+    out = tmp_path / "s"
+    assert main(argv + ["--out", str(out)]) == 2
+    assert match in capsys.readouterr().err
+    assert not out.exists()

@@ -55,7 +55,9 @@ def test_extreme_ratios_against_fem_and_the_unscaled_equation(log_mu, log_iota, 
     # grows with the mass ratio (measured 2.1e-14 max(mu, iota) relative at mu = 4.7e11)
     try:
         w_fem = fem_model(p, 20).natural_frequencies(3, hub=hub)
-    except np.linalg.LinAlgError:  # the FE mass matrix is numerically singular for these ratios
+    except ValueError as exc:  # the FE mass matrix is numerically indefinite: only at extreme ratios
+        assert "not resolved in double precision" in str(exc)
+        assert max(mu, iota) / max(min(mu, iota), 1e-300) > 1e12, str(exc)
         return
     np.testing.assert_allclose(w_fem, w, rtol=1e-4 + 5e-14 * max(mu, iota))
 

@@ -282,17 +282,30 @@ def test_open_loop_energy_drift(method):
     assert _energy_drift(fm.fem_model(P, 4), method) < 1e-9
 
 
+def roundoff_drift_bound(model, n_steps=100_000, dt=DT):
+    r"""Round-off bound of the energy drift of an exact-in-exact-arithmetic step.
+
+    Both steps (the matrix exponential e^{hA} by scaling and squaring, and the trapezoidal
+    Cayley map (I - hA/2)^{-1}(I + hA/2)) conserve the energy exactly in exact arithmetic. In
+    floating point each step has a relative error of order eps ||hA|| = eps h omega_max in the
+    energy norm (the squarings of e^{hA}, the conditioning of I - hA/2), and the error of the
+    computed propagator is the same at every step, so it adds up linearly: the relative energy
+    drift after N steps is at most about 2 N eps max(1, h omega_max) (the energy is quadratic:
+    twice the relative state error).
+    """
+    w_max = np.sqrt(sla.eigh(model.K.toarray(), model.M.toarray(), eigvals_only=True)[-1])
+    return 2 * n_steps * np.finfo(float).eps * max(1.0, dt * w_max)
+
+
 @pytest.mark.slow
 @pytest.mark.parametrize("n", [20, 100])
 @pytest.mark.parametrize("method", ["trapezoidal", "exact"])
-def test_open_loop_energy_drift_fd(n, method, request):
-    # measured on FD-20: 9e-13 (trapezoidal), 4e-12 (exact); on FD-100: 6e-10 (trapezoidal) and
-    # 0.9e-9 ... 1.0e-9 (exact, depending on the BLAS threading): round-off of e^{hA} accumulated
-    # over 1e5 steps of a system with omega_max = 1.5e5 rad/s (h omega = 75)
-    if n == 100 and method == "exact":
-        request.applymarker(pytest.mark.xfail(reason="exact step on FD-100 drifts 0.9-1.0e-9 over 1e5 steps "
-                                              "(round-off), at the 1e-9 target", strict=False))
-    assert _energy_drift(fm.fd_model(P, n), method) < 1e-9
+def test_open_loop_energy_drift_fd(n, method):
+    # measured over 1e5 steps: FD-20 (h omega_max = 3.0, bound 1.3e-10): 8.8e-13 (trapezoidal),
+    # 4.0e-12 (exact); FD-100 (h omega_max = 75.6, bound 3.4e-9): 2.6e-10 (trapezoidal),
+    # 0.9e-9 ... 1.0e-9 (exact, depending on the BLAS threading)
+    model = fm.fd_model(P, n)
+    assert _energy_drift(model, method) < roundoff_drift_bound(model)
 
 
 # ------------------------------------------------------------------------------------------------

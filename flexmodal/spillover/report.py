@@ -6,9 +6,9 @@ import os
 
 from flexmodal.analysis.linearize import closed_loop_poles
 from flexmodal.controllers.observer import design_lqg
-from flexmodal.io import atomic_savefig, write_json, write_table
+from flexmodal.io import atomic_savefig, check_out_dir, write_json, write_table
 from flexmodal.lyapunov import best_decay
-from flexmodal.params import PAPER, Manipulator
+from flexmodal.params import PAPER, Manipulator, check_bool, check_count, check_manipulator, check_positive
 from flexmodal.specs import build_model
 from flexmodal.spillover.figures import closed_loop_map, decay_plot, spillover_margin_plot
 from flexmodal.spillover.analysis import BOUNDARY_LAWS, boundary_law_table, decay_table, study
@@ -39,9 +39,16 @@ QUICK = {
 def run_study(out="results/spillover", designs=None, truth=None, quick=False, workers=None, scheduler=None,
               p: Manipulator = PAPER, sensor_noise=1e-4, progress=print) -> dict:
     """Run the spillover study and write tables and figures to ``out``; returns a summary."""
-    cfg = dict(QUICK if quick else FULL)
+    # every argument checked before the first design (docs/architecture.md)
+    cfg = dict(QUICK if check_bool("quick", quick) else FULL)
+    p = check_manipulator(p)
+    workers = None if workers is None else check_count("workers", workers, 1)
+    check_positive("sensor_noise", sensor_noise)
+    check_out_dir(out, "out")
     designs = list(designs or cfg["designs"])
     truth_spec = truth or cfg["truth"]
+    for spec in designs + [truth_spec]:
+        build_model(spec, p)
     os.makedirs(out, exist_ok=True)
     say = progress or (lambda *a: None)
     truth_model = build_model(truth_spec, p)
