@@ -9,6 +9,7 @@ from __future__ import annotations
 import numpy as np
 import scipy.linalg as sla
 
+from flexmodal.params import check_array, check_finite, check_model, check_names
 from flexmodal.system import INPUTS
 
 __all__ = ["frequency_response", "transmission_zeros", "sort_complex", "abcd", "equilibrate"]
@@ -45,9 +46,9 @@ def abcd(system, inputs=None, outputs=None):
     if isinstance(system, tuple):
         A, B, C, D = (np.atleast_2d(np.asarray(a, dtype=float)) for a in system)
         return A, B, C, D
-    fo = system.first_order()
-    iu = [INPUTS.index(nm) for nm in (inputs or INPUTS)]
-    iy = [fo.index(nm) for nm in (outputs or fo.output_names)]
+    fo = check_model(system, "system").first_order()
+    iu = [INPUTS.index(nm) for nm in (INPUTS if inputs is None else check_names("inputs", inputs, INPUTS, "input"))]
+    iy = [fo.index(nm) for nm in (fo.output_names if outputs is None else check_names("outputs", outputs, None))]
     return fo.A, fo.B[:, iu], fo.C[iy], fo.D[np.ix_(iy, iu)]
 
 
@@ -80,8 +81,9 @@ def frequency_response(system, omega, inputs=None, outputs=None, sigma: float = 
     numpy.ndarray
         Complex, shape (n_outputs, n_inputs, len(omega)).
     """
+    omega = np.atleast_1d(check_array("omega", omega))
+    sigma = check_finite("sigma", sigma)
     A, B, C, D = abcd(system, inputs, outputs)
-    omega = np.atleast_1d(np.asarray(omega, dtype=float))
     A, B, C = equilibrate(A, B, C)
     T, Z = sla.schur(A.astype(complex), output="complex")
     s = sigma + 1j * omega  # (n_w,)

@@ -10,7 +10,7 @@ import numpy as np
 
 __all__ = ["Manipulator", "PAPER", "check_positive", "check_finite", "check_count", "check_choice", "check_hub",
            "HUBS", "check_range", "check_bool", "check_names", "check_size", "check_array", "check_manipulator",
-           "scaled_ratio"]
+           "scaled_ratio", "check_model", "check_positions"]
 
 #: Hub conditions of the exact modes: a free hub (inertia Im) or a clamped one.
 HUBS = ("free", "clamped")
@@ -137,6 +137,24 @@ def check_manipulator(p, name: str = "p") -> "Manipulator":
         hint = "; build one with Manipulator(**d)" if isinstance(p, dict) else ""
         raise TypeError(f"{name} must be a flexmodal Manipulator, got {type(p).__name__}{hint}")
     return p
+
+
+def check_model(model, name: str = "model"):
+    """``model`` if it is a flexmodal system (it has ``first_order()``), else ``TypeError``."""
+    if not callable(getattr(model, "first_order", None)):
+        raise TypeError(f"{name} must be a flexmodal system (fd_model, fem_model, assumed_modes, galerkin, "
+                        f"balanced, build_model), got {type(model).__name__}")
+    return model
+
+
+def check_positions(name: str, x, L: float) -> np.ndarray:
+    """Positions along the link: a non-empty float array with every entry in [0, L]."""
+    x = np.atleast_1d(np.asarray(x, dtype=float))
+    if x.size == 0:
+        raise ValueError(f"{name} is empty; give positions in [0, L] = [0, {L:g}] m")
+    if not np.all(np.isfinite(x)) or x.min() < 0.0 or x.max() > L * (1 + 1e-12):
+        raise ValueError(f"{name} must lie in [0, L] = [0, {L:g}] m, got {x.min():g} ... {x.max():g}")
+    return x
 
 
 def scaled_ratio(num: float, *factors) -> float:

@@ -22,7 +22,7 @@ import scipy.linalg as sla
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
-from flexmodal.params import Manipulator, check_count, check_hub, check_names
+from flexmodal.params import Manipulator, check_count, check_hub, check_names, check_positions
 import control
 
 __all__ = [
@@ -158,12 +158,14 @@ class FirstOrderSystem(_Signals):
         if self.field_rows is None:
             raise ValueError(f"model {self.name!r} has no field: its states have no shape "
                              "(balanced truncation); reconstruct y(x, t) from a model with shapes")
-        return self.field_rows(np.atleast_1d(np.asarray(x, dtype=float))) @ np.asarray(x_state)
+        return self.field_rows(check_positions("x", x, self.p.L)) @ np.asarray(x_state)
 
     def energy(self, x_state) -> np.ndarray:
         if self.energy_matrix is None:
             raise ValueError(f"model {self.name!r} has no physical energy")
         xs = np.asarray(x_state)
+        if xs.ndim == 0 or xs.shape[0] != self.n_states:
+            raise ValueError(f"x_state must have {self.n_states} rows (the states of {self.name!r}), got shape {xs.shape}")
         return 0.5 * np.einsum("i...,ij,j...->...", xs, self.energy_matrix, xs)
 
     def natural_frequencies(self, n: int, hub: str = "free") -> np.ndarray:
@@ -222,11 +224,14 @@ class SecondOrderSystem(_Signals):
         """Deflection y at positions ``x`` for q of shape (n_dof,) or (n_dof, n_t)."""
         if self.field_map is None:
             raise ValueError(f"model {self.name!r} has no field")
-        return self.field_map(np.atleast_1d(np.asarray(x, dtype=float))) @ np.asarray(q)
+        return self.field_map(check_positions("x", x, self.p.L)) @ np.asarray(q)
 
     def energy(self, q, qdot) -> np.ndarray:
         r"""Kinetic plus potential energy :math:`\tfrac12\dot q^T M\dot q + \tfrac12 q^T K q` [J]."""
         q, qdot = np.asarray(q, dtype=float), np.asarray(qdot, dtype=float)
+        if q.shape != qdot.shape or q.ndim == 0 or q.shape[0] != self.n_dof:
+            raise ValueError(f"q and qdot must have {self.n_dof} rows (the degrees of freedom of {self.name!r}), "
+                             f"got shapes {q.shape} and {qdot.shape}")
         Mq, Kq = self.M @ qdot, self.K @ q
         return 0.5 * (np.sum(qdot * Mq, axis=0) + np.sum(q * Kq, axis=0))
 

@@ -471,3 +471,46 @@ def test_cli_spillover_checks_before_work(tmp_path, capsys, argv, match):
     assert main(argv + ["--out", str(out)]) == 2
     assert match in capsys.readouterr().err
     assert not out.exists()
+
+
+# --- analyses and designs ------------------------------------------------------------------------
+def _lqg(**kw):
+    from flexmodal.controllers.observer import design_lqg
+    return design_lqg(assumed_modes(PAPER, 2), **kw)
+
+
+def _freq(**kw):
+    from flexmodal.lti import frequency_response
+    args = dict(system=FD10, omega=[1.0, 10.0])
+    args.update(kw)
+    return frequency_response(**args)
+
+
+@pytest.mark.parametrize("func, kwargs, exc, match", [
+    (_freq, dict(omega=[math.nan]), ValueError, "omega must be finite"),
+    (_freq, dict(omega="fast"), ValueError, "omega must be an array"),
+    (_freq, dict(sigma=math.inf), ValueError, "sigma must be finite"),
+    (_freq, dict(inputs=["tau", "tau"]), ValueError, "'tau' more than once"),
+    (_freq, dict(inputs="torque"), ValueError, "unknown input 'torque'"),
+    (_freq, dict(outputs=["tip"]), KeyError, "no measurement 'tip'"),
+    (_freq, dict(system="fd:10"), TypeError, "system must be a flexmodal system"),
+    (_lqg, dict(inputs="M"), ValueError, "unknown control input 'M'"),
+    (_lqg, dict(inputs=("tau", "tau")), ValueError, "more than once"),
+    (_lqg, dict(outputs=("tip",)), KeyError, "no measurement 'tip'"),
+    (_lqg, dict(sensor_noise=-1.0), ValueError, "sensor_noise must be > 0"),
+    (_lqg, dict(q_theta=math.nan), ValueError, "q_theta must be finite"),
+    (_lqg, dict(q_rate=-1.0), ValueError, "q_rate must be >= 0"),
+    (ClosedLoop, dict(model="fd:10", controller=BoundaryPD()), TypeError, "model must be a flexmodal system"),
+    (FD10.field, dict(q=np.zeros(11), x=[2.0]), ValueError, r"x must lie in \[0, L\]"),
+    (FD10.field, dict(q=np.zeros(11), x=[]), ValueError, "x is empty"),
+    (FD10.first_order().field, dict(x_state=np.zeros(22), x=[-1.0]), ValueError, r"x must lie in \[0, L\]"),
+    (FD10.energy, dict(q=np.zeros(3), qdot=np.zeros(3)), ValueError, "must have 11 rows"),
+    (FD10.first_order().energy, dict(x_state=np.zeros(3)), ValueError, "must have 22 rows"),
+])
+def test_analysis_arguments(func, kwargs, exc, match):
+    raises(exc, match, func, **kwargs)
+
+
+def test_single_names_in_analyses():
+    assert _freq(inputs="tau", outputs="theta").shape == (1, 1, 2)
+    assert _lqg(inputs="tau", outputs="lL").inputs == ("tau",)

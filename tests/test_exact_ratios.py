@@ -12,22 +12,15 @@ from scipy.optimize import brentq
 from flexmodal import fem_model
 from flexmodal.params import PAPER, Manipulator
 from flexmodal.pde.exact import exact_eigenvalues, exact_frequencies
+from test_exact import char_unscaled  # (F1)/(F2) as printed, typed in there
 
 # roots of tan(lam) = tanh(lam) (clamped-pinned beam), typed in
 CLAMPED_PINNED = [3.926602312047919, 7.068582745628732, 10.21017612281303]
 
 
-def char_unscaled(lam, mu, iota, hub):
-    """(F1)/(F2) of docs/model.md as printed (no scaling): fine for lam <= 30."""
-    s, c, sh, ch = np.sin(lam), np.cos(lam), np.sinh(lam), np.cosh(lam)
-    fc = 1 + c * ch + mu * lam * (c * sh - s * ch)
-    if hub == "clamped":
-        return fc
-    return iota * lam**3 * fc + (s * ch - c * sh + 2 * mu * lam * s * sh)
-
-
 def roots_unscaled(mu, iota, hub, n):
-    """First n roots by a sign scan of the unscaled equation on a geometric-then-uniform grid."""
+    """First n roots by a sign scan of the unscaled equation (fine for lam <= 30) on a
+    geometric-then-uniform grid."""
     f = lambda x: char_unscaled(x, mu, iota, hub) / max(1.0, mu) / max(1.0, iota)
     x = np.concatenate([np.geomspace(1e-4, 1.0, 2000)[:-1], np.arange(1.0, 20.0, 1e-3)])
     y = f(x)

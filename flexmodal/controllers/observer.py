@@ -18,7 +18,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from flexmodal.params import Manipulator
+from flexmodal.params import Manipulator, check_model, check_names, check_positive
 from flexmodal.controllers.backend import NUMPY
 from flexmodal.controllers.base import Controller
 import control
@@ -87,7 +87,12 @@ def design_lqg(design_model, inputs=("tau",), outputs=("lL",), q_theta=100.0, q_
     intensity ``process_noise``, sensor noise ``sensor_noise`` on each measurement.
     """
 
-    fo = design_model.first_order()
+    fo = check_model(design_model, "design_model").first_order()
+    inputs = check_names("inputs", inputs, ("tau", "F"), "control input")
+    outputs = check_names("outputs", outputs, None, "measurement")
+    for nm, v in (("q_theta", q_theta), ("r", r), ("process_noise", process_noise), ("sensor_noise", sensor_noise)):
+        check_positive(nm, v)
+    check_positive("q_rate", q_rate, allow_zero=True)
     iu = [("tau", "F", "p1", "p2").index(nm) for nm in inputs]
     iy = [fo.index(nm) for nm in outputs]
     A, B = fo.A, fo.B[:, iu]

@@ -30,7 +30,7 @@ import numpy as np
 
 from flexmodal.controllers.backend import CASADI, NUMPY
 from flexmodal.controllers.base import Controller, references
-from flexmodal.params import check_finite
+from flexmodal.params import check_finite, check_model
 from flexmodal.system import INPUTS
 import casadi as ca
 
@@ -66,7 +66,7 @@ class ClosedLoop:
     def __init__(self, model, controller: Controller, theta_d: float = 0.5):
         if not isinstance(controller, Controller):
             raise TypeError(f"controller must be a flexmodal.controllers.Controller, got {type(controller).__name__}")
-        self.model = model
+        self.model = check_model(model)
         self.fo = fo = model.first_order()
         self.controller = controller
         self.p = p = fo.p

@@ -12,6 +12,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from flexmodal.io import atomic_write, to_jsonable
+from flexmodal.params import check_positions
 import matplotlib.pyplot as plt
 
 __all__ = ["Result", "load_result", "SETTLING_BAND"]
@@ -65,10 +66,7 @@ class Result:
 
     def field(self, x) -> np.ndarray:
         """Deflection y(x, t) [m], shape (len(t_frames), len(x))."""
-        x = np.atleast_1d(np.asarray(x, dtype=float))
-        L = float(self.field_x[-1]) if len(self.field_x) else 0.0
-        if not np.all(np.isfinite(x)) or x.min() < 0.0 or x.max() > L * (1 + 1e-12):
-            raise ValueError(f"field positions x must lie in [0, L] = [0, {L:g}] m, got {x.min():g} ... {x.max():g}")
+        x = check_positions("field positions x", x, float(self.field_x[-1]) if len(self.field_x) else 0.0)
         if self._model_field is not None and self._frames is not None:
             return (self._model_field(self._frames.T, x)).T
         return np.array([np.interp(x, self.field_x, row) for row in self.field_y])
