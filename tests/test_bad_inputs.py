@@ -514,3 +514,17 @@ def test_analysis_arguments(func, kwargs, exc, match):
 def test_single_names_in_analyses():
     assert _freq(inputs="tau", outputs="theta").shape == (1, 1, 2)
     assert _lqg(inputs="tau", outputs="lL").inputs == ("tau",)
+
+
+@pytest.mark.parametrize("func, n, match", [(exact_frequencies, 10**6, "n = 1000000 exceeds the limit 10000"),
+                                            (exact_eigenvalues, 20001, "exceeds the limit 10000"),
+                                            (exact_modes, 1000, "n = 1000 exceeds the limit 400")])
+def test_exact_size_limits(func, n, match):
+    raises(ValueError, match, func, PAPER, n)
+
+
+@pytest.mark.parametrize("argv", [["modes", "--out", "x"], ["lyapunov", "--out", "x"]])
+def test_commands_without_out_refuse_it(argv):
+    with pytest.raises(SystemExit) as info:
+        main(argv)
+    assert info.value.code == 2

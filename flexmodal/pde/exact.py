@@ -38,10 +38,14 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.optimize import brentq
 
-from flexmodal.params import Manipulator, check_count, check_hub, check_manipulator
+from flexmodal.params import Manipulator, check_hub, check_manipulator, check_size
 
 __all__ = ["exact_frequencies", "exact_eigenvalues", "exact_modes", "ExactModes"]
 
+#: Largest number of roots (10000 take about 2 s) and of mode shapes (400 take about 3 s; the
+#: orthonormalization's quadrature grows like n^3).
+MAX_ROOTS = 10_000
+MAX_SHAPES = 400
 #: Brent iterations per root; the bracket shrinks at least geometrically, so 200 is never reached
 #: for a continuous function.
 MAX_BRENT_ITER = 200
@@ -102,7 +106,7 @@ def exact_eigenvalues(p: Manipulator, n: int, hub: str = "free") -> np.ndarray:
         :math:`\\mu` and :math:`\\iota` beyond about 1e300), or fewer than ``n`` roots are bracketed.
     """
     p = check_manipulator(p)
-    n = check_count("n", n, 1)
+    n = check_size("n", n, MAX_ROOTS, 1, "about 2 s for 10000 roots")
     hub = check_hub(hub)
     mu, iota = p.mass_ratio, p.inertia_ratio
     lo = _search_start(mu, iota, hub)
@@ -282,7 +286,7 @@ def exact_modes(p: Manipulator, n: int, hub: str = "free") -> ExactModes:
     ExactModes
     """
     p = check_manipulator(p)
-    n = check_count("n", n, 1)
+    n = check_size("n", n, MAX_SHAPES, 1, "the normalization quadrature grows like n^3: 400 modes take about 3 s")
     hub = check_hub(hub)
     lam = exact_eigenvalues(p, n, hub)
     omega = _omega0(p) * lam**2
