@@ -79,7 +79,7 @@ def assumed_modes(p: Manipulator, n_modes: int, basis: str = "clamped-free") -> 
     """
     p = check_manipulator(p)
     n = check_size("n_modes", n_modes, MAX_MODES, 1, "the Ritz quadrature grows like n^3: 200 shapes take "
-                   "about 1 s, 1000 take minutes")
+                   "about 1.3 s")
     phi = shape_basis(p, n, basis)
     shapes = RigidPlusBasis(phi)
     M, K = ritz_matrices(p, shapes, default_quadrature(n))

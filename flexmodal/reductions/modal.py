@@ -174,7 +174,7 @@ def galerkin(source, n_modes: int, basis: str = "exact") -> SecondOrderSystem:
         raise ValueError(f"unknown Galerkin basis {basis!r}; choose one of {GALERKIN_BASES}")
     if isinstance(source, Manipulator):
         n = check_size("n_modes", n, MAX_GALERKIN_MODES, 1, "the exact modes and their quadrature grow like "
-                       "n^3: 200 modes take under 1 s, 1000 take minutes")
+                       "n^3: 200 modes take under 1 s")
     if isinstance(source, SecondOrderSystem):
         if basis != "exact":
             raise ValueError("a SecondOrderSystem is projected onto its own modes: use basis='exact'")
