@@ -101,7 +101,12 @@ def test_single_name_is_one_name():
 ])
 def test_exact_bad(func, args, exc, match):
     if func is exact_eigenvalues and "outside double precision" in match:
-        return  # eigenvalues are dimensionless: L = 1e-80 is fine for them
+        # eigenvalues are dimensionless: L = 1e-80 only makes mu, iota huge (heavy hub and payload)
+        lam = func(*args)
+        p = args[0]
+        assert lam[0] ** 4 == pytest.approx(3 * (1 / p.mass_ratio + 1 / p.inertia_ratio), rel=1e-9)
+        np.testing.assert_allclose(lam[1:], [3.926602312047919, 7.068582745628732], rtol=1e-12)
+        return
     raises(exc, match, func, *args)
 
 
