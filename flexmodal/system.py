@@ -28,7 +28,7 @@ import scipy.linalg as sla
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
-from flexmodal.params import Manipulator, check_count, check_hub
+from flexmodal.params import Manipulator, check_count, check_hub, check_names, check_positions
 import control
 
 __all__ = [
@@ -165,16 +165,15 @@ class _Signals:
 
         Parameters
         ----------
-        inputs, outputs : sequence of str, optional
-            Subsets of :data:`INPUTS` and of the model's measurements (default: all).
+        inputs, outputs : str or sequence of str, optional
+            Subsets of :data:`INPUTS` and of the model's measurements (default: all); a single
+            string is one name. Empty, duplicated or unknown names raise ``ValueError``.
         """
 
         fo = self.first_order()
-        inputs = list(INPUTS if inputs is None else inputs)
-        outputs = list(fo.output_names if outputs is None else outputs)
-        for nm in inputs:
-            if nm not in INPUTS:
-                raise ValueError(f"unknown input {nm!r}; inputs are {INPUTS}")
+        inputs = list(INPUTS if inputs is None else check_names("inputs", inputs, INPUTS, "input"))
+        # unknown measurements: KeyError from index(), as everywhere else
+        outputs = list(fo.output_names if outputs is None else check_names("outputs", outputs, None, "measurement"))
         iu = [INPUTS.index(nm) for nm in inputs]
         iy = [fo.index(nm) for nm in outputs]
         return control.ss(fo.A, fo.B[:, iu], fo.C[iy], fo.D[np.ix_(iy, iu)], inputs=inputs,
@@ -247,7 +246,7 @@ class FirstOrderSystem(_Signals):
         if self.field_rows is None:
             raise ValueError(f"model {self.name!r} has no field: its states have no shape "
                              "(balanced truncation); reconstruct y(x, t) from a model with shapes")
-        return self.field_rows(x, derivative)
+        return self.field_rows(check_positions("x", x, self.p.L), derivative)
 
     def field(self, x_state, x, derivative: int = 0) -> np.ndarray:
         r""":math:`\partial_x^d y` at the positions x for state(s) ``x_state`` (n_states,) or (n_states, n_t).
@@ -275,6 +274,8 @@ class FirstOrderSystem(_Signals):
         if self.energy_matrix is None:
             raise ValueError(f"model {self.name!r} has no physical energy")
         xs = np.asarray(x_state)
+        if xs.ndim == 0 or xs.shape[0] != self.n_states:
+            raise ValueError(f"x_state must have {self.n_states} rows (the states of {self.name!r}), got shape {xs.shape}")
         return 0.5 * np.einsum("i...,ij,j...->...", xs, self.energy_matrix, xs)
 
     def natural_frequencies(self, n: int, hub: str = "free") -> np.ndarray:
@@ -344,11 +345,14 @@ class SecondOrderSystem(_Signals):
         """
         if self.field_map is None:
             raise ValueError(f"model {self.name!r} has no field")
-        return self.field_map(x, derivative) @ np.asarray(q)
+        return self.field_map(check_positions("x", x, self.p.L), derivative) @ np.asarray(q)
 
     def energy(self, q, qdot) -> np.ndarray:
         r"""Kinetic plus potential energy :math:`\tfrac12\dot q^T M\dot q + \tfrac12 q^T K q` [J]."""
         q, qdot = np.asarray(q, dtype=float), np.asarray(qdot, dtype=float)
+        if q.shape != qdot.shape or q.ndim == 0 or q.shape[0] != self.n_dof:
+            raise ValueError(f"q and qdot must have {self.n_dof} rows (the degrees of freedom of {self.name!r}), "
+                             f"got shapes {q.shape} and {qdot.shape}")
         Mq, Kq = self.M @ qdot, self.K @ q
         return 0.5 * (np.sum(qdot * Mq, axis=0) + np.sum(q * Kq, axis=0))
 
@@ -385,15 +389,22 @@ class SecondOrderSystem(_Signals):
         if n > ndof - (1 if hub == "free" else 0):
             raise ValueError(f"n = {n} exceeds the {ndof} degrees of freedom of {self.name!r}")
         scale = self.p.omega0**2
-        if ndof <= 300 or n + 2 >= ndof // 2:
-            lam = sla.eigh(_dense(K), _dense(M), eigvals_only=True)
-        else:
-            k = min(n + 1, ndof - 2)
-            lam = spla.eigsh(sp.csc_matrix(K), k=k, M=sp.csc_matrix(M), sigma=-1e-2 * scale,
-                             which="LM", return_eigenvectors=False)
-            lam = np.sort(lam)
-        lam = lam[lam > 1e-8 * scale]
-        return np.sqrt(lam[:n])
+        try:
+            if ndof <= 300 or n + 2 >= ndof // 2:
+                lam = sla.eigh(_dense(K), _dense(M), eigvals_only=True)
+            else:
+                k = min(n + 1, ndof - 2)
+                lam = spla.eigsh(sp.csc_matrix(K), k=k, M=sp.csc_matrix(M), sigma=-1e-2 * scale,
+                                 which="LM", return_eigenvectors=False)
+                lam = np.sort(lam)
+        except (np.linalg.LinAlgError, spla.ArpackError) as exc:
+            raise ValueError(f"the eigenproblem of {self.name!r} is not resolved in double precision for mass ratios "
+                             f"m/(rho L) = {self.p.mass_ratio:.3g}, Im/(rho L^3) = {self.p.inertia_ratio:.3g} ({exc}); "
+                             "flexmodal.exact_frequencies handles any ratio") from None
+        # the free hub has exactly one rigid mode: drop it by position, not by a threshold (a heavy hub
+        # and payload put the slowest elastic mode at lambda^4 = 3 (1/mu + 1/iota), far below any cutoff)
+        lam = lam[1:] if hub == "free" else lam
+        return np.sqrt(np.maximum(lam[:n], 0.0))
 
     # --- first-order form ------------------------------------------------------------------
     def first_order(self) -> FirstOrderSystem:

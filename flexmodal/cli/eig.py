@@ -13,7 +13,7 @@ from pathlib import Path
 
 from flexmodal.specs import build_model, parse_spec
 from flexmodal.cli.common import add_params, params_from
-from flexmodal.io import atomic_savefig, write_json, write_text
+from flexmodal.io import atomic_savefig, check_out_dir, write_json, write_text
 from flexmodal.analysis.modal import bode_compare, convergence_plot, convergence_study, eigen_plot, frequency_table
 
 __all__ = ["add_arguments", "run", "CONVERGENCE_SIZES"]
@@ -77,8 +77,10 @@ def _save(fig, path: Path) -> str:
 
 def run(args) -> int:
     """Build the models, write the figures and tables, print the frequency table."""
+    check_out_dir(args.out)
     p = params_from(args)
     specs = _specs(args.models)
+    channels = _channels(args.bode)  # every option checked before the first model is built
     models = {m.name: m for m in (build_model(s, p) for s in specs)}
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
@@ -87,7 +89,7 @@ def run(args) -> int:
     write_text(out / "frequencies.md", table.to_markdown() + "\n")
     files = [str(out / "frequencies.json"), str(out / "frequencies.md")]
     files.append(_save(eigen_plot(models, n_error=args.n, max_freq=2.0 * table.exact[-1]), out / "eigenvalues.png"))
-    for u, y in _channels(args.bode):
+    for u, y in channels:
         files.append(_save(bode_compare(models, u, y), out / f"bode_{u}_{y}.png"))
     if not args.no_convergence:
         study = convergence_study(p, convergence_families(specs), n=min(3, args.n))

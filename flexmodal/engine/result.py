@@ -5,12 +5,15 @@ from __future__ import annotations
 
 import json
 import os
+import zipfile
+import zlib
 from dataclasses import dataclass, field
 from typing import Mapping
 
 import numpy as np
 
 from flexmodal.io import atomic_write, to_jsonable
+from flexmodal.params import check_positions
 import matplotlib.pyplot as plt
 
 __all__ = ["Result", "ControllerRecord", "load_result", "SETTLING_BAND"]
@@ -179,13 +182,19 @@ class Result:
                     "for a loaded result")
         return None
 
+    def _length(self) -> float:
+        """The link length L [m] the positions x may span."""
+        if self.model is not None:
+            return float(self.model.p.L)
+        return float(self.field_x[-1]) if len(self.field_x) else 0.0
+
     def field(self, x, derivative: int = 0) -> np.ndarray:
         r""":math:`\partial_x^d y(x, t)` [m^(1-d)] at the frames, shape (len(t_frames), len(x)).
 
         From the model's own field map (docs/simulation.md §4) when the result has its states and
         model; otherwise, for ``derivative=0`` only, interpolated on the stored grid ``field_x``.
         """
-        x = np.atleast_1d(np.asarray(x, dtype=float))
+        x = check_positions("field positions x", x, self._length())
         why = self._missing(f"field(x, derivative={derivative!r})")
         if why is None:
             return self.model.field(self.states.T, x, derivative).T
@@ -270,6 +279,9 @@ class Result:
             meta=np.array(json.dumps(to_jsonable(meta))), **arrays), binary=True, suffix=".npz.tmp")
 
 
+_ARRAYS = ("t", "t_frames", "field_x", "field_y", "meta")
+
+
 def load_result(path, model=None) -> Result:
     """Read a result written by :meth:`Result.save`.
 
@@ -283,20 +295,57 @@ def load_result(path, model=None) -> Result:
 
     Files written before results kept the plant states and the controller record still load:
     ``states`` is then None and ``controller`` is read from ``meta["controller"]`` (law None).
+
+    Raises
+    ------
+    FileNotFoundError
+        If ``path`` does not exist.
+    ValueError
+        Naming the file and what is wrong, for anything that is not a whole flexmodal result:
+        empty, truncated or corrupt archives, random bytes, pickled objects, missing keys,
+        unreadable metadata, signals of the wrong length.
     """
-    with np.load(os.fspath(path), allow_pickle=False) as z:
-        meta = json.loads(str(z["meta"]))
-        names = meta.pop("signal_names")
-        theta_d = meta.pop("theta_d")
-        state_names = tuple(meta.pop("state_names", ()))
-        record = meta.pop("controller_record", None)
-        signals = {k: z[f"sig_{k}"] for k in names}
-        states = z["states"] if "states" in z.files else None
-        arrays = (z["t"], z["t_frames"], z["field_x"], z["field_y"])
+    path = os.fspath(path)
+    if not os.path.isfile(path):
+        raise FileNotFoundError(f"no result file {path!r}")
+    bad = lambda what: ValueError(f"{path!r} is not a flexmodal result file: {what}")
+    if os.path.getsize(path) == 0:
+        raise bad("the file is empty")
+    if not zipfile.is_zipfile(path):
+        raise bad("not an .npz archive (truncated or not written by Result.save)")
+    try:
+        with np.load(path, allow_pickle=False) as z:
+            missing = [k for k in _ARRAYS if k not in z.files]
+            if missing:
+                raise bad(f"missing arrays {missing}")
+            meta = json.loads(str(z["meta"]))
+            if not isinstance(meta, dict) or "signal_names" not in meta or "theta_d" not in meta:
+                raise bad("metadata lacks signal_names or theta_d")
+            names = meta.pop("signal_names")
+            theta_d = float(meta.pop("theta_d"))
+            state_names = tuple(meta.pop("state_names", ()))
+            record = meta.pop("controller_record", None)
+            lost = [k for k in names if f"sig_{k}" not in z.files]
+            if lost:
+                raise bad(f"signals {lost} are listed but not stored")
+            signals = {k: z[f"sig_{k}"] for k in names}
+            states = z["states"] if "states" in z.files else None
+            arrays = {k: z[k] for k in _ARRAYS[:4]}
+    except ValueError as exc:
+        if str(exc).startswith(repr(path)):
+            raise
+        if "allow_pickle" in str(exc):
+            raise bad("it holds pickled Python objects, which Result.save never writes (not loaded)") from None
+        raise bad(f"unreadable content ({type(exc).__name__}: {str(exc)[:120]})") from None
+    except (OSError, EOFError, KeyError, TypeError, zipfile.BadZipFile, zlib.error, json.JSONDecodeError) as exc:
+        raise bad(f"corrupt archive ({type(exc).__name__}: {str(exc)[:120]})") from None
+    n = len(arrays["t"])
+    short = [k for k, v in signals.items() if np.shape(v) != (n,)]
+    if short:
+        raise bad(f"signals {short[:3]} do not match the {n} time points")
     fo = None if model is None else _check_model(model.first_order(), meta, states)
-    t, t_frames, field_x, field_y = arrays
-    return Result(t, signals, theta_d, meta, t_frames, field_x, field_y, states, state_names, fo,
-                  None if record is None else ControllerRecord.from_dict(record))
+    return Result(arrays["t"], signals, theta_d, meta, arrays["t_frames"], arrays["field_x"], arrays["field_y"],
+                  states, state_names, fo, None if record is None else ControllerRecord.from_dict(record))
 
 
 def _check_model(fo, meta: dict, states):
