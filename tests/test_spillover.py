@@ -78,6 +78,24 @@ def test_decay_rate_of_fd_grids_shrinks_as_the_grid_is_refined():
     assert rates[0] > rates[1] > rates[2]
 
 
+def test_decay_table_puts_the_pde_beside_the_grids():
+    recs = {(r["spec"], r["tip_rate_term"]): r for r in sp.decay_table(["pde", "fd:20", "fem:10"])}
+    pde, pde0 = recs[("pde", True)], recs[("pde", False)]
+    # with the m-term: the PDE is uniformly stable, its slowest pole is the physical one the grids agree on
+    for g in ("fd:20", "fem:10"):
+        assert abs(recs[(g, True)]["slowest_physical_decay"] - pde["slowest_decay"]) < 5e-3
+    assert pde["high_frequency_decay"] > 20.0 and pde["slowest_decay"] > 1.7
+    # fd:20's top octave already decays slower than the PDE at every frequency: the grid's loss
+    assert recs[("fd:20", True)]["high_frequency_decay"] < 0.7 * pde["slowest_decay"]
+    # without it the PDE's branch reaches the axis: abscissa 0 although its lowest poles decay at ~1.74
+    assert pde0["slowest_decay"] == 0.0 and pde0["high_frequency_decay"] == 0.0
+    assert pde0["slowest_physical_decay"] > 1.7
+
+
+def test_top_decay_ignores_real_poles():
+    assert sp_study.top_decay(np.array([-1e6, -2.0 + 100j, -2.0 - 100j, -0.5 + 40j, -9.0 + 1j])) == 2.0
+
+
 def test_parallel_sweep_gives_the_serial_table():
     kps, kds = [20.0, 60.0, 120.0], [5.0, 30.0]
     serial = sp.gain_sweep("fem:4", kps, kds)

@@ -24,7 +24,7 @@ from flexmodal.reductions.modal import lowest_modes
 from flexmodal.sweep import run_sweep
 
 __all__ = ["study", "SpilloverStudy", "residual_couplings", "boundary_law_table", "decay_table",
-           "BOUNDARY_LAWS", "STABILITY_TOL"]
+           "BOUNDARY_LAWS", "STABILITY_TOL", "top_decay", "PDE_DECAY_POLES"]
 
 #: A closed loop counts as unstable when max Re(lambda) exceeds this [1/s]: well above the
 #: eigenvalue solver's round-off on the largest models used here (|lambda| <= 4e5 rad/s).
@@ -167,23 +167,50 @@ def boundary_law_table(specs, laws=tuple(BOUNDARY_LAWS), p: Manipulator = PAPER,
 
 
 # --- decay rate against discretization -----------------------------------------------------------
+#: Closed-loop eigenvalues of the PDE model taken for its low spectrum in ``decay_table``.
+PDE_DECAY_POLES = 40
+
+
+def top_decay(poles) -> float:
+    """-max Re over the top octave of a finite model's oscillatory spectrum (|Im λ| >= max|Im λ|/2)
+    [1/s]: how the grid damps its highest modes, the discrete counterpart of
+    ``PDEModel.high_frequency_damping`` (real poles, e.g. the fast one of the m·l_xxxt term, are
+    not modes of that branch)."""
+    poles = np.asarray(poles)
+    top = poles[np.abs(poles.imag) >= 0.5 * np.abs(poles.imag).max()]
+    return 0.0 - float(top.real.max())
+
+
 def _decay_point(args):
     spec, tip_rate, params = args
     p = Manipulator(**params)
     model = build_model(spec, p)
-    poles = closed_loop_poles(model, BoundaryPD(60, 30, 20, tip_rate_term=tip_rate))
-    mr = max_real(poles)
+    law = BoundaryPD(60, 30, 20, tip_rate_term=tip_rate)
     kind, n, opts = parse_spec(spec)
+    if hasattr(model, "high_frequency_damping"):  # infinitely many eigenvalues: the lowest, and the branch
+        poles = closed_loop_poles(model, law, n=PDE_DECAY_POLES)
+        top = 0.0 - model.high_frequency_damping(law)
+        mr = max(max_real(poles), -top)  # the spectral abscissa: the branch's limit bounds the rest
+    else:
+        poles = closed_loop_poles(model, law)
+        top, mr = top_decay(poles), max_real(poles)
     # the slowest pole among the physical (low-frequency, |lambda| < 100 1/s) ones
     low = poles[np.abs(poles) < 100.0]
     phys = -float(low.real.max()) if len(low) else float("nan")
     family = kind + (f"/{opts['option']}" if opts else "")
     return {"spec": spec, "model": model.name, "family": family, "n": n, "tip_rate_term": tip_rate,
-            "max_real": mr, "slowest_decay": -mr, "slowest_physical_decay": phys, "stable": bool(mr < STABILITY_TOL)}
+            "max_real": mr, "slowest_decay": 0.0 - mr, "slowest_physical_decay": phys, "high_frequency_decay": top,
+            "stable": bool(mr < STABILITY_TOL)}
 
 
 def decay_table(specs, p: Manipulator = PAPER, workers=None, scheduler=None) -> list:
-    """Slowest closed-loop decay rate of BoundaryPD, with and without the m l_xxxt term."""
+    """Slowest closed-loop decay rate of BoundaryPD, with and without the m l_xxxt term.
+
+    Per model: ``slowest_decay`` = −(spectral abscissa); ``slowest_physical_decay`` over
+    |λ| < 100 1/s; ``high_frequency_decay``: the PDE's ``high_frequency_damping`` negated, or for a
+    finite model :func:`top_decay`. For ``"pde"`` the abscissa is the larger of the
+    ``PDE_DECAY_POLES`` lowest eigenvalues' max Re and the high-frequency limit.
+    """
     pts = [(s, tr, p.to_dict()) for s in specs for tr in (True, False)]
     return run_sweep(_decay_point, pts, workers=workers, scheduler=scheduler)
 

@@ -6,6 +6,7 @@ from __future__ import annotations
 import numpy as np
 
 from flexmodal.analysis.linearize import max_real
+from flexmodal.spillover.analysis import PDE_DECAY_POLES
 from matplotlib.figure import Figure
 from matplotlib.ticker import MaxNLocator
 
@@ -82,25 +83,42 @@ def spillover_margin_plot(records: list, title: str = ""):
 
 
 def decay_plot(records: list, certified=None):
-    """Slowest closed-loop decay rate of BoundaryPD against model size, per model family."""
+    """Slowest closed-loop decay rate of BoundaryPD against model size, per model family.
 
-    fig = Figure(figsize=(12, 5), layout="constrained")
+    The PDE's records (family ``"pde"``) are drawn as reference lines: its spectral abscissa
+    (solid black) and its high-frequency limit (dashed black). Each finite family's slowest decay is
+    a solid line with markers; its top-octave decay (``high_frequency_decay``) the same colour, dotted.
+    """
+
+    fig = Figure(figsize=(12, 5.4), layout="constrained")
     axes = fig.subplots(1, 2, sharey=True)
     for ax, tip in zip(axes, (True, False)):
-        fams = sorted({r["family"] for r in records if r["tip_rate_term"] == tip})
+        mine = [r for r in records if r["tip_rate_term"] == tip]
+        for r in (r for r in mine if r["family"] == "pde"):
+            ax.axhline(r["slowest_decay"], color="k", lw=2.2, alpha=0.8,
+                       label=f"PDE: spectral abscissa → decay {r['slowest_decay']:.4g} 1/s")
+            ax.axhline(r["high_frequency_decay"], color="k", ls="--", lw=1.2,
+                       label=f"PDE: high-frequency limit {r['high_frequency_decay']:.4g} 1/s")
+            if r["slowest_physical_decay"] != r["slowest_decay"]:
+                ax.axhline(r["slowest_physical_decay"], color="0.5", lw=1.6, alpha=0.8,
+                           label=f"PDE: slowest of its {PDE_DECAY_POLES} lowest poles {r['slowest_physical_decay']:.4g} 1/s")
+        fams = sorted({r["family"] for r in mine if r["family"] != "pde"})
         for k, fam in enumerate(fams):
-            rs = sorted((r for r in records if r["family"] == fam and r["tip_rate_term"] == tip), key=lambda r: r["n"])
-            ax.plot([r["n"] for r in rs], [r["slowest_decay"] for r in rs], marker=_MARKERS[k % 8],
-                    color=_COLORS[k % 8], label=fam)
+            rs = sorted((r for r in mine if r["family"] == fam), key=lambda r: r["n"])
+            n = [r["n"] for r in rs]
+            ax.plot(n, [r["slowest_decay"] for r in rs], marker=_MARKERS[k % 8], color=_COLORS[k % 8], label=fam)
+            if "high_frequency_decay" in rs[0] and fam in ("fd", "fd/flux", "fem"):
+                ax.plot(n, [r["high_frequency_decay"] for r in rs], ls=":", color=_COLORS[k % 8], lw=1.0)
         if certified is not None:
-            ax.axhline(certified, color="k", ls=":", lw=1.2, label=f"certified λ = {certified:.3g} 1/s (corrected)")
-            ax.axhline(certified / 2, color="0.4", ls="-.", lw=1.0, label=f"λ/2 = {certified / 2:.3g} 1/s (amplitude)")
-        ax.axhline(0, color="k", lw=0.8)
+            ax.axhline(certified, color="C9", ls=":", lw=1.2, label=f"certified λ = {certified:.3g} 1/s (corrected)")
+            ax.axhline(certified / 2, color="C9", ls="-.", lw=1.0, label=f"λ/2 = {certified / 2:.3g} 1/s (amplitude)")
+        ax.axhline(0, color="k", lw=0.6)
         ax.set_xscale("log", base=2)
         ax.set_yscale("symlog", linthresh=1e-7)
         ax.set_xlabel("model size N (segments, elements or modes)")
         ax.set_title("BoundaryPD " + ("with" if tip else "without") + " the m·l_xxxt(L) term")
         ax.grid(True, alpha=0.3)
-        ax.legend(fontsize=7)
-    axes[0].set_ylabel("slowest decay rate −max Re λ [1/s] (symlog; < 0 unstable)")
+        ax.legend(fontsize=6.5, loc="center left")
+    axes[0].set_ylabel("slowest decay rate −max Re λ [1/s] (symlog; < 0 unstable)\n"
+                       "dotted: the FD/FE grid's top-octave decay")
     return fig

@@ -21,7 +21,7 @@ FULL = {
     "truth": "fem:40",
     "laws_on": ["fd:20", "fd:100", "fem:20", "fem:40", "fem:20/element", "amm:2", "amm:4", "galerkin:4", "galerkin:8",
                 "balanced:12"],
-    "decay": ["fd:10", "fd:20", "fd:40", "fd:80", "fd:160", "fem:4", "fem:8", "fem:16", "fem:32", "fem:64",
+    "decay": ["pde", "fd:10", "fd:20", "fd:40", "fd:80", "fd:160", "fem:10", "fem:20", "fem:40", "fem:80", "fem:160",
               "fem:4/element", "fem:8/element", "fem:16/element", "fem:32/element", "amm:1", "amm:2", "amm:4", "amm:8",
               "galerkin:1", "galerkin:2", "galerkin:4", "galerkin:8", "galerkin:16"],
     "maps": ("fd:100", ["amm:4", "galerkin:6"]),
@@ -30,7 +30,7 @@ QUICK = {
     "designs": ["amm:1", "amm:2", "galerkin:2"],
     "truth": "fem:20",
     "laws_on": ["fd:20", "fem:8", "fem:8/element", "amm:2", "galerkin:4"],
-    "decay": ["fd:10", "fd:20", "fd:40", "fem:4", "fem:8", "fem:16", "fem:4/element", "fem:8/element", "amm:1", "amm:2",
+    "decay": ["pde", "fd:10", "fd:20", "fd:40", "fem:4", "fem:8", "fem:16", "fem:4/element", "fem:8/element", "amm:1", "amm:2",
               "amm:4", "galerkin:2", "galerkin:4", "galerkin:8"],
     "maps": ("fd:40", ["amm:4", "galerkin:6"]),
 }
