@@ -130,3 +130,29 @@ def test_cli_quick_writes_every_file(tmp_path):
     assert any(r["stable_on_design"] and not r["stable_on_truth"] for r in recs)
     for f in ("spillover_margin.png", "decay_vs_grid.png", "eig_map_BoundaryPD.png", "boundary_laws.csv", "decay.json"):
         assert (tmp_path / f).stat().st_size > 0
+
+
+def test_lqg_spillover_is_the_pdes_own():
+    """amm:1's LQG design closed on the PDE itself: the residual couplings from the exact modes agree
+    with fem:40's mass-normalized modes, and the mode-2 instability is there on the PDE too."""
+    pde, fem = fm.pde_model(P), fm.fem_model(P, 40)
+    rp, rf = sp.residual_couplings(pde, 1), sp.residual_couplings(fem, 1)
+    for a, b in zip(rp, rf):
+        assert a["mode"] == b["mode"]
+        np.testing.assert_allclose([a["omega"], a["B_norm"], a["C_norm"]], [b["omega"], b["B_norm"], b["C_norm"]],
+                                   rtol=1e-4)
+    rec = sp.study(fm.assumed_modes(P, 1), pde).records[0]
+    assert rec["stable_on_design"] and not rec["stable_on_truth"]
+    ref = sp.study(fm.assumed_modes(P, 1), fem).records[0]["max_real_truth"]
+    assert abs(rec["max_real_truth"] - ref) < 1e-5 * abs(ref) + 1e-8 and rec["max_real_truth"] > 0.05
+    assert rec["truth_high_frequency_limit"] == 0.0  # a hub-only law: the branch tends to the axis
+    assert len(rec["poles_truth"]) == sp_study.TRUTH_POLES + len(rec["poles_design"])
+
+
+def test_pde_cannot_be_simulated_and_says_so():
+    from flexmodal.engine.run import simulate
+
+    with pytest.raises(TypeError, match="no finite state space"):
+        simulate(fm.pde_model(P), BoundaryPD(), 0.1)
+    with pytest.raises(TypeError, match="no finite state space"):
+        design_lqg(fm.pde_model(P))

@@ -16,7 +16,7 @@ def add_arguments(m) -> None:
     m.add_argument("--n", type=int, default=6, help="number of nonzero frequencies (default 6)")
     m.add_argument("--hub", choices=("free", "clamped"), default="free")
     m.add_argument("--model", default="exact,fd:100,fem:20",
-                   help="comma-separated models: exact, fd:N, fem:N (default exact,fd:100,fem:20)")
+                   help="comma-separated models: exact, pde, any spec of flexmodal.specs (default exact,fd:100,fem:20)")
     m.add_argument("--json", action="store_true", help="print JSON instead of a table")
     add_params(m)
 

@@ -10,7 +10,7 @@ __all__ = ["add_arguments", "run"]
 
 def add_arguments(ap):
     ap.add_argument("--design", default=None, help="comma-separated design models (default amm:1..4,galerkin:1..4)")
-    ap.add_argument("--truth", default=None, help="truth model (default fem:40)")
+    ap.add_argument("--truth", default=None, help="truth model: a spec, or pde for the PDE itself (default fem:40)")
     ap.add_argument("--out", default="results/spillover", help="output folder (default results/spillover)")
     ap.add_argument("--workers", type=int, default=None, help="local worker processes for the sweeps")
     ap.add_argument("--scheduler", default=None, help="Dask scheduler address (needs flexmodal[dask])")

@@ -31,7 +31,7 @@ from flexmodal.engine.closed_loop import ClosedLoop
 from flexmodal.lti import abcd, sort_complex, transmission_zeros
 from flexmodal.params import Manipulator, check_count, check_finite
 from flexmodal.pde.boundary import SIGNALS, basis_values, lam_of, log_det, measurement_rows, plant_rows
-from flexmodal.pde.exact import exact_frequencies
+from flexmodal.pde.exact import exact_frequencies, exact_modes
 from flexmodal.pde.fem import fem_model
 from flexmodal.pde.roots import gap_radius, newton_distinct, winding_number, with_multiplicity
 
@@ -172,6 +172,32 @@ class PDEModel:
         w = self.natural_frequencies(n)
         poles = np.concatenate([[0.0, 0.0], np.ravel(np.column_stack([1j * w, -1j * w]))])[:n].astype(complex)
         return poles, self.transmission_zeros(input, output, n)
+
+    def modal_form(self, n: int):
+        r"""The first n elastic modes in modal coordinates: (omega, B, C).
+
+        With the exact mass-orthonormal shapes :math:`W_r` (hub free, docs/model.md §4.2),
+        :math:`\ddot\eta_r + \omega_r^2\eta_r = B_r u`: ``B`` is (n, 4) over ``PDE_INPUTS``
+        (τ and p1 work on θ = W_r'(0), F and p2 on l(L) = W_r(L)); ``C`` maps each signal name to the
+        (n,) values it reads on each shape (a rate reads the same value on :math:`\dot\eta_r`):
+        θ = W'(0), y(L) = W(L) − LW'(0), l(L) = W(L), l_xxx(L) = W‴(L), l_xx(0) = W''(0).
+        """
+        n = check_count("n", n, 1)
+        modes = exact_modes(self.p, n, "free")
+        L = self.p.L
+        d = {k: modes(np.array([0.0, L]), k)[1:] for k in range(4)}  # (n, 2): at x = 0 and x = L
+        theta, lL = d[1][:, 0], d[0][:, 1]
+        base = {"theta": theta, "yL": lL - L * theta, "lL": lL, "lxxx_L": d[3][:, 1], "lxx_0": d[2][:, 0]}
+        C = {nm: base[nm.removesuffix("_t")] for nm in PDE_OUTPUTS}
+        B = np.column_stack([theta if _ROW[u] == 1 else lL for u in PDE_INPUTS])
+        return modes.omega[1:], B, C
+
+    def first_order(self):
+        """Not available: the PDE has no finite state space (raises TypeError naming the alternatives)."""
+        raise TypeError("the PDE model (docs/model.md §6) has no finite state space: it cannot be simulated, "
+                        "put in first-order form, balanced or used as an LQG design model. Use a discretization "
+                        "(fd:N, fem:N) or a reduction for that; closed_loop_poles, frequency_response, "
+                        "transmission_zeros and modal_form are answered exactly")
 
     # --- closed loop -------------------------------------------------------------------------
     def characteristic(self, controller, theta_d: float = 0.5):

@@ -24,7 +24,11 @@ from flexmodal.reductions.modal import lowest_modes
 from flexmodal.sweep import run_sweep
 
 __all__ = ["study", "SpilloverStudy", "residual_couplings", "boundary_law_table", "decay_table",
-           "BOUNDARY_LAWS", "STABILITY_TOL", "top_decay", "PDE_DECAY_POLES"]
+           "BOUNDARY_LAWS", "STABILITY_TOL", "top_decay", "PDE_DECAY_POLES", "TRUTH_POLES", "modal_form"]
+
+#: A truth model with infinitely many eigenvalues (the PDE) is judged on its TRUTH_POLES + (the
+#: design loop's size) lowest eigenvalues (max Re); ``high_frequency_damping`` is recorded beside.
+TRUTH_POLES = 40
 
 #: A closed loop counts as unstable when max Re(lambda) exceeds this [1/s]: well above the
 #: eigenvalue solver's round-off on the largest models used here (|lambda| <= 4e5 rad/s).
@@ -45,28 +49,35 @@ def _finite(v):
     return v if math.isfinite(v) else None
 
 
-def _modes_of(model, n):
-    """Lowest n elastic modes (omega, mass-normalized shapes) of a second-order model."""
-    lam, V = lowest_modes(model, n)
-    return np.sqrt(lam[1:]), V[:, 1:]
+def modal_form(truth, n):
+    """The first n elastic modes of ``truth`` as (omega, B (n, 4) over the inputs, C: name -> (n,)).
+
+    A model with its own ``modal_form`` (the PDE: the exact shapes) answers itself; a second-order
+    model is put in its mass-normalized modes (B_r = φ_rᵀB, C_r = C_y φ_r, a rate row on the velocity).
+    """
+    if hasattr(truth, "modal_form"):
+        return truth.modal_form(n)
+    if not hasattr(truth, "M"):
+        raise ValueError(f"residual couplings need a second-order truth model or the PDE, got {truth.name!r}")
+    lam, V = lowest_modes(truth, n)
+    V = V[:, 1:]
+    C = {y: o.cq @ V + o.cv @ V for y, o in truth.outputs.items()}
+    return np.sqrt(lam[1:]), V.T @ truth.B, C
 
 
 def residual_couplings(truth, n_design, inputs=("tau",), outputs=("lL",), n_residual=6) -> list:
     r"""Control and observation spillover of the truth model's modes n_design+1 … n_design+n_residual.
 
-    For mass-normalized truth mode :math:`\phi_r`: :math:`\|B_r\| = \|\phi_r^T B_u\|` over the
-    design's inputs and :math:`\|C_r\| = \|C_y\phi_r\|` over its measurements (position rows; a
-    rate measurement uses the same row on the velocity).
+    For mass-normalized truth mode :math:`\phi_r` (the PDE: its exact shapes, ``modal_form``):
+    :math:`\|B_r\| = \|\phi_r^T B_u\|` over the design's inputs and :math:`\|C_r\| = \|C_y\phi_r\|`
+    over its measurements (position rows; a rate measurement uses the same row on the velocity).
     """
-    if not hasattr(truth, "M"):
-        raise ValueError("residual couplings need a second-order truth model")
-    w, V = _modes_of(truth, n_design + n_residual)
+    w, B, C = modal_form(truth, n_design + n_residual)
     iu = [("tau", "F", "p1", "p2").index(u) for u in inputs]
     out = []
     for j in range(n_design, min(n_design + n_residual, len(w))):
-        phi = V[:, j]
-        b = np.linalg.norm(phi @ truth.B[:, iu])
-        c = np.linalg.norm([truth.outputs[y].cq @ phi + truth.outputs[y].cv @ phi for y in outputs])
+        b = np.linalg.norm(B[j, iu])
+        c = np.linalg.norm([C[y][j] for y in outputs])
         out.append({"mode": j + 1, "omega": float(w[j]), "B_norm": float(b), "C_norm": float(c)})
     return out
 
@@ -105,7 +116,12 @@ class SpilloverStudy:
 
 def _record(design_model, truth, controller, label, inputs, outputs, n_residual, keep_poles=True):
     pd = closed_loop_poles(design_model, controller)
-    pt = closed_loop_poles(truth, controller)
+    hf = None
+    if hasattr(truth, "high_frequency_damping"):  # infinitely many eigenvalues: the lowest, and the branch
+        pt = closed_loop_poles(truth, controller, n=TRUTH_POLES + len(pd))
+        hf = truth.high_frequency_damping(controller)
+    else:
+        pt = closed_loop_poles(truth, controller)
     mrd, mrt = max_real(pd), max_real(pt)
     n_design = design_model.n_dof - 1 if hasattr(design_model, "n_dof") else None  # elastic modes
     rec = {
@@ -113,7 +129,9 @@ def _record(design_model, truth, controller, label, inputs, outputs, n_residual,
         "stable_on_design": bool(mrd < STABILITY_TOL), "stable_on_truth": bool(mrt < STABILITY_TOL),
         "max_real_design": mrd, "max_real_truth": mrt, "spillover_margin": -mrt,
     }
-    if n_design is not None and hasattr(truth, "M"):
+    if hf is not None:
+        rec["truth_high_frequency_limit"] = hf
+    if n_design is not None:
         rec["residual"] = _moved(truth, pt, residual_couplings(truth, n_design, inputs, outputs, n_residual))
     if keep_poles:
         rec["poles_design"] = [[float(z.real), float(z.imag)] for z in pd]

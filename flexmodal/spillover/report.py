@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import os
 
+import numpy as np
+
 from flexmodal.analysis.linearize import closed_loop_poles
 from flexmodal.controllers.observer import design_lqg
 from flexmodal.io import atomic_savefig, write_json, write_table
@@ -83,7 +85,7 @@ def run_study(out="results/spillover", designs=None, truth=None, quick=False, wo
     if spill is not None:
         dm = build_model(spill["design"].split("/")[0], p)
         ctrl = design_lqg(dm, sensor_noise=sensor_noise)
-        poles = {dm.name: closed_loop_poles(dm, ctrl), truth_model.name: closed_loop_poles(truth_model, ctrl)}
+        poles = {dm.name: closed_loop_poles(dm, ctrl), truth_model.name: np.array([complex(*z) for z in spill["poles_truth"]])}
         figs["eig_map_LQG.png"] = closed_loop_map(poles, title=f"LQG designed on {dm.name} (tau -> l(L)), "
                                                   f"closed on its model and on {truth_model.name}", zoom=(-4, 0.2, 0, 450))
     for name, fig in figs.items():
