@@ -30,14 +30,14 @@ def parse_spec(spec: str) -> tuple[str, int, dict]:
 
 
 def build_model(spec: str, p: Manipulator):
-    """Build a model from a spec string (``pde``, ``fd:N``, ``fem:N[/element]``, ``amm:N[/basis]``,
+    """Build a model from a spec string (``pde``, ``fd:N[/flux]``, ``fem:N[/element]``, ``amm:N[/basis]``,
     ``galerkin:N``, ``balanced:N``)."""
     kind, n, opts = parse_spec(spec)
     opt = opts.get("option")
     if kind == "pde":
         return pde_model(p)
     if kind == "fd":
-        return fd_model(p, n)
+        return fd_model(p, n, tip_shear=opt or "node")
     if kind == "fem":
         return fem_model(p, n, tip_shear=opt or "flux")
     if kind == "amm":

@@ -13,6 +13,12 @@ tests/test_fem.py). N is the spec's size: segments (fd), elements (fem) or modes
 
     python studies/mode_convergence.py --out results/modes
     python studies/mode_convergence.py --quick              # fewer sizes (tests/test_studies.py)
+    python studies/mode_convergence.py --closed-loop --out docs/figures/reductions
+
+``--closed-loop``: the 7 lowest closed-loop eigenvalues of BoundaryPD (with and without the
+m·l_xxxt term) and the linearized BoundaryPDRBF on every family against the PDE's
+(``flexmodal.analysis.closed_loop_convergence``, docs/reductions.md §7): writes
+``closed_loop_convergence.png``, ``.md`` and ``.json``.
 """
 
 from __future__ import annotations
@@ -26,6 +32,9 @@ import numpy as np
 
 from flexmodal import PAPER
 from flexmodal.analysis import convergence_plot, convergence_study
+from flexmodal.analysis.closed_loop_convergence import closed_loop_convergence, closed_loop_convergence_plot
+from flexmodal.controllers import BoundaryPD, BoundaryPDRBF
+from flexmodal.io import atomic_savefig, write_json, write_text
 
 #: errors below this are round-off, not discretization error, and are not used for orders
 FLOOR = 1e-8
@@ -101,12 +110,55 @@ def main(quick: bool = False, out: str = "results/modes", n_modes: int = 3) -> d
             "finest_max_rel_error": finest, "figure": str(figure)}
 
 
+CLOSED_LOOP_LAWS = {"BoundaryPD": lambda: BoundaryPD(60, 30, 20),
+                    "BoundaryPD, no m·l_xxxt": lambda: BoundaryPD(60, 30, 20, tip_rate_term=False),
+                    "BoundaryPDRBF (linearized)": lambda: BoundaryPDRBF()}
+CLOSED_LOOP_FAMILIES = {"fd:{n}": [25, 50, 100, 200], "fd:{n}/flux": [25, 50, 100, 200], "fem:{n}": [4, 8, 16, 32],
+                        "galerkin:{n}": [4, 8, 16, 32], "amm:{n}": [4, 8, 16], "amm:{n}/clamped-mass": [2, 3, 4, 6],
+                        "amm:{n}/polynomial": [3, 4, 6, 8]}
+
+
+#: Closed-loop round-off floors [relative]: the folded FD closed loop has entries up to 1.8e12 on
+#: fd:200 (its slow pole -1.7316 is 6.7e-6 off there by dense eig, 1.1e-6 by inverse iteration).
+CLOSED_LOOP_FLOOR = {"fd": 1e-5}
+
+
+def closed_loop_main(out: str = "results/modes", n: int = 7) -> dict:
+    """Closed-loop eigenvalues against the PDE's; table, figure and JSON into ``out``."""
+    outdir = Path(out)
+    outdir.mkdir(parents=True, exist_ok=True)
+    studies = [closed_loop_convergence(PAPER, make(), CLOSED_LOOP_FAMILIES, n=n, label=lab)
+               for lab, make in CLOSED_LOOP_LAWS.items()]
+    md = ["| law | family | sizes N | max rel. error at the finest N | observed orders (min … max over the 7) |",
+          "|---|---|---|---|---|"]
+    orders = {}
+    for st in studies:
+        for fam, f in st.families.items():
+            floor = CLOSED_LOOP_FLOOR.get(fam.split(":")[0], FLOOR)
+            o = [v for v in observed_orders(f["sizes"], f["errors"], floor) if v is not None]
+            orders[(st.law, fam)] = o
+            rng = f"{min(o):.2f} … {max(o):.2f}" if o else "no convergence"
+            md.append(f"| {st.law} | {fam.replace(':{n}', '')} | {', '.join(map(str, f['sizes']))} | "
+                      f"{np.max(f['errors'][-1]):.2e} | {rng} |")
+    write_text(outdir / "closed_loop_convergence.md", "\n".join(md) + "\n")
+    write_json(outdir / "closed_loop_convergence.json", [st.to_dict() for st in studies], indent=2)
+    figure = atomic_savefig(closed_loop_convergence_plot(studies, orders), outdir / "closed_loop_convergence.png", dpi=110)
+    return {"studies": studies, "figure": str(figure), "table": "\n".join(md), "orders": orders}
+
+
 if __name__ == "__main__":  # pragma: no cover
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0],
                                  formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--quick", action="store_true")
     ap.add_argument("--out", default="results/modes")
-    res = main(**vars(ap.parse_args()))
+    ap.add_argument("--closed-loop", action="store_true", help="closed-loop eigenvalues against the PDE instead")
+    args = ap.parse_args()
+    if args.closed_loop:
+        res = closed_loop_main(args.out)
+        print(res["table"])
+        print("wrote", res["figure"])
+        raise SystemExit(0)
+    res = main(quick=args.quick, out=args.out)
     for fam, o in res["observed_orders"].items():
         print(f"{fam.replace(':{n}', ''):<26} observed orders {['–' if v is None else round(v, 2) for v in o]}"
               f"  (reference {res['reference_orders'].get(fam, '–')}); finest max rel. error "

@@ -21,8 +21,12 @@ Its Euler-Lagrange equations are exactly the ghost-node stencils (interior
 tip node :math:`(m + \rho\Delta x/2)\ddot l_N = -(Kq)_N + F + p_2` and the hub
 :math:`I_m\ddot\theta = \tau + p_1 + EI\kappa_0`.
 
-Measurements: ``lxxx_L`` is the tip node's own force balance, :math:`-(Kq)_N/EI =
--(y_N - 2y_{N-1} + y_{N-2})/\Delta x^3`; ``lxx_0`` is :math:`\kappa_0 = 2y_1/\Delta x^2`, the
+Measurements: ``lxxx_L`` (``tip_shear="node"``, the default) is the tip node's own force balance,
+:math:`-(Kq)_N/EI = -(y_N - 2y_{N-1} + y_{N-2})/\Delta x^3`: the force on the node, which carries
+:math:`m + \rho\Delta x/2`, so it is the shear half a cell inside the beam and only first-order
+accurate at x = L; with ``tip_shear="flux"`` it is the payload's force balance
+:math:`l_{xxx}(L) = (m\ddot l_N - F - p_2)/EI` (docs/model.md eq. (D5)), second order, as
+``fem_model``'s flux shear; ``lxx_0`` is :math:`\kappa_0 = 2y_1/\Delta x^2`, the
 moment the discrete beam exerts on the hub (:math:`\sum_i x_i (Kq)_i = EI\kappa_0`).
 """
 
@@ -34,9 +38,12 @@ import numpy as np
 import scipy.sparse as sp
 
 from flexmodal.params import Manipulator, check_count
-from flexmodal.system import FieldMap, SecondOrderSystem, input_matrix, mechanical_outputs
+from flexmodal.system import INPUTS, FieldMap, SecondOrderSystem, input_matrix, mechanical_outputs
 
-__all__ = ["fd_model"]
+__all__ = ["fd_model", "FD_TIP_SHEARS"]
+
+#: ``lxxx_L`` of the FD grid: the tip node's force balance, or the payload's (docs/model.md §5.1).
+FD_TIP_SHEARS = ("node", "flux")
 
 
 @dataclass(frozen=True)
@@ -74,14 +81,19 @@ class NodalField(FieldMap):
         return Phi
 
 
-def fd_model(p: Manipulator, n_segments: int = 100) -> SecondOrderSystem:
-    """Finite-difference full model on ``n_segments`` equal segments (docs/model.md eq. (D1)-(D4)).
+def fd_model(p: Manipulator, n_segments: int = 100, tip_shear: str = "node") -> SecondOrderSystem:
+    """Finite-difference full model on ``n_segments`` equal segments (docs/model.md eq. (D1)-(D5)).
 
     Parameters
     ----------
     p : Manipulator
     n_segments : int
-        Number of segments N >= 4; dx = L/N. Second-order accurate in dx.
+        Number of segments N >= 4; dx = L/N. Second-order accurate in dx (open loop).
+    tip_shear : {"node", "flux"}
+        ``"node"``: ``lxxx_L = -(Kq)_N/EI``, a configuration map with a rate ``lxxx_L_t`` (closed
+        loops with boundary laws converge at first order). ``"flux"``: the payload's force balance
+        (D5), with a feedthrough and no rate, folded by the engine like ``fem_model``'s; closed
+        loops converge at second order (docs/reductions.md §7).
 
     Returns
     -------
@@ -89,6 +101,8 @@ def fd_model(p: Manipulator, n_segments: int = 100) -> SecondOrderSystem:
         q = (theta, y_1, ..., y_N); M, K sparse symmetric.
     """
     N = check_count("n_segments", n_segments, 4)
+    if tip_shear not in FD_TIP_SHEARS:
+        raise ValueError(f"tip_shear must be one of {FD_TIP_SHEARS}, got {tip_shear!r}")
     if p.Im == 0.0:
         raise ValueError("fd_model needs Im > 0: the ghost-node grid carries no mass at the hub node, so "
                          "with Im = 0 the motion theta = 1, y_i = -x_i has no kinetic energy and M is "
@@ -122,12 +136,17 @@ def fd_model(p: Manipulator, n_segments: int = 100) -> SecondOrderSystem:
     theta[0] = 1.0
     yL = np.zeros(n)
     yL[N] = 1.0
-    lxxx = -K[N].toarray().ravel() / p.EI
     lxx0 = G[0].toarray().ravel()
-    outputs = mechanical_outputs(n, theta, yL, lxxx, lxx0, p.L)
-    B = input_matrix(n, theta, p.L * theta + yL)
+    b = p.L * theta + yL
+    if tip_shear == "node":
+        outputs = mechanical_outputs(n, theta, yL, -K[N].toarray().ravel() / p.EI, lxx0, p.L)
+    else:  # (D5): m l_tt(L) = EI l_xxx(L) + F + p2, the node's extra rho dx/2 left out
+        du = np.zeros(len(INPUTS))
+        du[INPUTS.index("F")] = du[INPUTS.index("p2")] = -1.0 / p.EI
+        outputs = mechanical_outputs(n, theta, yL, None, lxx0, p.L, shear_balance={"ca": p.m * b / p.EI, "du": du})
     return SecondOrderSystem(
-        M=M, D=sp.csr_matrix((n, n)), K=K, B=B, outputs=outputs, p=p, name=f"fd:{N}",
-        description=f"finite differences, ghost-node closure, {N} segments (dx = {dx:g} m)",
-        field_map=NodalField(p.L, N), tip_shear="flux",
+        M=M, D=sp.csr_matrix((n, n)), K=K, B=input_matrix(n, theta, b), outputs=outputs, p=p,
+        name=f"fd:{N}" + ("" if tip_shear == "node" else f"/{tip_shear}"),
+        description=f"finite differences, ghost-node closure, {N} segments (dx = {dx:g} m), tip shear: {tip_shear}",
+        field_map=NodalField(p.L, N), tip_shear=tip_shear,
     )
