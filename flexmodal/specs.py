@@ -30,15 +30,19 @@ def parse_spec(spec: str) -> tuple[str, int, dict]:
 
 
 def build_model(spec: str, p: Manipulator):
-    """Build a model from a spec string (``pde``, ``fd:N[/flux]``, ``fem:N[/element]``, ``amm:N[/basis]``,
+    """Build a model from a spec string (``pde``, ``fd:N[/flux|/visc]``, ``fem:N[/element|/visc]``, ``amm:N[/basis]``,
     ``galerkin:N``, ``balanced:N``)."""
     kind, n, opts = parse_spec(spec)
     opt = opts.get("option")
     if kind == "pde":
         return pde_model(p)
     if kind == "fd":
+        if opt == "visc":
+            return fd_model(p, n, viscosity="auto")
         return fd_model(p, n, tip_shear=opt or "node")
     if kind == "fem":
+        if opt == "visc":
+            return fem_model(p, n, viscosity="auto")
         return fem_model(p, n, tip_shear=opt or "flux")
     if kind == "amm":
         return assumed_modes(p, n, basis=opt or "clamped-free")

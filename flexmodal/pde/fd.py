@@ -38,6 +38,7 @@ import numpy as np
 import scipy.sparse as sp
 
 from flexmodal.params import Manipulator, check_count
+from flexmodal.pde.viscosity import modal_viscosity, viscosity_rate
 from flexmodal.system import INPUTS, FieldMap, SecondOrderSystem, input_matrix, mechanical_outputs
 
 __all__ = ["fd_model", "FD_TIP_SHEARS"]
@@ -81,7 +82,7 @@ class NodalField(FieldMap):
         return Phi
 
 
-def fd_model(p: Manipulator, n_segments: int = 100, tip_shear: str = "node") -> SecondOrderSystem:
+def fd_model(p: Manipulator, n_segments: int = 100, tip_shear: str = "node", viscosity=0.0) -> SecondOrderSystem:
     """Finite-difference full model on ``n_segments`` equal segments (docs/model.md eq. (D1)-(D5)).
 
     Parameters
@@ -94,6 +95,9 @@ def fd_model(p: Manipulator, n_segments: int = 100, tip_shear: str = "node") -> 
         loops with boundary laws converge at first order). ``"flux"``: the payload's force balance
         (D5), with a feedthrough and no rate, folded by the engine like ``fem_model``'s; closed
         loops converge at second order (docs/reductions.md §7).
+    viscosity : 0, "auto" or float
+        Numerical viscosity on the top octave of the grid's spectrum (:mod:`flexmodal.pde.viscosity`,
+        docs/model.md §5.4): 0 (default, D = 0), ``"auto"`` (σ = 30 1/s) or σ [1/s].
 
     Returns
     -------
@@ -103,6 +107,7 @@ def fd_model(p: Manipulator, n_segments: int = 100, tip_shear: str = "node") -> 
     N = check_count("n_segments", n_segments, 4)
     if tip_shear not in FD_TIP_SHEARS:
         raise ValueError(f"tip_shear must be one of {FD_TIP_SHEARS}, got {tip_shear!r}")
+    sigma = viscosity_rate(viscosity)
     if p.Im == 0.0:
         raise ValueError("fd_model needs Im > 0: the ghost-node grid carries no mass at the hub node, so "
                          "with Im = 0 the motion theta = 1, y_i = -x_i has no kinetic energy and M is "
@@ -144,9 +149,11 @@ def fd_model(p: Manipulator, n_segments: int = 100, tip_shear: str = "node") -> 
         du = np.zeros(len(INPUTS))
         du[INPUTS.index("F")] = du[INPUTS.index("p2")] = -1.0 / p.EI
         outputs = mechanical_outputs(n, theta, yL, None, lxx0, p.L, shear_balance={"ca": p.m * b / p.EI, "du": du})
+    D = modal_viscosity(M, K, sigma) if sigma > 0 else sp.csr_matrix((n, n))
     return SecondOrderSystem(
-        M=M, D=sp.csr_matrix((n, n)), K=K, B=input_matrix(n, theta, b), outputs=outputs, p=p,
-        name=f"fd:{N}" + ("" if tip_shear == "node" else f"/{tip_shear}"),
-        description=f"finite differences, ghost-node closure, {N} segments (dx = {dx:g} m), tip shear: {tip_shear}",
+        M=M, D=D, K=K, B=input_matrix(n, theta, b), outputs=outputs, p=p,
+        name=f"fd:{N}" + ("" if tip_shear == "node" else f"/{tip_shear}") + ("/visc" if sigma > 0 else ""),
+        description=f"finite differences, ghost-node closure, {N} segments (dx = {dx:g} m), tip shear: {tip_shear}"
+                    + (f", top-octave viscosity {sigma:g} 1/s" if sigma > 0 else ""),
         field_map=NodalField(p.L, N), tip_shear=tip_shear,
     )

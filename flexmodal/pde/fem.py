@@ -34,6 +34,7 @@ import numpy as np
 import scipy.sparse as sp
 
 from flexmodal.params import Manipulator, check_count
+from flexmodal.pde.viscosity import modal_viscosity, viscosity_rate
 from flexmodal.system import INPUTS, FieldMap, SecondOrderSystem, input_matrix, mechanical_outputs
 
 __all__ = ["fem_model", "hermite"]
@@ -92,7 +93,7 @@ class HermiteField(FieldMap):
         return Phi
 
 
-def fem_model(p: Manipulator, n_elements: int = 20, tip_shear: str = "flux") -> SecondOrderSystem:
+def fem_model(p: Manipulator, n_elements: int = 20, tip_shear: str = "flux", viscosity=0.0) -> SecondOrderSystem:
     """Cubic Hermite finite-element full model (docs/model.md eq. (E1)-(E3)).
 
     Parameters
@@ -102,6 +103,9 @@ def fem_model(p: Manipulator, n_elements: int = 20, tip_shear: str = "flux") -> 
         Number of equal elements, >= 1. Frequencies converge at order 4 in h.
     tip_shear : {"flux", "element"}
         How ``lxxx_L`` is measured (module docstring).
+    viscosity : 0, "auto" or float
+        Numerical viscosity on the top octave of the grid's spectrum (:mod:`flexmodal.pde.viscosity`,
+        docs/model.md §5.4): 0 (default, D = 0), ``"auto"`` (σ = 30 1/s) or σ [1/s].
 
     Returns
     -------
@@ -110,6 +114,7 @@ def fem_model(p: Manipulator, n_elements: int = 20, tip_shear: str = "flux") -> 
     N = check_count("n_elements", n_elements, 1)
     if tip_shear not in _SHEARS:
         raise ValueError(f"tip_shear must be one of {_SHEARS}, got {tip_shear!r}")
+    sigma = viscosity_rate(viscosity)
     h = p.L / N
     n = 2 * N + 1
     Me = p.rho * h / 420 * np.array([[156, 22 * h, 54, -13 * h], [22 * h, 4 * h**2, 13 * h, -3 * h**2],
@@ -164,9 +169,11 @@ def fem_model(p: Manipulator, n_elements: int = 20, tip_shear: str = "flux") -> 
         du[INPUTS.index("F")] = du[INPUTS.index("p2")] = -1.0 / p.EI
         outputs = mechanical_outputs(n, theta, yL, None, lxx0, p.L,
                                      shear_balance={"ca": p.m * b / p.EI, "du": du})
+    D = modal_viscosity(M, K, sigma) if sigma > 0 else sp.csr_matrix((n, n))
     return SecondOrderSystem(
-        M=M, D=sp.csr_matrix((n, n)), K=K, B=input_matrix(n, theta, b), outputs=outputs, p=p,
-        name=f"fem:{N}" + ("" if tip_shear == "flux" else f"/{tip_shear}"),
-        description=f"cubic Hermite FE, consistent mass, {N} elements, tip shear: {tip_shear}",
+        M=M, D=D, K=K, B=input_matrix(n, theta, b), outputs=outputs, p=p,
+        name=f"fem:{N}" + ("" if tip_shear == "flux" else f"/{tip_shear}") + ("/visc" if sigma > 0 else ""),
+        description=f"cubic Hermite FE, consistent mass, {N} elements, tip shear: {tip_shear}"
+                    + (f", top-octave viscosity {sigma:g} 1/s" if sigma > 0 else ""),
         field_map=HermiteField(p.L, N), tip_shear=tip_shear,
     )
