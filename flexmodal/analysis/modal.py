@@ -28,6 +28,7 @@ import numpy as np
 from scipy.optimize import brentq
 
 from flexmodal.pde.exact import exact_frequencies
+from flexmodal.pde.transcendental import pde_model
 from flexmodal.specs import build_model
 from flexmodal.params import Manipulator, check_count
 from flexmodal.lti import frequency_response as lti_frequency_response, sort_complex, transmission_zeros
@@ -251,7 +252,8 @@ def _default_omega(p: Manipulator, n_points: int = 3000) -> np.ndarray:
     return np.logspace(np.log10(0.1 * w[0]), np.log10(1.5 * w[-1]), n_points)
 
 
-def bode_compare(models, input: str = "tau", output: str = "theta", omega=None, p: Manipulator | None = None):
+def bode_compare(models, input: str = "tau", output: str = "theta", omega=None, p: Manipulator | None = None,
+                 reference: bool = True):
     r"""Bode magnitude and phase of one channel for several models, overlaid.
 
     The response is evaluated at :math:`s = \sigma + j\omega` with :math:`\sigma = 10^{-3}\omega_{min}`
@@ -266,6 +268,9 @@ def bode_compare(models, input: str = "tau", output: str = "theta", omega=None, 
         The channel.
     omega : array_like, optional
         Frequencies [rad/s]; default 0.1 omega_1 ... 1.5 omega_6, log-spaced.
+    reference : bool
+        Overlay the PDE's exact response (docs/model.md §6), black dashed, unless a model named
+        ``pde`` is among ``models``.
 
     Returns
     -------
@@ -282,6 +287,10 @@ def bode_compare(models, input: str = "tau", output: str = "theta", omega=None, 
         h = frequency_response(m, omega, [input], [output], sigma=1e-3 * omega.min())[0, 0]
         ax_m.loglog(omega, np.abs(h), label=nm, color=st["color"], lw=st["lw"])
         ax_p.semilogx(omega, _phase_deg(h), color=st["color"], lw=st["lw"])
+    if reference and "pde" not in named:
+        h = pde_model(pm).frequency_response(omega, [input], [output], sigma=1e-3 * omega.min())[0, 0]
+        ax_m.loglog(omega, np.abs(h), "k--", lw=1.0, label="pde (exact, reference)")
+        ax_p.semilogx(omega, _phase_deg(h), "k--", lw=1.0)
     for w in exact_frequencies(pm, 6):
         ax_m.axvline(w, color="0.85", lw=0.8, zorder=0)
     ax_m.set_ylabel(f"|{output} / {input}|  [SI]")
@@ -303,7 +312,8 @@ def _style(k: int) -> dict:
 
 
 # --- eigenvalue plot ------------------------------------------------------------------------------------
-def eigen_plot(models, n_error: int = 10, p: Manipulator | None = None, max_freq: float | None = None):
+def eigen_plot(models, n_error: int = 10, p: Manipulator | None = None, max_freq: float | None = None,
+               reference: bool = True):
     """Open-loop eigenvalues of several models and their frequency errors vs mode index.
 
     Three panels: (a) eigenvalues with Im > 0 in the complex plane (Re on a symmetric-log axis, so
@@ -319,6 +329,9 @@ def eigen_plot(models, n_error: int = 10, p: Manipulator | None = None, max_freq
         Modes in panel (c) and exact lines in (b).
     max_freq : float, optional
         Draw eigenvalues only up to this |Im| [rad/s] (default: all).
+    reference : bool
+        Mark the PDE's exact eigenvalues ±iω_k in (a) (black +; up to ``max_freq``, default the
+        first 40) unless a model named ``pde`` is among ``models``.
 
     Returns
     -------
@@ -345,6 +358,12 @@ def eigen_plot(models, n_error: int = 10, p: Manipulator | None = None, max_freq
         err = np.abs(_frequencies(m, n_error) - exact) / exact
         ok = np.isfinite(err)
         ax_r.semilogy(idx[ok], np.maximum(err[ok], 1e-16), marker=st["marker"], color=st["color"], label=nm)
+    if reference and "pde" not in named:
+        ref = pde_model(pm).poles(40 if max_freq is None else 2 + 2 * int(np.sum(
+            exact_frequencies(pm, 60) <= max_freq)))
+        ref = ref[ref.imag > 1e-9]
+        ax_e.scatter(ref.real, ref.imag, s=60, marker="+", color="k", lw=1.0, zorder=5,
+                     label=f"pde (exact, reference; {ref.size})")
     for w in exact:
         ax_l.axhline(w, color="0.75", lw=0.7, zorder=0)
     ax_e.set_xscale("symlog", linthresh=1e-2)

@@ -163,15 +163,18 @@ class PDEModel:
 
         return self._roots(logf, guesses, n, what=f"zeros of {input} -> {output}")
 
+    def poles(self, n: int = 40) -> np.ndarray:
+        """The n open-loop eigenvalues of smallest modulus: the rigid double 0, then ±iω_k ((F2))."""
+        n = check_count("n", n, 1)
+        w = self.natural_frequencies(n)
+        return np.concatenate([[0.0, 0.0], np.ravel(np.column_stack([1j * w, -1j * w]))])[:n].astype(complex)
+
     def poles_zeros(self, input: str = "tau", output: str = "theta", n: int = 10):
         """(poles, zeros) of one channel, the n of smallest modulus each, complex, by modulus.
 
         The open-loop poles are the rigid body's double pole at 0 and ±iω_k (hub free, (F2)).
         """
-        n = check_count("n", n, 1)
-        w = self.natural_frequencies(n)
-        poles = np.concatenate([[0.0, 0.0], np.ravel(np.column_stack([1j * w, -1j * w]))])[:n].astype(complex)
-        return poles, self.transmission_zeros(input, output, n)
+        return self.poles(n), self.transmission_zeros(input, output, n)
 
     def modal_form(self, n: int):
         r"""The first n elastic modes in modal coordinates: (omega, B, C).
