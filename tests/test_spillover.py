@@ -78,6 +78,24 @@ def test_decay_rate_of_fd_grids_shrinks_as_the_grid_is_refined():
     assert rates[0] > rates[1] > rates[2]
 
 
+def test_decay_table_puts_the_pde_beside_the_grids():
+    recs = {(r["spec"], r["tip_rate_term"]): r for r in sp.decay_table(["pde", "fd:20", "fem:10"])}
+    pde, pde0 = recs[("pde", True)], recs[("pde", False)]
+    # with the m-term: the PDE is uniformly stable, its slowest pole is the physical one the grids agree on
+    for g in ("fd:20", "fem:10"):
+        assert abs(recs[(g, True)]["slowest_physical_decay"] - pde["slowest_decay"]) < 5e-3
+    assert pde["high_frequency_decay"] > 20.0 and pde["slowest_decay"] > 1.7
+    # fd:20's top octave already decays slower than the PDE at every frequency: the grid's loss
+    assert recs[("fd:20", True)]["high_frequency_decay"] < 0.7 * pde["slowest_decay"]
+    # without it the PDE's branch reaches the axis: abscissa 0 although its lowest poles decay at ~1.74
+    assert pde0["slowest_decay"] == 0.0 and pde0["high_frequency_decay"] == 0.0
+    assert pde0["slowest_physical_decay"] > 1.7
+
+
+def test_top_decay_ignores_real_poles():
+    assert sp_study.top_decay(np.array([-1e6, -2.0 + 100j, -2.0 - 100j, -0.5 + 40j, -9.0 + 1j])) == 2.0
+
+
 def test_parallel_sweep_gives_the_serial_table():
     kps, kds = [20.0, 60.0, 120.0], [5.0, 30.0]
     serial = sp.gain_sweep("fem:4", kps, kds)
@@ -112,3 +130,29 @@ def test_cli_quick_writes_every_file(tmp_path):
     assert any(r["stable_on_design"] and not r["stable_on_truth"] for r in recs)
     for f in ("spillover_margin.png", "decay_vs_grid.png", "eig_map_BoundaryPD.png", "boundary_laws.csv", "decay.json"):
         assert (tmp_path / f).stat().st_size > 0
+
+
+def test_lqg_spillover_is_the_pdes_own():
+    """amm:1's LQG design closed on the PDE itself: the residual couplings from the exact modes agree
+    with fem:40's mass-normalized modes, and the mode-2 instability is there on the PDE too."""
+    pde, fem = fm.pde_model(P), fm.fem_model(P, 40)
+    rp, rf = sp.residual_couplings(pde, 1), sp.residual_couplings(fem, 1)
+    for a, b in zip(rp, rf):
+        assert a["mode"] == b["mode"]
+        np.testing.assert_allclose([a["omega"], a["B_norm"], a["C_norm"]], [b["omega"], b["B_norm"], b["C_norm"]],
+                                   rtol=1e-4)
+    rec = sp.study(fm.assumed_modes(P, 1), pde).records[0]
+    assert rec["stable_on_design"] and not rec["stable_on_truth"]
+    ref = sp.study(fm.assumed_modes(P, 1), fem).records[0]["max_real_truth"]
+    assert abs(rec["max_real_truth"] - ref) < 1e-5 * abs(ref) + 1e-8 and rec["max_real_truth"] > 0.05
+    assert rec["truth_high_frequency_limit"] == 0.0  # a hub-only law: the branch tends to the axis
+    assert len(rec["poles_truth"]) == sp_study.TRUTH_POLES + len(rec["poles_design"])
+
+
+def test_pde_cannot_be_simulated_and_says_so():
+    from flexmodal.engine.run import simulate
+
+    with pytest.raises(TypeError, match="no finite state space"):
+        simulate(fm.pde_model(P), BoundaryPD(), 0.1)
+    with pytest.raises(TypeError, match="no finite state space"):
+        design_lqg(fm.pde_model(P))

@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import os
 
+import numpy as np
+
 from flexmodal.analysis.linearize import closed_loop_poles
 from flexmodal.controllers.observer import design_lqg
 from flexmodal.io import atomic_savefig, check_out_dir, write_json, write_table
@@ -21,7 +23,7 @@ FULL = {
     "truth": "fem:40",
     "laws_on": ["fd:20", "fd:100", "fem:20", "fem:40", "fem:20/element", "amm:2", "amm:4", "galerkin:4", "galerkin:8",
                 "balanced:12"],
-    "decay": ["fd:10", "fd:20", "fd:40", "fd:80", "fd:160", "fem:4", "fem:8", "fem:16", "fem:32", "fem:64",
+    "decay": ["pde", "fd:10", "fd:20", "fd:40", "fd:80", "fd:160", "fem:10", "fem:20", "fem:40", "fem:80", "fem:160",
               "fem:4/element", "fem:8/element", "fem:16/element", "fem:32/element", "amm:1", "amm:2", "amm:4", "amm:8",
               "galerkin:1", "galerkin:2", "galerkin:4", "galerkin:8", "galerkin:16"],
     "maps": ("fd:100", ["amm:4", "galerkin:6"]),
@@ -30,7 +32,7 @@ QUICK = {
     "designs": ["amm:1", "amm:2", "galerkin:2"],
     "truth": "fem:20",
     "laws_on": ["fd:20", "fem:8", "fem:8/element", "amm:2", "galerkin:4"],
-    "decay": ["fd:10", "fd:20", "fd:40", "fem:4", "fem:8", "fem:16", "fem:4/element", "fem:8/element", "amm:1", "amm:2",
+    "decay": ["pde", "fd:10", "fd:20", "fd:40", "fem:4", "fem:8", "fem:16", "fem:4/element", "fem:8/element", "amm:1", "amm:2",
               "amm:4", "galerkin:2", "galerkin:4", "galerkin:8"],
     "maps": ("fd:40", ["amm:4", "galerkin:6"]),
 }
@@ -90,7 +92,7 @@ def run_study(out="results/spillover", designs=None, truth=None, quick=False, wo
     if spill is not None:
         dm = build_model(spill["design"].split("/")[0], p)
         ctrl = design_lqg(dm, sensor_noise=sensor_noise)
-        poles = {dm.name: closed_loop_poles(dm, ctrl), truth_model.name: closed_loop_poles(truth_model, ctrl)}
+        poles = {dm.name: closed_loop_poles(dm, ctrl), truth_model.name: np.array([complex(*z) for z in spill["poles_truth"]])}
         figs["eig_map_LQG.png"] = closed_loop_map(poles, title=f"LQG designed on {dm.name} (tau -> l(L)), "
                                                   f"closed on its model and on {truth_model.name}", zoom=(-4, 0.2, 0, 450))
     for name, fig in figs.items():
