@@ -23,6 +23,8 @@ import numpy as np
 
 from flexmodal.params import Manipulator, check_positive
 from flexmodal.controllers.backend import NUMPY
+from flexmodal.controllers.projection import projected_rate
+import control
 
 __all__ = ["Controller", "references"]
 
@@ -92,6 +94,77 @@ class Controller:
         """Every measurement the law needs from the model."""
         names = {s for (_, s) in self.gains(p)} | set(self.nl_reads())
         return tuple(sorted(names))
+
+    def to_iosystem(self, model, name=None):
+        r"""The law alone as a ``control.NonlinearIOSystem`` (docs/controllers.md, python-control).
+
+        .. math::
+
+            (\tau, F) = G\,(y - y_d(\theta_d)) + u_{nl}(\xi, y) + (0,\; c\,l_{xxxt}(L)), \qquad
+            \dot\xi = g(\xi, y)
+
+        (the controller equation of flexmodal/controllers/base.py), with the projection of
+        :mod:`flexmodal.controllers.projection` on bounded states.
+
+        Parameters
+        ----------
+        model : SecondOrderSystem, FirstOrderSystem or Manipulator
+            The plant the law is designed for: its parameters set the gains that depend on
+            them (the payload mass of the tip-rate term) and, for a model, the law's inputs are
+            checked against its measurements.
+        name : str, optional
+            System name (default: the class name).
+
+        Returns
+        -------
+        control.NonlinearIOSystem
+            Inputs: the measurements the law reads (:meth:`reads`, sorted) and ``theta_d``;
+            outputs ``tau, F``; states :attr:`state_names` (none for a linear law), starting
+            from :meth:`initial_state`.
+
+        Raises
+        ------
+        ValueError
+            If the law reads a measurement the model does not have. A law feeding back the
+            tip-shear rate on a model whose tip shear is the payload's force balance (consistent
+            FE, ``tip_shear="flux"``) has no separate form: its rate involves the input's
+            derivative, and only the closed loop folds it (docs/simulation.md §2); use
+            ``flexmodal.to_iosystem(model, controller)`` there.
+        """
+        p = model if isinstance(model, Manipulator) else model.first_order().p
+        reads = self.reads(p)
+        if not isinstance(model, Manipulator):
+            have = model.first_order().output_names
+            missing = [s for s in reads if s not in have]
+            if missing:
+                hint = (" (a force-balance tip shear has no rate: the tip-rate fold exists only for the closed "
+                        "loop, docs/simulation.md §2; use flexmodal.to_iosystem(model, controller))"
+                        if "lxxx_L_t" in missing else "")
+                raise ValueError(f"{type(self).__name__} reads {missing}, which model {model.first_order().name!r} "
+                                 f"does not measure{hint}")
+        gains = list(self.gains(p).items())
+        nl, nx, rate = self.nl_reads(), self.n_states, self.nonlinear_tip_rate
+        bounds = self.state_bounds(p)
+
+        def signals(u):
+            return dict(zip(reads, u[:-1])), float(u[-1])
+
+        def outfcn(t, xi, u, params):
+            y, th = signals(u)
+            ref = references(p, th)
+            out = [0.0, 0.0]
+            for (inp, sig), g in gains:
+                out[("tau", "F").index(inp)] += g * (y[sig] - ref.get(sig, 0.0))
+            tau_nl, F_nl, c_nl = self.nl_output(list(xi), {s: y[s] for s in nl}, th, p, NUMPY)
+            return np.array([out[0] + tau_nl, out[1] + F_nl + (c_nl * y["lxxx_L_t"] if rate else 0.0)])
+
+        def updfcn(t, xi, u, params):
+            y, th = signals(u)
+            return projected_rate(xi, self.nl_state_derivative(list(xi), {s: y[s] for s in nl}, th, p, NUMPY), bounds)
+
+        states = {"states": list(self.state_names)} if nx else {}
+        return control.nlsys(updfcn if nx else None, outfcn, inputs=list(reads) + ["theta_d"], outputs=["tau", "F"],
+                             name=name or type(self).__name__, **states)
 
     def describe(self) -> dict:
         """Name and parameters, for result metadata."""
