@@ -4,9 +4,12 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import tomllib
 from dataclasses import dataclass
 
 import numpy as np
+
+from flexmodal.io import write_text
 
 __all__ = ["Manipulator", "PAPER", "check_positive", "check_finite", "check_count", "check_choice", "check_hub",
            "HUBS"]
@@ -132,6 +135,43 @@ class Manipulator:
 
     def to_dict(self) -> dict:
         return dataclasses.asdict(self)
+
+    @classmethod
+    def from_file(cls, path) -> "Manipulator":
+        """Read the five parameters from a TOML file (the format :meth:`to_file` writes).
+
+        The file holds exactly the keys ``EI, rho, L, Im, m`` (SI units) at its top level, e.g.
+        ``EI = 3.0``; each value is validated as in the constructor.
+
+        Raises
+        ------
+        ValueError
+            Naming the file and the unknown or missing keys, a value that is not a number, or
+            a TOML syntax error.
+        """
+        names = [f.name for f in dataclasses.fields(cls)]
+        with open(path, "rb") as fh:
+            try:
+                data = tomllib.load(fh)
+            except tomllib.TOMLDecodeError as exc:
+                raise ValueError(f"{path}: not a TOML file ({exc})") from None
+        unknown = sorted(set(data) - set(names))
+        if unknown:
+            raise ValueError(f"{path}: unknown parameter(s) {unknown}; the keys are {names}")
+        missing = [n for n in names if n not in data]
+        if missing:
+            raise ValueError(f"{path}: missing parameter(s) {missing}; the keys are {names}")
+        for n in names:
+            if not isinstance(data[n], (int, float)) or isinstance(data[n], bool):
+                raise ValueError(f"{path}: {n} must be a number, got {data[n]!r}")
+        return cls(**{n: data[n] for n in names})
+
+    def to_file(self, path) -> str:
+        """Write the parameters as TOML (read back by :meth:`from_file`), whole or not at all."""
+        units = {"EI": "N m^2", "rho": "kg/m", "L": "m", "Im": "kg m^2", "m": "kg"}
+        lines = ["# flexmodal plant parameters (SI units), docs/model.md Table 1"]
+        lines += [f"{k} = {float(v)!r}  # [{units[k]}]" for k, v in self.to_dict().items()]
+        return write_text(path, "\n".join(lines) + "\n")
 
 
 #: Table 1 of Pei et al. (2021): EI = 3 N m^2, rho = 0.21 kg/m, L = 1 m, Im = 0.1 kg m^2, m = 0.15 kg.
