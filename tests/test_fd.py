@@ -7,7 +7,7 @@ import scipy.linalg as sla
 from flexmodal import fd_model
 from flexmodal.pde.exact import exact_eigenvalues, exact_frequencies, exact_modes
 from flexmodal.params import PAPER, Manipulator
-from convergence import observed_orders
+from flexmodal.testing import assert_mode_convergence, observed_order
 
 HUBS = ("free", "clamped")
 
@@ -21,11 +21,7 @@ SIZES = (25, 50, 100, 200)
 
 @pytest.mark.parametrize("hub", HUBS)
 def test_frequencies_converge_at_second_order(hub):
-    exact = exact_frequencies(PAPER, 5, hub)
-    err = [np.abs(fd_model(PAPER, n).natural_frequencies(5, hub) - exact) / exact for n in SIZES]
-    orders = observed_orders(err)
-    assert np.all((EXPECTED_ORDER[0] <= orders) & (orders <= EXPECTED_ORDER[1])), orders
-    assert np.max(err[-1]) < 5e-4
+    assert_mode_convergence(lambda n: fd_model(PAPER, n), SIZES, modes=5, order=EXPECTED_ORDER, rtol=5e-4, hub=hub)
 
 
 def test_frequencies_below_exact():
@@ -119,7 +115,7 @@ def test_tip_shear_converges_on_smooth_shape():
         e = s.measure("lxxx_L", q, 0 * q) - ref
         err.append(abs(e))
         lead.append(e / (PAPER.L / n))
-    orders = observed_orders(err)
+    orders = observed_order((50, 100, 200, 400), err)
     assert np.all((EXPECTED_SHEAR_ORDER[0] <= orders) & (orders <= EXPECTED_SHEAR_ORDER[1])), orders
     assert lead[-1] == pytest.approx(-7 / 12 * y4, rel=2e-2)
 

@@ -8,7 +8,7 @@ from flexmodal import fem_model
 from flexmodal.pde.exact import exact_frequencies
 from flexmodal.params import PAPER, Manipulator
 from flexmodal.system import INPUTS
-from convergence import observed_orders
+from flexmodal.testing import assert_mode_convergence
 
 HUBS = ("free", "clamped")
 
@@ -25,14 +25,12 @@ SIZES = (4, 8, 16, 32)
 
 @pytest.mark.parametrize("hub", HUBS)
 def test_frequencies_converge_at_fourth_order(hub):
-    exact = exact_frequencies(PAPER, 5, hub)
-    err = np.array([np.abs(fem_model(PAPER, n).natural_frequencies(5, hub) - exact) / exact for n in SIZES])
-    orders = observed_orders(err)
-    usable = err[1:] > ROUNDOFF_FLOOR  # the finer error of each pair is above round-off
-    assert usable.any(axis=0).all(), "every mode needs at least one measured order"
-    assert np.all(orders[usable] >= EXPECTED_MIN_ORDER), orders
+    # every mode has at least one measured order; orders whose finer error is below round-off
+    # are not used
+    s = assert_mode_convergence(lambda n: fem_model(PAPER, n), SIZES, modes=5, order=EXPECTED_MIN_ORDER, hub=hub,
+                                floor=ROUNDOFF_FLOOR)
     # modes 2-5 are above the floor on every level: the full window 4 -> 32 applies to them
-    assert usable[:, 1:].all()
+    assert s.usable[:, 1:].all()
 
 
 @pytest.mark.parametrize("hub", HUBS)
