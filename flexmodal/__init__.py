@@ -15,6 +15,7 @@ from flexmodal import controllers, disturbances
 from flexmodal._version import __version__
 from flexmodal.engine import ClosedLoop, Result, SimulationDiverged, load_result, simulate
 from flexmodal.iosys import to_iosystem
+from flexmodal.pymor_bridge import from_pymor, pymor_reduce
 from flexmodal.params import PAPER, Manipulator
 from flexmodal.pde import ExactModes, exact_frequencies, exact_modes, fd_model, fem_model
 from flexmodal.reductions import assumed_modes, balanced, galerkin
@@ -25,5 +26,5 @@ __all__ = [
     "Manipulator", "PAPER", "exact_frequencies", "exact_modes", "ExactModes", "fd_model", "fem_model",
     "SecondOrderSystem", "FirstOrderSystem", "INPUTS", "MEASUREMENTS", "build_model", "__version__",
     "assumed_modes", "galerkin", "balanced", "simulate", "Result", "load_result", "ClosedLoop", "SimulationDiverged", "controllers", "disturbances",
-    "to_iosystem",
+    "to_iosystem", "from_pymor", "pymor_reduce",
 ]

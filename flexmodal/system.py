@@ -23,6 +23,7 @@ import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
 from flexmodal.params import Manipulator, check_count, check_hub
+from flexmodal.pymor_models import lti_model, second_order_model
 import control
 
 __all__ = [
@@ -167,6 +168,15 @@ class FirstOrderSystem(_Signals):
         xs = np.asarray(x_state)
         return 0.5 * np.einsum("i...,ij,j...->...", xs, self.energy_matrix, xs)
 
+    def to_pymor(self):
+        r"""This model as a ``pymor.models.iosys.LTIModel`` :math:`\dot x = Ax + Bu`, :math:`y = Cx + Du`.
+
+        Inputs ``tau, F, p1, p2`` and the outputs :attr:`output_names`, in these orders
+        (:func:`flexmodal.from_pymor` restores the names; docs/reductions.md §8). Needs pyMOR
+        (``pip install flexmodal[pymor]``).
+        """
+        return lti_model(self.A, self.B, self.C, self.D, name=self.name)
+
     def natural_frequencies(self, n: int, hub: str = "free") -> np.ndarray:
         """Nonzero open-loop frequencies |Im lambda| of A (rad/s), lowest first."""
         check_count("n", n, 1)
@@ -273,6 +283,19 @@ class SecondOrderSystem(_Signals):
             lam = np.sort(lam)
         lam = lam[lam > 1e-8 * scale]
         return np.sqrt(lam[:n])
+
+    def to_pymor(self):
+        r"""This model as a ``pymor.models.iosys.SecondOrderModel``.
+
+        .. math::  M\ddot q + D\dot q + Kq = Bu, \qquad y = C_p q + C_v\dot q + D_u u
+
+        with the measurements' acceleration terms eliminated as in :meth:`first_order` (the
+        force-balance tip shear becomes a feedthrough :math:`D_u`). Inputs ``tau, F, p1, p2``
+        and the outputs :attr:`output_names`, in these orders (:func:`flexmodal.from_pymor`
+        restores the names; docs/reductions.md §8). Needs pyMOR (``pip install flexmodal[pymor]``).
+        """
+        fo, n = self.first_order(), self.n_dof
+        return second_order_model(self.M, self.D, self.K, self.B, fo.C[:, :n], fo.C[:, n:], fo.D, name=self.name)
 
     # --- first-order form ------------------------------------------------------------------
     def first_order(self) -> FirstOrderSystem:
