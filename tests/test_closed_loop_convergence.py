@@ -12,7 +12,7 @@ from flexmodal.analysis.closed_loop_convergence import closed_loop_convergence
 from flexmodal.controllers import BoundaryPD, BoundaryPDRBF
 from flexmodal.engine.run import simulate
 
-from convergence import observed_orders
+from flexmodal.testing import observed_order
 
 P = fm.PAPER
 FAMILIES = {"fd:{n}": [25, 50, 100], "fd:{n}/flux": [25, 50, 100], "fem:{n}": [4, 8, 16], "galerkin:{n}": [8, 16, 32]}
@@ -29,7 +29,8 @@ def test_closed_loop_orders_against_the_pde(law):
     for fam, (lo, hi) in WINDOWS.items():
         e = st.families[fam]["errors"]  # (levels, 7)
         # the helper of the frequency tests, for refinement by 2 (galerkin: 8, 16, 32 modes)
-        o = observed_orders(e)[-1]
+        sizes = st.families[fam].get("sizes") or [2**k for k in range(len(e))]
+        o = observed_order(sizes, e)[-1]
         np.testing.assert_allclose(o, st.orders(fam)[-1])
         o = o[e[-1] > FLOOR]
         assert len(o) >= 3 and np.all((lo <= o) & (o <= hi)), (fam, o)

@@ -17,6 +17,7 @@ from matplotlib.figure import Figure
 
 from flexmodal.analysis.linearize import closed_loop_poles
 from flexmodal.controllers.linear import linearize
+from flexmodal.analysis.orders import observed_order
 from flexmodal.params import Manipulator, check_count
 from flexmodal.pde.transcendental import pde_model
 from flexmodal.specs import build_model
@@ -25,9 +26,10 @@ __all__ = ["ClosedLoopConvergence", "closed_loop_convergence", "observed_orders"
 
 
 def observed_orders(sizes, errors) -> np.ndarray:
-    """log(e_i/e_{i+1}) / log(N_{i+1}/N_i) for each successive pair (rows) and eigenvalue (columns)."""
-    e, n = np.asarray(errors, dtype=float), np.asarray(sizes, dtype=float)
-    return np.log(e[:-1] / e[1:]) / np.log(n[1:] / n[:-1])[:, None]
+    """:func:`~flexmodal.analysis.orders.observed_order` (rows: successive pairs, columns:
+    eigenvalues), with an error that is exactly 0 (round-off) raised to the smallest double, so
+    that its order is large and finite; callers drop errors below their round-off floor."""
+    return observed_order(sizes, np.maximum(np.asarray(errors, dtype=float), np.finfo(float).tiny))
 
 
 @dataclass
