@@ -13,6 +13,7 @@ from flexmodal.analysis import closed_loop_poles, exact_tip_zeros, frequency_res
 from flexmodal.controllers import AdaptiveBoundary, BoundaryPD, BoundaryPDRBF, JointPD, RBFNN
 from flexmodal.controllers.linear import LinearizedLaw, linearize
 from flexmodal.controllers.observer import design_lqg
+from flexmodal.lti import abcd, transmission_zeros
 from flexmodal.pde.roots import newton
 from flexmodal.specs import build_model, parse_spec
 
@@ -58,6 +59,58 @@ def test_tip_zeros_closed_form_and_pde():
     # collocated tau -> theta: the zeros are the clamped-hub frequencies
     _, zc = poles_zeros(PDE, "tau", "theta")
     np.testing.assert_allclose(np.abs(zc[:6:2]), fm.exact_frequencies(P, 3, "clamped"), rtol=1e-11)
+
+
+def _tip_family(n_zero_at_0):
+    z = exact_tip_zeros(P, 20)
+    return np.concatenate([np.zeros(n_zero_at_0), z, -z]).astype(complex)
+
+
+def _freq_family(p, n_zero_at_0, hub="free"):
+    w = fm.exact_frequencies(p, 20, hub)
+    return np.concatenate([np.zeros(n_zero_at_0), 1j * w, -1j * w])
+
+
+# The 40 zeros of each channel against closed forms and limit cases, independent of the rows:
+# tan y = -tanh y (l(L) = 0 and, with F = 0, l_xxx(L) = 0 on the zero dynamics), the clamped hub
+# (theta = 0), a pinned tip (l(L) = 0: m -> inf), a moment-free pinned hub (l_xx(0) = 0: Im -> 0),
+# a free tip (l_xxx(L) = 0: m -> 0); the rigid rotation is a double zero at 0 of l_xx(0), l_xxx(L).
+ZERO_REFERENCES = {
+    ("tau", "lL"): lambda: _tip_family(0),
+    ("F", "theta"): lambda: _tip_family(0),  # reciprocity
+    ("tau", "lxxx_L"): lambda: _tip_family(2),
+    ("F", "lxx_0"): lambda: _tip_family(2),
+    ("tau", "theta"): lambda: _freq_family(P, 0, "clamped"),
+    ("F", "lL"): lambda: _freq_family(P.with_(m=P.m * 1e12), 0),
+    ("tau", "lxx_0"): lambda: _freq_family(P.with_(Im=P.Im * 1e-16), 2),
+    ("F", "lxxx_L"): lambda: _freq_family(P.with_(m=P.m * 1e-16), 2),
+}
+
+
+@pytest.mark.parametrize("channel", sorted(ZERO_REFERENCES))
+def test_forty_zeros_of_every_channel(channel):
+    ref = ZERO_REFERENCES[channel]()
+    ref = ref[np.lexsort((-ref.imag, ref.real, np.abs(ref)))]
+    n = 40 + int(np.sum(ref == 0))  # the 20 pairs of the family and the zeros at 0
+    z = PDE.transmission_zeros(*channel, n)  # raises unless the argument principle counts n
+    assert z.size == n
+    np.testing.assert_allclose(_match(ref, z), ref, rtol=1e-9, atol=1e-12)  # every reference found
+    np.testing.assert_allclose(_match(z, ref), z, rtol=1e-9, atol=1e-12)  # and nothing else
+
+
+@pytest.mark.parametrize("inp", ["tau", "F"])
+def test_zeros_of_the_tip_position_against_fem(inp):
+    """y(L) = l(L) - L theta has no closed form: fem:40 at the lowest zeros, and 40 counted."""
+    z = PDE.transmission_zeros(inp, "yL", 42)
+    assert np.sum(np.abs(z) < 1e-12) == 2 and np.all(np.abs(z.real) < 1e-9 * np.abs(z).max())
+    A, B, C, D = abcd(fm.fem_model(P, 40), [inp], ["yL"])
+    zf = transmission_zeros(A, B, C, D)
+    zf = zf[np.isfinite(zf) & (np.abs(zf) > 1e-3)]
+    zf = zf[np.argsort(np.abs(zf))][:8]
+    np.testing.assert_allclose(_match(zf, z), zf, rtol=2e-5)
+    # the first zeros and those at 0 come out alone too (n = 1, 3: a circle inside the first gap)
+    np.testing.assert_array_equal(PDE.transmission_zeros(inp, "yL", 1), [0.0])
+    np.testing.assert_allclose(np.abs(PDE.transmission_zeros(inp, "yL", 3)), np.abs(z[:3]), rtol=1e-12)
 
 
 def _krylov_H(s, out):

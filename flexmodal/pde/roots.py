@@ -7,14 +7,16 @@ The functions here take ``logf(s) -> log f(s)`` (vectorized; the phase may be re
   of ratios :math:`f(s\pm h)/f(s) = e^{\log f(s\pm h) - \log f(s)}` (no phase unwrapping);
 * :func:`winding_number` counts the zeros inside the circle :math:`|s - c| = R` by the argument
   principle, :math:`N = \frac{1}{2\pi}\oint d\arg f`, sampling the circle until every phase
-  increment is below 0.5 rad (bisecting only where needed).
+  increment is below 0.5 rad (bisecting only where needed);
+* :func:`ray_seeds` gives starting guesses on rays from the origin along which f is real up to a
+  constant phase (sign changes bracket the roots on the ray; minima of |f| flag roots near it).
 """
 
 from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["newton", "newton_distinct", "with_multiplicity", "winding_number", "distinct", "gap_radius"]
+__all__ = ["newton", "newton_distinct", "with_multiplicity", "winding_number", "distinct", "gap_radius", "ray_seeds"]
 
 
 def newton(logf, guesses, rtol=1e-12, maxiter=40, mult=1):
@@ -39,7 +41,7 @@ def newton(logf, guesses, rtol=1e-12, maxiter=40, mult=1):
         x = s[act]
         h = 1e-6 * np.maximum(np.abs(x), 1e-3)
         l0, lp, lm = np.split(logf(np.concatenate([x, x + h, x - h])), 3)
-        with np.errstate(invalid="ignore", over="ignore"):
+        with np.errstate(invalid="ignore", over="ignore", divide="ignore"):
             dlog = (np.exp(lp - l0) - np.exp(lm - l0)) / (2 * h)  # f'/f
             step = -np.broadcast_to(mult, s.shape)[act] / dlog
         exact = ~np.isfinite(l0.real) & (l0.real < 0)  # f = 0 exactly
@@ -53,7 +55,7 @@ def newton(logf, guesses, rtol=1e-12, maxiter=40, mult=1):
         last[act] = np.abs(step) / np.maximum(np.abs(x), 1e-3)
         fin = np.abs(step) <= rtol * np.maximum(np.abs(x), 1e-3)
         done[act[fin | bad]] = True
-        ok[act[fin]] = True
+        ok[act[fin & ~bad]] = True  # a step of 0 from f'/f = 0 or NaN is no convergence
     ok |= ~done & (last <= 1e3 * rtol)  # ran out of iterations on round-off jitter only
     return s, ok
 
@@ -141,7 +143,8 @@ def distinct(roots, rtol=1e-7) -> np.ndarray:
 
 
 def gap_radius(moduli, n):
-    """A radius between the n-th and the next larger distinct modulus (geometric mean), or None."""
+    """A radius between the n-th and the next larger distinct modulus (geometric mean; half the next
+    one when the n-th is 0), or None."""
     m = np.sort(np.asarray(moduli, dtype=float))
     if m.size <= n:
         return None
@@ -149,4 +152,36 @@ def gap_radius(moduli, n):
     nxt = m[n:][m[n:] > lo * (1 + 1e-9)]
     if nxt.size == 0:
         return None
-    return float(np.sqrt(lo * nxt[0]))
+    return float(np.sqrt(lo * nxt[0])) if lo > 0 else 0.5 * float(nxt[0])  # roots at 0: halfway out
+
+
+def ray_seeds(logf, points) -> np.ndarray:
+    r"""Starting guesses for the roots on or near a ray of points s_0, s_1, ... (ordered outwards).
+
+    Where f is real on the ray up to a constant phase (an entire function with real Taylor
+    coefficients in :math:`s^2`, on the real or the imaginary axis), a sign change between
+    :math:`s_k` and :math:`s_{k+1}` brackets a root: its seed is the linear interpolation
+    :math:`s_k + (s_{k+1} - s_k)|f_k|/(|f_k| + |f_{k+1}|)`. A local minimum of
+    :math:`\log|f|` without a sign change may be a root off the ray (or a close pair on it): it
+    is seeded off the ray by 1e-3 |s_k| on both sides. Points where f = 0 exactly are seeds
+    themselves. The seeds are only guesses: the caller refines and counts them.
+    """
+    s = np.asarray(points, dtype=complex).ravel()
+    if s.size < 3:
+        raise ValueError(f"ray_seeds needs at least 3 points on the ray, got {s.size}")
+    lf = logf(s)
+    zero = ~np.isfinite(lf.real) & (lf.real < 0)
+    seeds = [s[zero]]
+    ok = ~zero
+    s, lf = s[ok], lf[ok]
+    u = np.exp(1j * (lf.imag - lf.imag[0]))  # the phase relative to the first point: +-1 on the ray
+    change = np.nonzero(np.real(u[1:] * np.conj(u[:-1])) < 0)[0]
+    t = 1.0 / (1.0 + np.exp(np.clip(lf.real[change + 1] - lf.real[change], -700.0, 700.0)))
+    seeds.append(s[change] + t * (s[change + 1] - s[change]))
+    a = lf.real
+    k = 1 + np.nonzero((a[1:-1] < a[:-2]) & (a[1:-1] < a[2:]))[0]
+    k = k[~np.isin(k, change) & ~np.isin(k - 1, change)]
+    normal = 1j * (s[k + 1] - s[k - 1]) / np.abs(s[k + 1] - s[k - 1])  # perpendicular to the ray
+    off = 1e-3 * np.abs(s[k]) * normal
+    seeds += [s[k] + off, s[k] - off]
+    return np.concatenate(seeds)

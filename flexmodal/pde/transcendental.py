@@ -33,7 +33,7 @@ from flexmodal.params import Manipulator, check_count, check_finite
 from flexmodal.pde.boundary import SIGNALS, basis_values, lam_of, log_det, measurement_rows, plant_rows
 from flexmodal.pde.exact import exact_frequencies, exact_modes
 from flexmodal.pde.fem import fem_model
-from flexmodal.pde.roots import gap_radius, newton_distinct, winding_number, with_multiplicity
+from flexmodal.pde.roots import distinct, gap_radius, newton_distinct, ray_seeds, winding_number, with_multiplicity
 
 __all__ = ["PDEModel", "pde_model", "PDE_INPUTS", "PDE_OUTPUTS"]
 
@@ -149,19 +149,39 @@ class PDEModel:
         """The n zeros of smallest modulus of the channel input -> output, complex, by modulus.
 
         A zero is an s where l = φ e^{st} with the output ≡ 0 solves (M1)-(M4) under the other
-        input ≡ 0: the input's row of P(s) is replaced by the output row. Counted like the poles.
+        input ≡ 0: the input's row of P(s) is replaced by the output row. Newton starts from the
+        PDE's own axis seeds (:meth:`_zero_seeds`) and the lowest FE zeros; the argument principle
+        counts them like the poles (RuntimeError if any is missing); n = 200 takes 0.6 s.
         """
         (input,) = _check_names([input], PDE_INPUTS, "input")
         (output,) = _check_names([output], PDE_OUTPUTS, "output")
         n = check_count("n", n, 1)
         logf = self._zero_logf(input, output)
+        A, B, C, D = abcd(fem_model(self.p, 16), [input], [output])
+        z_fe = transmission_zeros(A, B, C, D)
+        z_fe = z_fe[np.isfinite(z_fe)]  # good for the lowest zeros only (see _zero_seeds)
 
-        def guesses(n_el):
-            A, B, C, D = abcd(fem_model(self.p, n_el), [input], [output])
-            z = transmission_zeros(A, B, C, D)
-            return z[np.isfinite(z)]
+        def guesses(level):
+            return np.concatenate([z_fe, self._zero_seeds(logf, n, level)])
 
         return self._roots(logf, guesses, n, what=f"zeros of {input} -> {output}")
+
+    def _zero_seeds(self, logf, n, level):
+        r"""Starting guesses for the open-loop zeros from the PDE itself (docs/model.md §6.5).
+
+        The plant is undamped and its rows are real in :math:`s^2`, so Δ is real (up to a constant
+        phase) on the real and the imaginary axis, where the zeros lie (real pairs for the
+        non-collocated channels, imaginary pairs for the collocated ones, a double zero at 0 for
+        y(L), l_xxx(L), l_xx(0)). :func:`ray_seeds` scans s = d ω0 λ², d = 1, −1, i, at steps of 0.05 in λ
+        up to λ = 2^level (2.3 n + 20): one pair per 4.4 in λ for the tan y = −tanh y family, per π
+        for the frequency family, so the first level already covers n + 1 zeros. The seed 0 catches a
+        zero at the origin. (A finite-element model is no use here beyond the 6th pair of
+        τ → l(L): on the real axis its transfer function is a sum of modal terms that cancel to
+        e^{−y}, and QZ loses all digits there, whatever the grid.)
+        """
+        lam = np.arange(0.05, 2.0**level * (2.3 * n + 20.0), 0.05)
+        rays = [ray_seeds(logf, d * self.p.omega0 * lam**2) for d in (1.0, -1.0, 1j)]
+        return np.concatenate([np.zeros(1, dtype=complex)] + rays)
 
     def poles(self, n: int = 40) -> np.ndarray:
         """The n open-loop eigenvalues of smallest modulus: the rigid double 0, then ±iω_k ((F2))."""
@@ -235,24 +255,29 @@ class PDEModel:
 
         lin = law.as_controller()
 
-        def guesses(n_el):  # the FE closed loop of the same (affine) K(s): a starting guess only
-            cl = ClosedLoop(fem_model(self.p, n_el), lin, theta_d)
+        def guesses(level):  # the FE closed loop of the same (affine) K(s): a starting guess only
+            cl = ClosedLoop(fem_model(self.p, 2**level * max(16, n)), lin, theta_d)
             J = cl.affine()[0] if cl.is_linear else cl.jacobian(np.zeros(cl.n_z))
-            return np.linalg.eigvals(J)
+            g = sort_complex(np.linalg.eigvals(J))
+            return g[g.imag >= -1e-9 * np.maximum(np.abs(g), 1.0)][: n + 12]
 
         return self._roots(logf, guesses, n, what="closed-loop eigenvalues", known=hidden)
 
     def _roots(self, logf, guesses, n, what, known=()):
-        """n roots of smallest modulus: Newton from guesses(n_el), counted on a circle in a gap.
+        """n roots of smallest modulus: Newton from guesses(level), level = 0, 1, 2 (each finer or
+        wider), counted on a circle in a gap.
 
         ``known`` are roots of the product that are not zeros of logf (hidden modes), added as is.
+        Only the upper half plane of the guesses is used (the roots come in conjugate pairs).
         """
         known = np.asarray(known, dtype=complex)
         last, pool = None, np.zeros(0, dtype=complex)
-        for n_el in (max(16, n), max(32, 2 * n), max(64, 4 * n)):
-            g = sort_complex(guesses(n_el))
-            g = g[g.imag >= -1e-9 * np.maximum(np.abs(g), 1.0)][: n + 12]
-            pool = np.concatenate([pool, newton_distinct(logf, g, known=pool)])  # every level's roots are kept
+        for level in range(3):
+            g = sort_complex(guesses(level))
+            g = g[g.imag >= -1e-9 * np.maximum(np.abs(g), 1.0)]
+            new = newton_distinct(logf, g, known=pool)
+            # every level's roots are kept; one of each conjugate pair (Newton may cross the real axis)
+            pool = distinct(np.concatenate([pool, new.real + 1j * np.abs(new.imag)]))
             found = _closed_conj(with_multiplicity(logf, pool))
             allr = np.concatenate([found, known])
             R = gap_radius(np.abs(allr), n)
@@ -264,7 +289,7 @@ class PDEModel:
             if count == inside:
                 return allr[np.lexsort((-allr.imag, allr.real, np.abs(allr)))][:n]
         if last is None:
-            raise RuntimeError(f"PDE {what}: fewer than {n + 1} distinct roots found from the FE guesses")
+            raise RuntimeError(f"PDE {what}: fewer than {n + 1} distinct roots found from the guesses")
         raise RuntimeError(f"PDE {what}: the argument principle counts {last[0]} inside |s| < {last[2]:.6g}, "
                            f"Newton found {last[1]}")
 
