@@ -27,6 +27,7 @@ and the Jacobian/linearization (casadi symbols).
 from __future__ import annotations
 
 import numpy as np
+import scipy.linalg as sla
 
 from flexmodal.controllers.backend import CASADI, NUMPY
 from flexmodal.controllers.base import Controller, references
@@ -143,15 +144,36 @@ class ClosedLoop:
         return z
 
     def equilibrium(self) -> np.ndarray:
-        """Closed-loop rest point: theta = theta_d on the rigid mode, at rest, controller at rest."""
+        r"""Closed-loop rest point: theta = theta_d on the rigid mode, at rest, controller at rest.
+
+        The rigid state :math:`x_r` (:math:`Ax_r = 0`, :math:`\theta(x_r) = 1`: rotation without
+        deflection, rates 0) solves the square bordered system
+
+        .. math:: \begin{pmatrix} A & b_\tau\\ c_\theta & 0\end{pmatrix}
+                  \begin{pmatrix} x_r\\ \mu\end{pmatrix} = \begin{pmatrix}0\\ 1\end{pmatrix},
+
+        nonsingular because the hub torque :math:`b_\tau` drives the rigid mode (so
+        :math:`\mu = 0`), solved by LU after a diagonal equilibration of A. (A least-squares
+        solution of :math:`[A; c_\theta]x = e` loses the θ row against A's stiff rows (8e13 on
+        fem:80) and returned θ = 0 there and on fd:400.)
+        """
         fo = self.fo
-        # the rigid configuration: A x = 0 with theta = 1
-        M = np.vstack([fo.A, fo.C[fo.index("theta")]])
-        rhs = np.zeros(M.shape[0])
-        rhs[-1] = 1.0
-        x_r = np.linalg.lstsq(M, rhs, rcond=None)[0]
+        n = self.n
+        S = sla.matrix_balance(fo.A, permute=False, separate=True)[1][0]  # x = S x_s
+        bt = fo.B[:, _TAU] / S
+        c = fo.C[fo.index("theta")] * S
+        K = np.zeros((n + 1, n + 1))
+        K[:n, :n] = fo.A * S[None, :] / S[:, None]
+        K[:n, n] = bt / np.abs(bt).max()
+        K[n, :n] = c / np.abs(c).max()
+        rhs = np.zeros(n + 1)
+        rhs[n] = 1.0 / np.abs(c).max()
+        try:
+            x_r = sla.solve(K, rhs)[:n] * S
+        except np.linalg.LinAlgError as exc:
+            raise ValueError(f"model {fo.name!r}: no rigid rest state (A x = 0 with theta = 1 is singular: {exc})") from None
         z = np.zeros(self.n_z)
-        z[: self.n] = self.theta_d * x_r
+        z[:n] = self.theta_d * x_r
         z[self.i_xi:] = self.controller.equilibrium_state(self.p, self.theta_d)
         return z
 
