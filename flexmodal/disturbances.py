@@ -1,6 +1,6 @@
 r"""Boundary disturbances p1(t) (hub torque, N m) and p2(t) (tip force, N) (docs/simulation.md §5).
 
-Presets (spec §8, both guesses; the paper does not give its disturbances):
+Presets (both guesses; the paper does not give its disturbances):
 
 * ``"constant"``: :math:`p_1 = +0.5` N m, :math:`p_2 = -0.5` N, matched to Table 2's sign pattern.
 * ``"sinusoidal"``: :math:`d(t) = 0.1 + 0.1\sin\pi t + 0.1\sin 2\pi t + 0.1\sin 3\pi t`,

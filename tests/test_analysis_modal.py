@@ -75,7 +75,7 @@ def test_collocated_zeros_on_imaginary_axis_interlace(models, name):
 
 
 def test_collocated_zeros_are_clamped_hub_frequencies():
-    """tau -> theta zeros = frequencies with the hub held: exact clamped-hub roots (spec §6)."""
+    """tau -> theta zeros = frequencies with the hub held: exact clamped-hub roots ((F1), docs/model.md §4.1)."""
     _, zeros = poles_zeros(galerkin(P, 5), "tau", "theta")
     wz = np.sort(zeros.imag[zeros.imag > 0])
     np.testing.assert_allclose(wz[:4], exact_frequencies(P, 4, hub="clamped"), rtol=1e-6)
@@ -170,7 +170,7 @@ def test_eigen_plots_study_quick(tmp_path):
     mod = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(mod)
     res = mod.main(quick=True, out=str(tmp_path))
-    # clamped-free cantilever basis, 4 modes: first frequency 11.8015 rad/s (spec §5.2: 11.802)
+    # clamped-free cantilever basis, 4 modes: first frequency 11.8015 rad/s (docs/reductions.md §1: 11.802 to 5 digits)
     assert res["amm:4/clamped-free"]["omega"][0] == pytest.approx(11.8015, abs=1e-4)
     assert res["balanced"]["error"] <= res["balanced"]["bound"]
     assert (tmp_path / "eigenvalues.png").exists()

@@ -1,4 +1,4 @@
-"""Assumed-mode (Lagrange/Ritz) reductions: spec matrices, Rayleigh-Ritz bounds, convergence, signals."""
+"""Assumed-mode (Lagrange/Ritz) reductions: reference matrices, Rayleigh-Ritz bounds, convergence, signals."""
 
 import pickle
 
@@ -20,7 +20,7 @@ EXACT = exact_frequencies(P, 4)
 
 
 def test_clamped_free_matrices_match_spec_n2():
-    """Spec §5.2 (cantilever modes, int phi^2 = L, phi(L) = +-2); our shapes have phi_j(L) > 0."""
+    """docs/reductions.md §1 (cantilever modes, int phi^2 = L, phi(L) = +-2); our shapes have phi_j(L) > 0."""
     s = assumed_modes(P, 2)
     sign = np.diag([1.0, 1.0, -1.0])  # the classic formula has phi_2(L) = -2
     M_spec = np.array([[0.32, 0.41945, -0.28094], [0.41945, 0.81, -0.6], [-0.28094, -0.6, 0.81]])
@@ -34,7 +34,7 @@ def test_clamped_free_matrices_match_spec_n2():
                                          (4, [11.802, 63.563, 195.66, 407.65])])
 def test_clamped_free_frequencies_match_spec(n, expected):
     w = assumed_modes(P, n).natural_frequencies(n)
-    np.testing.assert_allclose(w, expected, rtol=5e-5)  # spec values are rounded to 5 digits
+    np.testing.assert_allclose(w, expected, rtol=5e-5)  # the docs/reductions.md §1 values are rounded to 5 digits
 
 
 @pytest.mark.parametrize("basis", BASES)

@@ -16,7 +16,7 @@ def test_modes_json(capsys):
     assert out["n"] == 3 and out["hub"] == "free"
     assert out["parameters"] == PAPER.to_dict()
     np.testing.assert_allclose(out["exact"], exact_frequencies(PAPER, 3), rtol=1e-15)
-    # typed in (spec section 6): 11.7991, 63.4183, 193.9450 rad/s
+    # typed in from docs/model.md §4.3: 11.7991, 63.4183, 193.9450 rad/s
     np.testing.assert_allclose(out["exact"], [11.7991, 63.4183, 193.9450], atol=5e-5)
     assert set(out["models"]) == {"fd:100", "fem:20"}
     for name, d in out["models"].items():

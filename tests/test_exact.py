@@ -40,7 +40,7 @@ def bc_determinant(lam, mu, iota, hub):
 
 
 def char_unscaled(lam, mu, iota, hub):
-    """(F1) clamped / (F2) free, exactly as in the spec, no scaling (fine for lam <~ 30)."""
+    """(F1) clamped / (F2) free, exactly as in docs/model.md §4.1, no scaling (fine for lam <~ 30)."""
     s, c, sh, ch = np.sin(lam), np.cos(lam), np.sinh(lam), np.cosh(lam)
     fc = 1 + c * ch + mu * lam * (c * sh - s * ch)
     if hub == "clamped":
@@ -49,7 +49,7 @@ def char_unscaled(lam, mu, iota, hub):
 
 
 def char_cosh_scaled(lam, mu, iota, hub):
-    """(F1)/(F2) divided by cosh(lam) (the spec's large-lam form)."""
+    """(F1)/(F2) divided by cosh(lam) (the large-lam form exact_eigenvalues uses, docs/model.md §4.1)."""
     s, c, t = np.sin(lam), np.cos(lam), np.tanh(lam)
     fc = 1 / np.cosh(lam) + c + mu * lam * (c * t - s)
     if hub == "clamped":
@@ -79,7 +79,7 @@ def roots_by_scan(f, n, hi, step):
 # --- Table 1 -----------------------------------------------------------------------------------
 MU, IOTA = PAPER.mass_ratio, PAPER.inertia_ratio
 
-# spec section 6 (typed in): beta L and omega [rad/s] of the first six modes
+# typed in from the reference table of docs/model.md §4.3: beta L and omega [rad/s] of the first six modes
 SPEC_TABLE = {
     "free": ([1.766849, 4.096207, 7.163311, 10.275799, 13.402239, 16.534420],
              [11.7991, 63.4183, 193.9450, 399.1005, 678.8998, 1033.3059]),
@@ -131,7 +131,7 @@ def test_no_tip_mass_clamped_hub_is_clamped_free_beam():
     np.testing.assert_allclose(exact_eigenvalues(p, 6, "clamped"), CLAMPED_FREE, atol=5e-9)
     # the hub inertia plays no role once the hub is clamped
     np.testing.assert_allclose(exact_eigenvalues(p.with_(Im=0.0), 3, "clamped"), CLAMPED_FREE[:3], atol=5e-9)
-    # spec: omega = 13.289, 83.283, 233.194 rad/s with Table 1 EI and rho
+    # docs/model.md §4.1: omega = 13.289, 83.283, 233.194 rad/s with Table 1 EI and rho
     np.testing.assert_allclose(exact_frequencies(p, 3, "clamped"), [13.289, 83.283, 233.194], atol=5e-4)
 
 
@@ -151,7 +151,7 @@ def test_huge_hub_inertia_recovers_clamped_hub():
 def test_free_hub_function_vanishes_like_lambda_cubed(mu, iota):
     """Near lam = 0, (F2) = lam^3 (2 iota + 2/3 + 2 mu) + O(lam^7): a triple zero, not lam^7.
 
-    The spec's remark "equation (a) carries a factor lam^7" is wrong as written; docs/model.md.
+    A factor lam^7 (the rigid mode read as a seventh-order zero) would be wrong; docs/model.md §4.1.
     """
     lead = 2 * iota + 2 / 3 + 2 * mu
     for lam in (1e-2, 3e-3, 1e-3):

@@ -109,7 +109,7 @@ def test_printed_set_feasible_alpha_is_empty_and_names_eps1():
     assert not fa.feasible and fa.intervals == ()
     assert fa.binding == "eps1"
     assert fa.alpha_max == pytest.approx(0.5)                  # 1/max(2L, 2 rho L^3/EI, ..., 2)
-    # every other condition holds on the whole of (0, 0.5) (spec 4.2)
+    # every other condition holds on the whole of (0, 0.5) (docs/lyapunov.md §5)
     for name in CHECKS:
         if name != "eps1":
             assert _flat(fa.per_condition[name]) == pytest.approx([0.0, 0.5])
@@ -130,7 +130,7 @@ def test_short_arm_makes_printed_set_feasible():
 
 
 def test_critical_length_of_printed_eps1():
-    # 3/2 - 2L^2 - 2L^3/EI = 0 at L = 0.7723 (spec 4.2: "L < 0.772 m")
+    # 3/2 - 2L^2 - 2L^3/EI = 0 at L = 0.7723 (docs/lyapunov.md §5: L < 0.7723 m)
     lo, hi = PAPER.with_(L=0.772), PAPER.with_(L=0.773)
     assert feasible_alpha(lo, **GAINS, variant="paper").feasible
     assert feasible_alpha(hi, **GAINS, variant="paper").binding == "eps1"
@@ -202,7 +202,7 @@ def test_feasible_alpha_agrees_with_conditions(p, kp, kd, k, variant, d1, d2, u)
 # best decay against brute-force grids written here
 # ------------------------------------------------------------------------------------------------
 def _grid_decay(p, kp, kd, k, alpha, d1, d2):
-    """Corrected-variant lambda (spec 4.3), typed in again from the spec; nan where not certified."""
+    """Corrected-variant lambda, typed in again from docs/lyapunov.md §2 (corrected); nan where not certified."""
     EI, rho, L, Im, m = p.EI, p.rho, p.L, p.Im, p.m
     e1 = alpha * (1.5 - 2 * d1 * L**2)
     e2 = 0.5 * alpha
@@ -259,7 +259,7 @@ def test_spec_claim_best_certified_rate_is_a_supremum_of_one_half():
     sup = best_decay(PAPER, **GAINS, free=("alpha", "delta1", "delta2"), alpha1_margin=1e-9)
     assert sup.decay_rate == pytest.approx(0.5, abs=1e-6)
     assert sup.alpha == pytest.approx(1.0, abs=1e-6)          # alpha -> alpha_max = 1, not 0.99
-    # spec's point (alpha 0.99, delta1 = delta2 = 0.5): lambda = 0.99/1.99 = 0.4975
+    # the point (alpha 0.99, delta1 = delta2 = 0.5) of docs/lyapunov.md §5: lambda = 0.99/1.99 = 0.4975
     r = conditions(PAPER, **GAINS, alpha=0.99, variant="corrected", delta1=0.5, delta2=0.5)
     assert r.decay_rate == pytest.approx(0.99 / 1.99)
 

@@ -38,7 +38,7 @@ def run40():
 
 @pytest.fixture(scope="module")
 def run_p2():
-    """Constant tip disturbance p2 = -2 N, no hub disturbance (spec E4)."""
+    """Constant tip disturbance p2 = -2 N, no hub disturbance (E4, docs/lyapunov.md §9)."""
     return flexmodal.simulate(flexmodal.fd_model(PAPER, 20), LAW, 8.0, disturbance=(0.0, -2.0))
 
 
@@ -186,7 +186,7 @@ def test_a_grid_mode_of_the_fd_model_breaks_the_pde_certificate():
 
 
 # ------------------------------------------------------------------------------------------------
-# spec E4: the paper's H with its p-terms is not bounded below
+# E4 (docs/lyapunov.md §9): the paper's H with its p-terms is not bounded below
 # ------------------------------------------------------------------------------------------------
 def test_paper_H_with_constant_p2_decreases_without_bound(run_p2):
     d = p_term_drift(run_p2)

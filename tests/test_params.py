@@ -16,7 +16,7 @@ def test_paper_values():
 
 
 def test_derived_constants_table1():
-    # spec section 2, typed in (rounded there to the digits shown, hence abs = half an ulp of print)
+    # typed in from docs/model.md §3 (rounded there to the digits shown, hence abs = half an ulp of print)
     assert PAPER.omega0 == pytest.approx(3.77964, abs=5e-6)
     assert PAPER.mass_ratio == pytest.approx(0.714286, abs=5e-7)
     assert PAPER.inertia_ratio == pytest.approx(0.476190, abs=5e-7)

@@ -194,7 +194,7 @@ def test_nonlinear_laws_reach_theta_d_full_models(kind, ctrl):
 
 def test_paper_sign_is_the_mirror_of_the_consistent_law():
     """paper_sign=True is the consistent law with the network estimating -p: same closed loop,
-    weights of opposite sign (spec §3)."""
+    weights of opposite sign (docs/controllers.md (C3)-(C4), "The sign")."""
     m = fm.fd_model(P, 10)
     a = simulate(m, BoundaryPDRBF(), 1.0, dt=1e-3, disturbance="constant")
     b = simulate(m, BoundaryPDRBF(paper_sign=True), 1.0, dt=1e-3, disturbance="constant")
@@ -366,7 +366,7 @@ def test_theta_tracks_fd_100(kind, tol):
 def test_explicit_above_limit_raises():
     m = fm.fd_model(P, 10)
     limit = explicit_step_limit(ClosedLoop(m, BoundaryPD(), TH_D))
-    assert limit == pytest.approx(1.354e-3, rel=1e-3)  # spec §7 table: 1.353e-3 (ghost, open loop)
+    assert limit == pytest.approx(1.354e-3, rel=1e-3)  # docs/simulation.md §3; an open-loop estimate: 1.353e-3
     dt = 1.01 * limit
     with pytest.raises(ValueError) as exc:
         simulate(m, BoundaryPD(), 200 * dt, dt=dt, method="explicit")
@@ -399,7 +399,7 @@ def test_explicit_below_limit_agrees_with_implicit(ctrl):
 
 def test_explicit_limit_is_the_open_loop_one():
     """explicit_step_limit is 2/omega_max of the undamped model. The tip law's m l_xxxt(L) term
-    makes the closed loop stricter (spec §7: 2.0e-6 s instead of 1.3e-5 s on FD-100), so a step
+    makes the closed loop stricter (docs/simulation.md §3: 2.0e-6 s instead of 1.3e-5 s on FD-100), so a step
     just under the reported limit still diverges with that term, and runs without it."""
     m = fm.fd_model(P, 20)
     limit = explicit_step_limit(ClosedLoop(m, BoundaryPD(), TH_D))
@@ -623,7 +623,7 @@ def test_unknown_signal_is_a_clear_key_error():
 # disturbances
 # ------------------------------------------------------------------------------------------------
 def test_disturbance_presets():
-    np.testing.assert_array_equal(as_disturbance("constant")(3.0), [0.5, -0.5])  # spec §8 guess
+    np.testing.assert_array_equal(as_disturbance("constant")(3.0), [0.5, -0.5])  # a guess (docs/simulation.md §5)
     np.testing.assert_array_equal(as_disturbance(None)(1.0), [0.0, 0.0])
     np.testing.assert_array_equal(as_disturbance("none")(1.0), [0.0, 0.0])
     s = as_disturbance("sinusoidal")

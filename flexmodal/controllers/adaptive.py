@@ -1,5 +1,5 @@
 """Reconstruction of ref. [5] (Zhang & Liu 2013): adaptive boundary control estimating the
-payload mass (spec §5.1; docs/controllers.md eq. (C5))."""
+payload mass (a reconstruction; docs/controllers.md eq. (C5))."""
 
 from __future__ import annotations
 

@@ -31,7 +31,7 @@ class JointPD(Controller):
 
 @dataclass(frozen=True)
 class BoundaryPD(JointPD):
-    r"""Boundary PD control (spec §3 without compensator; docs/controllers.md eq. (C1)).
+    r"""Boundary PD control (paper eq. (15) without compensator; docs/controllers.md eq. (C1)).
 
     .. math::
 

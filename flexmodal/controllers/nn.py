@@ -1,5 +1,5 @@
 """Reconstruction of ref. [8] (Gao, He, Zhou, Sun 2019): NN backstepping on the collocated outputs
-(theta, l(L)) (spec §5.2; docs/controllers.md eq. (C6))."""
+(theta, l(L)) (a reconstruction; docs/controllers.md eq. (C6))."""
 
 from __future__ import annotations
 
@@ -26,7 +26,7 @@ class RBFNN(Controller):
 
     with :math:`S` the five Gaussians of the proposed law on
     :math:`Z = (e, e_t, \theta_d, 0, 0)` ("consistent parameters") and :math:`\Gamma = 200`.
-    :math:`K_1, K_2` are not given by the paper: defaults diag(2, 2) and diag(30, 20) (spec §5.2).
+    :math:`K_1, K_2` are not given by the paper: defaults diag(2, 2) and diag(30, 20) (our guess).
     The feedback is collocated (hub angle and tip position), so it is passive; vibration is only
     damped through the tip velocity.
     """

@@ -1,4 +1,4 @@
-r"""The paper's proposed law: boundary PD plus an RBF-network disturbance compensator (spec §3).
+r"""The paper's proposed law: boundary PD plus an RBF-network disturbance compensator (paper eq. (11)-(15); docs/controllers.md (C2)-(C4)).
 
 Network (docs/controllers.md eq. (C2)): input :math:`x_{nn} = (e, e_t, \theta_d, \dot\theta_d,
 \ddot\theta_d)`, five Gaussian neurons
@@ -21,7 +21,7 @@ from flexmodal.controllers.base import boolean, positive
 
 __all__ = ["RBF_CENTRES", "rbf_features", "BoundaryPDRBF"]
 
-#: Centre matrix: row i belongs to input i, column j is the centre of neuron j (spec §3).
+#: Centre matrix: row i belongs to input i, column j is the centre of neuron j (docs/controllers.md (C2)).
 RBF_CENTRES = np.array([
     [-2.5, -1.5, 0.0, 1.5, 2.5],
     [-2.0, -1.0, 0.0, 1.0, 2.0],
@@ -38,7 +38,7 @@ def rbf_features(x_nn, centres=RBF_CENTRES, width=0.5, xp=NUMPY):
 
 @dataclass(frozen=True)
 class BoundaryPDRBF(BoundaryPD):
-    r"""Boundary PD with RBF compensator (spec §3; docs/controllers.md eq. (C3)-(C4)).
+    r"""Boundary PD with RBF compensator (paper eq. (15); docs/controllers.md eq. (C3)-(C4)).
 
     Consistent sign (default, ``paper_sign=False``):
 
@@ -51,14 +51,14 @@ class BoundaryPDRBF(BoundaryPD):
 
     ``paper_sign=True`` gives the printed law :math:`\tau = \dots + \hat p_1`,
     :math:`F = \dots + \hat p_2` with the update law's sign flipped (the network then estimates
-    :math:`-p_i`; spec §3 "sign inconsistency").
+    :math:`-p_i`; docs/controllers.md (C3)-(C4), "The sign").
 
     Parameters
     ----------
     kp, kd, k : float
         PD gains (Table 1: 60, 30, 20).
     learning_rate : float
-        lambda = 200 (spec §2: the paper's unexplained lambda read as the learning gain).
+        lambda = 200 (a guess: the paper's unexplained lambda of Table 1 read as the learning gain).
     sigma : float
         sigma-modification leakage (not in the paper), >= 0.
     regressor_alpha : float

@@ -9,7 +9,7 @@ conditions :math:`\phi_j(0) = \phi_j'(0) = 0`,
     \qquad l(x, t) = x\theta + y(x, t),                                      \tag{R1}
 
 and Lagrange's equations of the kinetic and potential energies of docs/model.md give
-:math:`M_q\ddot q + K_q q = B u` with (spec §5.2, docs eq. (R2))
+:math:`M_q\ddot q + K_q q = B u` with (docs/reductions.md eq. (R2))
 
 .. math::
 
@@ -54,7 +54,7 @@ MAX_MODES = 200
 def assumed_modes(p: Manipulator, n_modes: int, basis: str = "clamped-free") -> SecondOrderSystem:
     r"""Assumed-mode model :math:`M_q\ddot q + K_q q = Bu` in :math:`q = (\theta, q_1, \dots, q_n)`.
 
-    Lagrange's equations of (R1) with the matrices of docs eq. (R2) (spec §5.2). Being a
+    Lagrange's equations of (R1) with the matrices of docs/reductions.md eq. (R2). Being a
     Rayleigh-Ritz model of a conservative system, its frequencies are upper bounds of the exact
     ones and decrease monotonically with ``n_modes`` (nested bases).
 
