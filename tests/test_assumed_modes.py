@@ -19,12 +19,12 @@ P = PAPER
 EXACT = exact_frequencies(P, 4)
 
 
-def test_clamped_free_matrices_match_spec_n2():
+def test_clamped_free_matrices_match_typed_in_n2():
     """docs/reductions.md §1 (cantilever modes, int phi^2 = L, phi(L) = +-2); our shapes have phi_j(L) > 0."""
     s = assumed_modes(P, 2)
     sign = np.diag([1.0, 1.0, -1.0])  # the classic formula has phi_2(L) = -2
-    M_spec = np.array([[0.32, 0.41945, -0.28094], [0.41945, 0.81, -0.6], [-0.28094, -0.6, 0.81]])
-    np.testing.assert_allclose(sign @ s.M @ sign, M_spec, atol=6e-6)
+    M_typed = np.array([[0.32, 0.41945, -0.28094], [0.41945, 0.81, -0.6], [-0.28094, -0.6, 0.81]])
+    np.testing.assert_allclose(sign @ s.M @ sign, M_typed, atol=6e-6)
     np.testing.assert_allclose(np.diag(s.K), [0.0, 37.087, 1456.56], rtol=1e-5, atol=1e-9)
     assert np.abs(s.K - np.diag(np.diag(s.K))).max() < 1e-9 * s.K.max()
     np.testing.assert_allclose(s.B, [[1.0, P.L, 1.0, P.L], [0.0, 2.0, 0.0, 2.0], [0.0, 2.0, 0.0, 2.0]], atol=1e-9)
@@ -32,7 +32,7 @@ def test_clamped_free_matrices_match_spec_n2():
 
 @pytest.mark.parametrize("n, expected", [(1, [11.939]), (2, [11.816, 64.545]),
                                          (4, [11.802, 63.563, 195.66, 407.65])])
-def test_clamped_free_frequencies_match_spec(n, expected):
+def test_clamped_free_frequencies_match_typed_in(n, expected):
     w = assumed_modes(P, n).natural_frequencies(n)
     np.testing.assert_allclose(w, expected, rtol=5e-5)  # the docs/reductions.md §1 values are rounded to 5 digits
 

@@ -56,7 +56,7 @@ def law(ctrl, y, xi=(), theta_d=TH_D, p=P, xp=NUMPY):
 # ------------------------------------------------------------------------------------------------
 # the RBF features
 # ------------------------------------------------------------------------------------------------
-def test_rbf_centres_are_the_spec_table():
+def test_rbf_centres_are_the_documented_table():
     assert RBF_CENTRES.shape == (5, 5)
     np.testing.assert_array_equal(RBF_CENTRES[:, 2], 0.0)  # neuron 3 sits at the origin
     np.testing.assert_array_equal(RBF_CENTRES[0], [-2.5, -1.5, 0, 1.5, 2.5])  # row i = input i

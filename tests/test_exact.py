@@ -80,7 +80,7 @@ def roots_by_scan(f, n, hi, step):
 MU, IOTA = PAPER.mass_ratio, PAPER.inertia_ratio
 
 # typed in from the reference table of docs/model.md §4.3: beta L and omega [rad/s] of the first six modes
-SPEC_TABLE = {
+TABLE_MODES = {
     "free": ([1.766849, 4.096207, 7.163311, 10.275799, 13.402239, 16.534420],
              [11.7991, 63.4183, 193.9450, 399.1005, 678.8998, 1033.3059]),
     "clamped": ([1.332461, 4.065574, 7.157629, 10.273871, 13.401369, 16.533957],
@@ -115,8 +115,8 @@ def test_table1_against_unscaled_equation(hub):
 
 
 @pytest.mark.parametrize("hub", HUBS)
-def test_table1_spec_values(hub):
-    lam, omega = SPEC_TABLE[hub]
+def test_table1_typed_in_values(hub):
+    lam, omega = TABLE_MODES[hub]
     np.testing.assert_allclose(exact_eigenvalues(PAPER, 6, hub), lam, atol=5e-7)
     np.testing.assert_allclose(exact_frequencies(PAPER, 6, hub), omega, atol=5e-5)
 

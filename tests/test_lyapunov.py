@@ -82,7 +82,7 @@ def test_corrected_variant_by_hand(alpha, lam0, lam):
     assert r.feasible and r.failing == ()
 
 
-def test_spec_table_rounding_of_corrected_rates():
+def test_typed_in_rounding_of_corrected_rates():
     assert round(conditions(PAPER, **GAINS, alpha=0.25, variant="corrected").decay_rate, 3) == 0.180
     assert round(conditions(PAPER, **GAINS, alpha=0.5, variant="corrected").decay_rate, 3) == 0.300
 
@@ -255,7 +255,7 @@ def test_best_decay_alpha_deltas_matches_grid():
     assert {"eps2", "alpha1<1"} <= set(best.active)
 
 
-def test_spec_claim_best_certified_rate_is_a_supremum_of_one_half():
+def test_best_certified_rate_is_a_supremum_of_one_half():
     sup = best_decay(PAPER, **GAINS, free=("alpha", "delta1", "delta2"), alpha1_margin=1e-9)
     assert sup.decay_rate == pytest.approx(0.5, abs=1e-6)
     assert sup.alpha == pytest.approx(1.0, abs=1e-6)          # alpha -> alpha_max = 1, not 0.99

@@ -88,7 +88,7 @@ def ctrl_initial_torque(ctrl):
     return ctrl.kp * TH_D
 
 
-# The table of design.md: the boundary laws are dissipative only if the shear they feed back is
+# docs/architecture.md ("The tip shear is part of each model's equations"): the boundary laws are dissipative only if the shear they feed back is
 # the force the discrete beam actually exerts on the payload. A shape-function derivative
 # (FE "element" shear, a polynomial assumed-mode basis) is not, and the loop is unstable.
 UNSTABLE = [
