@@ -50,7 +50,23 @@ class _Numpy(Backend):
         """Gaussian features exp(-|x - c_j|^2 / (2 width^2)) for the columns c_j of ``centres``."""
         x = _Numpy.stack(x_list)
         d2 = ((x[:, None] - (centres if x.ndim == 1 else centres[:, :, None])) ** 2).sum(axis=0)
-        return list(np.exp(-d2 / (2.0 * width**2)))
+        return np.exp(-d2 / (2.0 * width**2))  # (n_centres,) or (n_centres, n_t)
+
+    @staticmethod
+    def vec(items):
+        """A vector (or a matrix of rows) from a sequence of scalars (rows) or an array."""
+        return np.asarray(items, dtype=float)
+
+    @staticmethod
+    def wsum(w, phi):
+        """sum_j w_j phi_j for weights w and features phi (vectors, or rows of batched values)."""
+        w = np.asarray(w, dtype=float)
+        return w @ phi if w.ndim == 1 and np.ndim(phi) == 1 else np.sum(w * phi, axis=0)
+
+    @staticmethod
+    def join(parts):
+        """Concatenate vectors (or matrices of batched rows) along the first axis."""
+        return np.concatenate(parts, axis=0)
 
     @staticmethod
     def dotrow(c, x):
@@ -88,6 +104,9 @@ class _Casadi(Backend):
             "rbf": _casadi_rbf,
             "dotrow": lambda c, x: ca.mtimes(ca.DM(np.asarray(c, dtype=float)[None, :]), x),
             "concat": lambda parts, like: ca.vertcat(*parts),
+            "vec": lambda items: ca.vertcat(*items),
+            "wsum": lambda w, phi: sum(w[j] * phi[j] for j in range(len(phi))),
+            "join": lambda parts: ca.vertcat(*parts),
         }
         if item in table:
             return table[item]

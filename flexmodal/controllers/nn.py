@@ -64,12 +64,12 @@ class RBFNN(Controller):
     def nl_output(self, xi, y, theta_d, p, xp=NUMPY):
         S = self._features(y, theta_d, xp)
         n = len(S)
-        return sum(xi[j] * S[j] for j in range(n)), sum(xi[n + j] * S[j] for j in range(n)), 0.0
+        return xp.wsum(xi[:n], S), xp.wsum(xi[n:2 * n], S), 0.0
 
     def nl_state_derivative(self, xi, y, theta_d, p, xp=NUMPY):
         S = self._features(y, theta_d, xp)
         n = len(S)
         z2 = (y["theta_t"] + self.k1[0] * (y["theta"] - theta_d), y["lL_t"] + self.k1[1] * (y["lL"] - p.L * theta_d))
         g, s = self.gamma, self.sigma
-        d = [-g * (S[j] * z2[0] + s * xi[j]) for j in range(n)] + [-g * (S[j] * z2[1] + s * xi[n + j]) for j in range(n)]
-        return xp.stack(d)
+        S_v = xp.vec(S)
+        return xp.join([(-g * z2[0]) * S_v - (g * s) * xp.vec(xi[:n]), (-g * z2[1]) * S_v - (g * s) * xp.vec(xi[n:2 * n])])

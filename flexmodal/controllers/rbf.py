@@ -97,9 +97,7 @@ class BoundaryPDRBF(BoundaryPD):
         """(p1_hat, p2_hat) = (W1' phi, W2' phi)."""
         _, phi = _features or self._features(y, theta_d, xp)
         n = len(phi)
-        p1 = sum(xi[j] * phi[j] for j in range(n))
-        p2 = sum(xi[n + j] * phi[j] for j in range(n))
-        return p1, p2
+        return xp.wsum(xi[:n], phi), xp.wsum(xi[n:2 * n], phi)
 
     def nl_output(self, xi, y, theta_d, p: Manipulator, xp=NUMPY, _features=None):
         p1, p2 = self.estimates(xi, y, theta_d, xp, _features)
@@ -116,6 +114,6 @@ class BoundaryPDRBF(BoundaryPD):
         r1 = y["theta_t"] + self.regressor_alpha * e
         s = -1.0 if self.paper_sign else 1.0
         lam, sig, n = self.learning_rate, self.sigma, len(phi)
-        d1 = [s * lam * (phi[j] * r1) - lam * sig * xi[j] for j in range(n)]
-        d2 = [s * lam * (phi[j] * u_alpha) - lam * sig * xi[n + j] for j in range(n)]
-        return xp.stack(d1 + d2)
+        phi_v = xp.vec(phi)
+        return xp.join([(s * lam * r1) * phi_v - (lam * sig) * xp.vec(xi[:n]),
+                        (s * lam * u_alpha) * phi_v - (lam * sig) * xp.vec(xi[n:2 * n])])

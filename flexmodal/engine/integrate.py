@@ -30,9 +30,12 @@ import time
 import numpy as np
 import scipy.linalg as sla
 
-__all__ = ["METHODS", "SimulationDiverged", "integrate", "explicit_step_limit"]
+__all__ = ["METHODS", "FIXED_STEP", "SimulationDiverged", "integrate", "explicit_step_limit", "check_state"]
 
-METHODS = ("auto", "exact", "etd2", "trbdf2", "trapezoidal", "explicit")
+METHODS = ("auto", "etdrk4", "exact", "etd2", "trbdf2", "trapezoidal", "explicit")
+#: The methods of this module: fixed steps on the output grid (``"etdrk4"`` is adaptive,
+#: flexmodal.engine.etdrk4).
+FIXED_STEP = ("exact", "etd2", "trbdf2", "trapezoidal", "explicit")
 _GAMMA = 2.0 - math.sqrt(2.0)
 
 
@@ -70,7 +73,9 @@ def explicit_step_limit(closed_loop) -> float:
     return 2.0 / math.sqrt(w2)
 
 
-def _check_finite_state(cl, z, t, z_prev):
+def check_state(cl, z, t, z_prev):
+    """Raise :class:`SimulationDiverged` naming the time and the signal if z is non-finite or
+    exploding (|z| >= 1e12)."""
     if np.all(np.isfinite(z)) and np.abs(z).max() < 1e12:
         return
     # name the signal that blew up: the first non-finite one, else the largest
@@ -86,9 +91,11 @@ def _check_finite_state(cl, z, t, z_prev):
 
 
 def integrate(cl, z0, t, disturbance, method="auto", progress=False, newton_tol=1e-9, max_newton=10):
-    """Integrate the closed loop ``cl`` on the uniform grid ``t``; returns the states (n_t, n_z)."""
-    if method not in METHODS:
-        raise ValueError(f"method must be one of {METHODS}, got {method!r}")
+    """Integrate the closed loop ``cl`` on the uniform grid ``t`` with a fixed-step method (the
+    grid's step); returns the states (n_t, n_z). ``"auto"`` here chooses among the fixed-step
+    methods only (:func:`flexmodal.simulate` chooses ``"etdrk4"`` where it applies)."""
+    if method not in METHODS or method == "etdrk4":
+        raise ValueError(f"method must be one of {('auto',) + FIXED_STEP}, got {method!r}")
     h = float(t[1] - t[0])
     nt = len(t)
     Z = np.empty((nt, len(z0)))
@@ -118,7 +125,7 @@ def integrate(cl, z0, t, disturbance, method="auto", progress=False, newton_tol=
     for k in range(nt - 1):
         prev = Z[k - 1] if k > 0 else None
         Z[k + 1] = cl.project(stepper.advance(Z[k], prev, t[k], h, disturbance, D[k], D[k + 1]))
-        _check_finite_state(cl, Z[k + 1], t[k + 1], Z[k])
+        check_state(cl, Z[k + 1], t[k + 1], Z[k])
         bar.update(k + 1)
     return Z
 
@@ -226,7 +233,7 @@ def _exact(cl, Z, D, t, h, bar):
     for k in range(len(t) - 1):
         z_new = Phi @ z + forcing[k]
         if not np.isfinite(z_new).all() or np.abs(z_new).max() >= 1e12:
-            _check_finite_state(cl, z_new, t[k + 1], z)
+            check_state(cl, z_new, t[k + 1], z)
         Z[k + 1] = z = z_new
         if k % every == 0:
             bar.update(k + 1)
@@ -274,7 +281,7 @@ def _etd2(cl, Z, D, t, h, disturbance, bar):
         va = nu(a, D[k + 1])
         z_new = cl.project(a + G2 @ (va - v))
         if not np.isfinite(z_new).all() or np.abs(z_new).max() >= 1e12:
-            _check_finite_state(cl, z_new, t[k + 1], z)
+            check_state(cl, z_new, t[k + 1], z)
         Z[k + 1] = z = z_new
         v = nu(z, D[k + 1])
         if k % every == 0:
@@ -304,6 +311,6 @@ def _leapfrog(cl, Z, D, t, h, bar):
         z_new[n:2 * n] = (q_next - q) / h
         cl.project(z_new)
         q_prev = q
-        _check_finite_state(cl, z_new, t[k + 1], z)
+        check_state(cl, z_new, t[k + 1], z)
         Z[k + 1] = z_new
         bar.update(k + 1)

@@ -4,12 +4,17 @@ from __future__ import annotations
 
 import math
 import platform
+import sys
 
 import numpy as np
 
 from flexmodal.engine.closed_loop import ClosedLoop
 from flexmodal.disturbances import as_disturbance
-from flexmodal.engine.integrate import integrate
+from flexmodal.engine.etdrk4 import DEFAULT_RTOL, AdaptiveETD
+from flexmodal.engine.integrate import FIXED_STEP, METHODS, integrate
+from flexmodal.engine.lazy import LazySignals
+from flexmodal.engine.modal import ModalForm
+from flexmodal.engine.split import affine_split, can_split
 from flexmodal.params import check_finite, check_positive
 from flexmodal.engine.result import Result
 import casadi
@@ -18,7 +23,7 @@ import scipy
 
 from flexmodal._version import __version__
 
-__all__ = ["simulate"]
+__all__ = ["simulate", "choose_method"]
 
 _MAX_FRAMES = 801
 
@@ -28,8 +33,32 @@ def _versions():
             "control": control.__version__, "casadi": casadi.__version__, "python": platform.python_version()}
 
 
+def choose_method(cl: ClosedLoop):
+    """The method ``"auto"`` runs on ``cl``, and the modal split it needs (or None).
+
+    ``"etdrk4"`` (adaptive, exponential, fourth order) wherever the closed loop splits into a
+    diagonalizable linear part and a low-rank, non-stiff nonlinearity: every law but the
+    adaptive payload estimate, on every model. Otherwise the fixed-step methods of before:
+    ``"exact"`` for a linear law whose linear part is defective (the open loop's rigid mode),
+    ``"trbdf2"`` for a state-dependent gain on the stiff tip-shear rate (AdaptiveBoundary: its
+    m_hat l_xxxt(L) is stiff and explicit in "etdrk4", which then needs ~1e4 steps a second),
+    ``"etd2"`` for the rest.
+    """
+    if can_split(cl) and not cl.controller.nonlinear_tip_rate:
+        try:
+            split = affine_split(cl)
+            return "etdrk4", (split, ModalForm(split))
+        except ValueError:
+            pass
+    if cl.is_linear:
+        return "exact", None
+    if cl.folded or cl.controller.nonlinear_tip_rate:
+        return "trbdf2", None
+    return "etd2", None
+
+
 def simulate(model, controller, t_final, dt=5e-4, theta_d=0.5, disturbance=None, method="auto",
-             progress=False, x0=None, n_field=51) -> Result:
+             progress=False, x0=None, n_field=51, rtol=None) -> Result:
     r"""Run ``controller`` on ``model`` from rest at theta = 0 towards the set-point ``theta_d``.
 
     Parameters
@@ -40,21 +69,25 @@ def simulate(model, controller, t_final, dt=5e-4, theta_d=0.5, disturbance=None,
     t_final : float
         Duration [s], > 0.
     dt : float
-        Time step [s], > 0 (default 5e-4, the paper's).
+        Output grid [s], > 0 (default 5e-4, the paper's). For ``"etdrk4"`` it is only where the
+        signals are reported: the steps are chosen by ``rtol``. The fixed-step methods step on it.
     theta_d : float
         Hub set-point [rad].
     disturbance : None, str, (p1, p2), callable or Disturbance
         Boundary disturbances (flexmodal.disturbances).
-    method : {"auto", "exact", "trbdf2", "trapezoidal", "explicit"}
-        Integrator (flexmodal.engine.integrate): "auto" is "exact" (matrix exponential) for linear laws
-        and "trbdf2" (L-stable, second order) for nonlinear ones. ``"explicit"`` (leapfrog)
-        raises ``ValueError`` above its stability limit.
+    method : {"auto", "etdrk4", "exact", "etd2", "trbdf2", "trapezoidal", "explicit"}
+        Integrator (docs/simulation.md §3). ``"auto"`` is ``"etdrk4"`` wherever it applies
+        (:func:`choose_method`); the method used is recorded in ``result.meta["method"]``.
+        ``"explicit"`` (leapfrog) raises ``ValueError`` above its stability limit.
     progress : bool
         Show a progress bar on stderr.
     x0 : array, optional
         Initial plant state (default: rest at theta = 0).
     n_field : int
         Number of points of the stored y(x, t) grid.
+    rtol : float, optional
+        Relative tolerance of ``"etdrk4"`` on every signal and controller state (default 1e-6);
+        only for that method.
 
     Returns
     -------
@@ -70,6 +103,10 @@ def simulate(model, controller, t_final, dt=5e-4, theta_d=0.5, disturbance=None,
     if dt > t_final:
         raise ValueError(f"dt = {dt:g} s must not exceed t_final = {t_final:g} s")
     theta_d = check_finite("theta_d", theta_d)
+    if method not in METHODS:
+        raise ValueError(f"method must be one of {METHODS}, got {method!r}")
+    if rtol is not None and method in FIXED_STEP:
+        raise ValueError(f"rtol applies to the adaptive method 'etdrk4', not to method={method!r}")
     dist = as_disturbance(disturbance)
     cl = ClosedLoop(model, controller, theta_d)
     n_steps = int(round(t_final / dt))
@@ -77,30 +114,110 @@ def simulate(model, controller, t_final, dt=5e-4, theta_d=0.5, disturbance=None,
         raise ValueError(f"t_final = {t_final:g} s is not a whole number of steps dt = {dt:g} s")
     t = np.linspace(0.0, n_steps * dt, n_steps + 1)
     z0 = cl.initial_state(x0)
+    modal = None
+    if method == "auto":
+        method, modal = choose_method(cl)
+    elif method == "etdrk4":
+        split = affine_split(cl)
+        modal = (split, ModalForm(split))
+    bar = _Bar(progress, f"{cl.fo.name} {type(controller).__name__}")
+    if method == "etdrk4":
+        rtol = DEFAULT_RTOL if rtol is None else rtol
+        ig = AdaptiveETD(modal[0], dist, rtol=rtol, modal=modal[1]).run(z0, t[-1], progress=bar.fraction)
+        bar.done()
+        sig, xi, frames, energy = _adaptive_signals(cl, ig, t, dist)
+        stats = {"rtol": rtol, "steps": ig.n_steps, "rejected": ig.n_rejected}
+        return _make_result(cl, t, sig, xi, frames, energy, dist, method, dt, n_field, stats)
     Z = integrate(cl, z0, t, dist, method=method, progress=progress)
-    return _make_result(cl, t, Z, dist, method, dt, n_field)
-
-
-def _make_result(cl, t, Z, dist, method, dt, n_field):
     D = np.array([dist(tk) for tk in t]).T
     _, sig = cl.evaluate(Z.T, D)
+    fo = cl.fo
+    X = Z[:, : cl.n]
+    energy = None
+    if fo.energy_matrix is not None:
+        energy = 0.5 * np.sum((X @ fo.energy_matrix) * X, axis=1)
+    return _make_result(cl, t, sig, Z[:, cl.i_xi:], X[_frame_index(t)], energy, dist, method, dt, n_field)
+
+
+class _Bar:
+    """Progress on stderr for the adaptive method (fraction of the span done)."""
+
+    def __init__(self, enabled, label):
+        self.enabled, self.label, self.last = enabled, label, -1
+
+    def fraction(self, f):
+        pct = int(100 * f)
+        if self.enabled and pct != self.last:
+            self.last = pct
+            sys.stderr.write(f"\r{self.label} [{'#' * (pct // 4):25s}] {pct:3d}%")
+            sys.stderr.flush()
+
+    def done(self):
+        if self.enabled:
+            sys.stderr.write("\n")
+
+
+def _frame_index(t):
+    step = max(1, int(math.ceil((len(t) - 1) / (_MAX_FRAMES - 1))))
+    return np.arange(0, len(t), step)
+
+
+def _adaptive_signals(cl, ig, t, dist):
+    """Signals on the output grid from the adaptive run's dense output: signals = S_z z + S_nu nu,
+    with nu from the law at every output time; frames and (lazily) the energy from the state."""
+    split = ig.split
+    D = np.array([dist(tk) for tk in t]).T
+    Y = ig.dense(np.vstack([ig.signal_rows, ig.mf.rows(_selector(split))]), t)
+    ns = len(split.names)
+    xi = Y[:, ns:]
+    if ig.bounds is not None:
+        xi = np.clip(xi, ig.bounds[0], ig.bounds[1])
+    rows = [split.names.index(r) for r in split.reads]
+    reads = Y[:, rows].T + split.Rd @ D + split.Rc[:, None]
+    nu = split.nu(reads, xi.T, D)
+    S = Y[:, :ns] + (split.Snu @ nu).T
+    sig = {nm: S[:, i] for i, nm in enumerate(split.names)}
+    idx = _frame_index(t)
+    n = cl.n
+    Tx = ig.mf.T[:n]
+    frames = ig.dense(Tx, t[idx])
+    Q = cl.fo.energy_matrix
+    energy = None
+    if Q is not None:
+        def energy():
+            out = np.empty(len(t))
+            for a in range(0, len(t), 4096):  # in blocks: the full state is never stored
+                X = ig.dense(Tx, t[a:a + 4096])
+                out[a:a + 4096] = 0.5 * np.sum((X @ Q) * X, axis=1)
+            return out
+    return sig, xi, frames, energy
+
+
+def _selector(split):
+    sel = np.zeros((split.n_xi, split.A.shape[0]))
+    sel[:, split.i_xi:] = np.eye(split.n_xi)
+    return sel
+
+
+def _make_result(cl, t, sig, xi_states, frames, energy, dist, method, dt, n_field, stats=None):
     fo = cl.fo
     signals = {k: np.broadcast_to(np.asarray(v, dtype=float), t.shape).copy() for k, v in sig.items()}
     ctrl = cl.controller
     for j, nm in enumerate(ctrl.state_names):
-        signals[nm] = Z[:, cl.i_xi + j].copy()
+        signals[nm] = np.ascontiguousarray(xi_states[:, j])
     if hasattr(ctrl, "estimates"):
-        xi = [Z[:, cl.i_xi + j] for j in range(cl.n_xi)]
+        xi = [signals[nm] for nm in ctrl.state_names]
         p1h, p2h = ctrl.estimates(xi, {nm: signals[nm] for nm in ctrl.nl_reads()}, cl.theta_d)
         signals["p1_hat"], signals["p2_hat"] = np.asarray(p1h), np.asarray(p2h)
     signals["e"] = signals["theta"] - cl.theta_d
     signals["u_alpha"] = signals["lL_t"] - signals["lxxx_L"]
-    X = Z[:, : cl.n]
-    if fo.energy_matrix is not None:
-        signals["energy"] = 0.5 * np.sum((X @ fo.energy_matrix) * X, axis=1)
-    step = max(1, int(math.ceil((len(t) - 1) / (_MAX_FRAMES - 1))))
-    idx = np.arange(0, len(t), step)
-    frames = X[idx]
+    lazy = {}
+    if callable(energy):
+        lazy["energy"] = energy
+    elif energy is not None:
+        signals["energy"] = energy
+    signals = LazySignals(signals, lazy)
+    idx = _frame_index(t)
     xg = np.linspace(0.0, fo.p.L, n_field)
     field_fn = None
     if fo.field_rows is not None:
@@ -118,4 +235,6 @@ def _make_result(cl, t, Z, dist, method, dt, n_field):
         "folded_tip_rate": cl.folded,
         "versions": _versions(),
     }
+    if stats:
+        meta.update(stats)
     return Result(t, signals, cl.theta_d, meta, t[idx], xg, field_y, field_fn, frames)

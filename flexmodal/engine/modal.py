@@ -1,0 +1,109 @@
+r"""Modal coordinates of a split closed loop and the exponential functions on them
+(docs/simulation.md §3).
+
+The plant block of :math:`A` (the closed loop's linear part, :mod:`flexmodal.engine.split`) is
+diagonalized after a diagonal balancing, :math:`A_p = S V \Lambda V^{-1} S^{-1}`; the controller
+states, on which :math:`A` is zero, keep their own coordinates (:math:`\lambda = 0`). In these
+coordinates :math:`e^{hA}` and the :math:`\varphi_k(hA)` are elementwise, so a step costs
+:math:`O(n)` for any step size, and the nonlinear forcing :math:`B_N\nu` enters through the few
+columns of :math:`V^{-1}S^{-1}B_N`.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import scipy.linalg as sla
+
+__all__ = ["phi_functions", "ModalForm", "MAX_CONDITION"]
+
+#: Largest accepted condition number of the (balanced, column-normalized) eigenvector matrix;
+#: above it (a defective or nearly defective plant block, e.g. an open-loop rigid mode) the modal
+#: form is refused.
+MAX_CONDITION = 1e10
+
+_N_SERIES = 18  # Taylor terms of phi_k for |x| < 1: 1/18! = 1.6e-16
+_COEF = np.array([[1.0 / math.factorial(j + k) for k in range(5)] for j in range(_N_SERIES)])
+
+
+def phi_functions(x, kmax=3):
+    r""":math:`[\varphi_0(x), \dots, \varphi_{k_{max}}(x)]` elementwise (``kmax`` <= 4),
+    :math:`\varphi_0 = e^x`, :math:`\varphi_{k+1}(x) = (\varphi_k(x) - 1/k!)/x`,
+    :math:`\varphi_k(0) = 1/k!`.
+
+    The recurrence is used for :math:`|x| \ge 1`, the Taylor series
+    :math:`\varphi_k(x) = \sum_j x^j/(j+k)!` below (no cancellation anywhere).
+    """
+    x = np.asarray(x, dtype=complex)
+    small = np.abs(x) < 1.0
+    out = [np.exp(x)]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        for k in range(kmax):
+            out.append((out[-1] - 1.0 / math.factorial(k)) / x)
+    if small.any():
+        xs = x[small]
+        powers = np.empty((len(xs), _N_SERIES), dtype=complex)
+        powers[:, 0] = 1.0
+        powers[:, 1:] = xs[:, None]
+        series = np.cumprod(powers, axis=1) @ _COEF[:, :kmax + 1]
+        for k in range(kmax + 1):
+            out[k][small] = series[:, k]
+    return out
+
+
+class ModalForm:
+    r"""The split closed loop in modal coordinates :math:`z = T w`.
+
+    Parameters
+    ----------
+    split : flexmodal.engine.split.AffineSplit
+
+    Attributes
+    ----------
+    lam : complex array (n_z,)
+        Eigenvalues (zeros for the controller states).
+    T, Tinv : arrays
+        :math:`z = T w`, :math:`w = T^{-1} z` (block diagonal: plant, controller states).
+    Bm : complex array (n_z, r)
+        :math:`T^{-1} B_N`.
+    condition : float
+        Condition number of the plant block's eigenvector matrix (balanced, unit columns).
+
+    Raises
+    ------
+    ValueError
+        If the plant block is defective or its eigenvectors are ill-conditioned (condition above
+        :data:`MAX_CONDITION`).
+    """
+
+    def __init__(self, split):
+        A, n_p = split.A, split.i_xi
+        Ap = A[:n_p, :n_p]
+        Ab, (scale, _) = sla.matrix_balance(Ap, permute=False, separate=True)
+        lam_p, Vb = np.linalg.eig(Ab)
+        Vb = Vb / np.linalg.norm(Vb, axis=0)
+        cond = float(np.linalg.cond(Vb))
+        if not np.isfinite(cond) or cond > MAX_CONDITION:
+            raise ValueError(f"the closed loop's linear part is (nearly) defective: eigenvector condition "
+                             f"{cond:.3g} > {MAX_CONDITION:g}; use method='exact' or 'trbdf2'")
+        Vp = scale[:, None] * Vb
+        Vp_inv = np.linalg.solve(Vb, np.diag(1.0 / scale))
+        n = A.shape[0]
+        self.n, self.n_p, self.condition = n, n_p, cond
+        self.lam = np.concatenate([lam_p, np.zeros(n - n_p)])
+        self.T = np.zeros((n, n), dtype=complex)
+        self.Tinv = np.zeros((n, n), dtype=complex)
+        self.T[:n_p, :n_p], self.Tinv[:n_p, :n_p] = Vp, Vp_inv
+        self.T[n_p:, n_p:] = self.Tinv[n_p:, n_p:] = np.eye(n - n_p)
+        self.Bm = self.Tinv @ split.BN
+        # accuracy of the decomposition on the original matrix (reported in tests and docs)
+        self.residual = float(np.abs(Ap @ Vp - Vp * lam_p).max() / max(np.abs(Ap).max(), 1e-300)
+                              / max(np.abs(Vp).max(), 1e-300))
+
+    def to_modal(self, z):
+        return self.Tinv @ z
+
+    def rows(self, C):
+        """Rows C of the original coordinates as rows on the modal state (C T)."""
+        return C @ self.T

@@ -1,0 +1,227 @@
+"""The adaptive exponential integrator ``method="etdrk4"`` (docs/simulation.md §3, §6): the
+phi-functions, the observed order, accuracy on every model kind and law against scipy's Radau at
+a tight tolerance (an independent integrator on the same closed-loop right-hand side), step
+rejection, the dense output, the choice of ``"auto"`` and its fallbacks."""
+
+import math
+
+import numpy as np
+import pytest
+from scipy.integrate import solve_ivp
+
+import flexmodal as fm
+from flexmodal import ClosedLoop, SimulationDiverged, load_result, simulate
+from flexmodal.controllers import AdaptiveBoundary, BoundaryPD, BoundaryPDRBF, Controller, JointPD, RBFNN
+from flexmodal.disturbances import as_disturbance
+from flexmodal.engine.etdrk4 import AdaptiveETD
+from flexmodal.engine.lazy import LazySignals
+from flexmodal.engine.modal import ModalForm, phi_functions
+from flexmodal.engine.run import choose_method
+from flexmodal.engine.split import affine_split
+
+P = fm.PAPER
+TH_D = 0.5
+
+
+def _radau(model, ctrl, t_final, dt, disturbance="constant", rtol=1e-10):
+    """Independent reference: scipy Radau on ClosedLoop.rhs with the casadi Jacobian."""
+    cl = ClosedLoop(model, ctrl, TH_D)
+    dist = as_disturbance(disturbance)
+    t = np.arange(int(round(t_final / dt)) + 1) * dt
+    sol = solve_ivp(lambda tt, z: cl.rhs(z, dist(tt)), (0.0, t[-1]), cl.initial_state(), method="Radau",
+                    jac=lambda tt, z: cl.jacobian(z, dist(tt)), rtol=rtol, atol=1e-3 * rtol, t_eval=t)
+    assert sol.status == 0
+    D = np.array([dist(tk) for tk in t]).T
+    return cl.evaluate(sol.y, D)[1]
+
+
+_REF = {}
+
+
+def _etd2_reference(t_final):
+    """Second independent reference for FD-10 + BoundaryPDRBF, constant disturbance: the
+    fixed-step ETD2 of flexmodal.engine.integrate (dense matrix exponentials on the closed loop's
+    own split) at dt = 1e-5, every 1e-3 s; error ~5e-10 rad."""
+    if t_final not in _REF:
+        r = simulate(fm.fd_model(P, 10), BoundaryPDRBF(), t_final, dt=1e-5, disturbance="constant", method="etd2")
+        _REF[t_final] = {nm: r[nm][::100] for nm in ("theta", "yL")}
+    return _REF[t_final]
+
+
+def test_phi_functions_against_their_series():
+    x = np.array([0.0, 1e-6, 0.3 - 0.4j, -0.99, 1.0, 2.5j, -3.0, -40.0, 200j])
+    got = phi_functions(x)
+    for k in range(4):
+        for i, xi in enumerate(x):
+            if abs(xi) <= 3.0:  # the defining series, summed to convergence
+                ref = sum(xi**j / math.factorial(j + k) for j in range(80))
+            else:  # phi_k(x) = (e^x - sum_{j<k} x^j/j!) / x^k, no cancellation for |x| > 3
+                ref = (np.exp(xi) - sum(xi**j / math.factorial(j) for j in range(k))) / xi**k
+            assert abs(got[k][i] - ref) <= 1e-14 * max(1.0, abs(ref)), (k, xi, got[k][i], ref)
+
+
+def test_observed_order_against_step_size():
+    """Fixed steps h, h/2, h/4 on FD-10 with the proposed law: the error falls by 2^p with p about
+    4 (measured against Radau at rtol 1e-10: 3.7e-5, 3.0e-6, 2.0e-7, 2.4e-8, 1.6e-9 rad at
+    h = 0.01 ... 6.25e-4 s, orders 3.6, 3.9, 3.1, 3.9)."""
+    model, ctrl = fm.fd_model(P, 10), BoundaryPDRBF()
+    ref = _etd2_reference(0.4)
+    errs = []
+    for h in (0.005, 0.0025, 0.00125):
+        cl = ClosedLoop(model, ctrl, TH_D)
+        ig = AdaptiveETD(affine_split(cl), as_disturbance("constant"))
+        ig.run(cl.initial_state(), 0.4, fixed_h=h)
+        y = ig.dense(ig.signal_rows, np.arange(401) * 1e-3)[:, list(ig.split.names).index("theta")]
+        errs.append(np.abs(y - ref["theta"]).max())
+    orders = np.log2(np.array(errs[:-1]) / np.array(errs[1:]))
+    assert np.all(orders > 2.8) and orders.mean() > 3.3, (errs, orders)
+
+
+KINDS = {
+    "fd": lambda: fm.fd_model(P, 10),
+    "fem": lambda: fm.fem_model(P, 4),
+    "amm": lambda: fm.assumed_modes(P, 3),
+    "galerkin": lambda: fm.galerkin(P, 3),
+    "balanced": lambda: fm.balanced(fm.fem_model(P, 8), 6),
+}
+LAWS = {"JointPD": JointPD(), "BoundaryPD": BoundaryPD(), "BoundaryPDRBF": BoundaryPDRBF(), "RBFNN": RBFNN(),
+        "AdaptiveBoundary": AdaptiveBoundary()}
+
+
+# every kind with the proposed law and every law on FD by default; the rest of the matrix is slow
+_MATRIX = [pytest.param(k, law, marks=() if (law == "BoundaryPDRBF" or k == "fd") else pytest.mark.slow)
+           for k in KINDS for law in LAWS]
+
+
+@pytest.mark.parametrize("kind,law", _MATRIX)
+def test_accuracy_on_every_model_kind_and_law(kind, law):
+    """Against Radau at rtol 1e-8 for the nonlinear laws, the exact step at dt = 1e-4 for the
+    linear ones (an L-stable Radau damps their undamped grid modes), sinusoidal disturbance."""
+    model, ctrl = KINDS[kind](), LAWS[law]
+    cl = ClosedLoop(model, ctrl, TH_D)
+    method, _ = choose_method(cl)
+    if ctrl.nonlinear_tip_rate:
+        assert method == "trbdf2"  # the state-dependent gain on the stiff tip rate is not split
+        return
+    assert method == "etdrk4"
+    r = simulate(model, ctrl, 0.2, dt=1e-3, disturbance="sinusoidal")
+    assert r.meta["method"] == "etdrk4" and r.meta["steps"] > 0
+    if ctrl.is_linear:
+        ref = simulate(model, ctrl, 0.2, dt=1e-4, disturbance="sinusoidal", method="exact")
+        ref = {nm: ref[nm][::10] for nm in ("theta", "yL", "tau")}
+    else:
+        ref = _radau(model, ctrl, 0.2, 1e-3, disturbance="sinusoidal", rtol=1e-8)
+    for nm in ("theta", "yL", "tau"):
+        scale = max(np.abs(ref[nm]).max(), 1e-3)
+        assert np.abs(r[nm] - ref[nm]).max() <= 2e-5 * scale, (nm, np.abs(r[nm] - ref[nm]).max(), scale)
+
+
+def test_adaptive_gain_with_etdrk4_on_a_direct_model():
+    """Asked for explicitly, 'etdrk4' runs the adaptive payload law (frozen gain c0 in the linear
+    part, the rest explicit, projection of m_hat): against TR-BDF2 at dt = 1e-5."""
+    model = fm.fd_model(P, 10)
+    a = simulate(model, AdaptiveBoundary(), 0.1, dt=1e-3, disturbance="sinusoidal", method="etdrk4")
+    b = simulate(model, AdaptiveBoundary(), 0.1, dt=1e-5, disturbance="sinusoidal", method="trbdf2")
+    assert a["m_hat"].min() >= 0.01 and np.abs(a["m_hat"] - b["m_hat"][::100]).max() < 1e-4
+    assert np.abs(a["theta"] - b["theta"][::100]).max() < 1e-7
+    assert np.abs(a["yL"] - b["yL"][::100]).max() < 1e-6
+
+
+def test_a_too_large_first_step_is_rejected_and_the_run_stays_accurate():
+    model, ctrl = fm.fd_model(P, 10), BoundaryPDRBF()
+    cl = ClosedLoop(model, ctrl, TH_D)
+    ig = AdaptiveETD(affine_split(cl), as_disturbance("constant"), rtol=1e-8)
+    ig.run(cl.initial_state(), 0.5, h0=0.25)
+    assert ig.n_rejected >= 2  # 0.25 s, then 0.05 s, ... are refused
+    assert ig.steps[0].h < 0.05
+    ref = _etd2_reference(0.5)
+    th = ig.dense(ig.signal_rows, np.arange(501) * 1e-3)[:, list(ig.split.names).index("theta")]
+    assert np.abs(th - ref["theta"]).max() < 1e-7
+
+
+def test_dense_output_is_exact_at_steps_and_independent_of_the_grid():
+    model, ctrl = fm.fd_model(P, 20), BoundaryPDRBF()
+    cl = ClosedLoop(model, ctrl, TH_D)
+    ig = AdaptiveETD(affine_split(cl), as_disturbance("constant")).run(cl.initial_state(), 0.3)
+    Tx = ig.mf.T
+    for st in ig.steps[:: max(1, len(ig.steps) // 7)]:
+        np.testing.assert_allclose(ig.dense(Tx, [st.t0])[0], ig.state(st.w), rtol=0, atol=1e-12)
+    # the reported grid does not change the run: dt = 5e-4 and 4e-3 agree on common times
+    a = simulate(model, ctrl, 0.4, dt=5e-4, disturbance="constant")
+    b = simulate(model, ctrl, 0.4, dt=4e-3, disturbance="constant")
+    assert a.meta["steps"] == b.meta["steps"]
+    for nm in ("theta", "yL", "F", "W1_2"):
+        np.testing.assert_allclose(a[nm][::8], b[nm], rtol=0, atol=1e-12 * max(1.0, np.abs(b[nm]).max()))
+
+
+def test_coarse_output_grid_keeps_the_accuracy():
+    """dt = 0.1 s: with the fixed-step methods theta was 1.3 % off at dt = 0.5 s; here the
+    step does not depend on dt."""
+    model = fm.galerkin(P, 4)
+    fine = simulate(model, BoundaryPDRBF(), 4.0, dt=1e-3, disturbance="constant")
+    coarse = simulate(model, BoundaryPDRBF(), 4.0, dt=0.1, disturbance="constant")
+    assert np.abs(coarse["theta"] - fine["theta"][::100]).max() < 1e-12
+
+
+def test_tighter_rtol_is_more_accurate():
+    model, ctrl = fm.fd_model(P, 10), BoundaryPDRBF()
+    ref = _etd2_reference(0.5)
+    errs = [np.abs(simulate(model, ctrl, 0.5, dt=1e-3, disturbance="constant", rtol=rt)["theta"]
+                   - ref["theta"]).max() for rt in (1e-5, 1e-7, 1e-9)]
+    assert errs[0] > errs[1] > errs[2] and errs[2] < 1e-8, errs
+
+
+def test_fallback_when_the_linear_part_is_defective():
+    """The open loop's rigid mode is a Jordan block: the modal form is refused, 'auto' falls back
+    to the exact step (linear law) and an explicit 'etdrk4' request fails clearly."""
+    model = fm.fd_model(P, 10)
+    cl = ClosedLoop(model, Controller(), TH_D)
+    with pytest.raises(ValueError, match="defective"):
+        ModalForm(affine_split(cl))
+    assert choose_method(cl)[0] == "exact"
+    r = simulate(model, Controller(), 0.1, dt=1e-3)
+    assert r.meta["method"] == "exact"
+    with pytest.raises(ValueError, match="defective"):
+        simulate(model, Controller(), 0.1, dt=1e-3, method="etdrk4")
+
+
+def test_folded_adaptive_gain_is_refused_by_the_split():
+    cl = ClosedLoop(fm.fem_model(P, 4), AdaptiveBoundary(), TH_D)
+    with pytest.raises(ValueError, match="trbdf2"):
+        affine_split(cl)
+    r = simulate(fm.fem_model(P, 4), AdaptiveBoundary(), 0.05, dt=1e-3)
+    assert r.meta["method"] == "trbdf2" and "rtol" not in r.meta
+
+
+def test_rtol_validation():
+    m = fm.fd_model(P, 10)
+    for bad in (0.0, -1e-6, 0.5, float("nan")):
+        with pytest.raises(ValueError, match="rtol"):
+            simulate(m, BoundaryPDRBF(), 0.1, dt=1e-3, rtol=bad)
+    with pytest.raises(ValueError, match="rtol applies"):
+        simulate(m, BoundaryPD(), 0.1, dt=1e-3, method="exact", rtol=1e-6)
+
+
+def test_agrees_with_the_exact_step_on_a_linear_law():
+    m = fm.fd_model(P, 100)
+    a = simulate(m, BoundaryPD(), 1.0, dt=5e-4, disturbance="constant")
+    b = simulate(m, BoundaryPD(), 1.0, dt=5e-4, disturbance="constant", method="exact")
+    assert a.meta["method"] == "etdrk4" and a.meta["steps"] < 20  # constant forcing: exact at any step
+    assert np.abs(a["theta"] - b["theta"]).max() < 1e-7
+    assert np.abs(a["yL"] - b["yL"]).max() < 1e-6
+    assert np.abs(a["F"] - b["F"]).max() < 2e-4  # the exact step's own F error at dt is 7.6e-5 N
+    np.testing.assert_allclose(a["energy"], b["energy"], rtol=0, atol=1e-5 * b["energy"].max())
+
+
+def test_divergence_is_reported():
+    with pytest.raises(SimulationDiverged, match=r"diverged at t = "):
+        simulate(fm.fem_model(P, 8, tip_shear="element"), BoundaryPD(), 1.0, dt=5e-4, method="etdrk4")
+
+
+def test_energy_is_computed_on_first_use_and_saved(tmp_path):
+    r = simulate(fm.fd_model(P, 10), BoundaryPD(), 0.2, dt=1e-3)
+    assert isinstance(r.signals, LazySignals) and "energy" in r.names
+    E = r["energy"]
+    assert E.shape == r.t.shape and E.max() > 0
+    back = load_result(r.save(tmp_path / "r"))
+    np.testing.assert_array_equal(back["energy"], E)
