@@ -45,7 +45,7 @@ __all__ = ["AdaptiveETD", "DEFAULT_RTOL"]
 
 #: Default relative tolerance of ``method="etdrk4"`` (docs/simulation.md §6: meets the accuracy
 #: of scipy Radau at rtol = 1e-4 on the paper scenario).
-DEFAULT_RTOL = 1e-7
+DEFAULT_RTOL = 3e-7
 
 #: Signals left out of the error norm: the tip-shear rate and the tip force that feeds it back
 #: carry the stiff tip relation and the grid modes; their accuracy follows from the others
@@ -66,14 +66,20 @@ class _Step:
 
 
 def _exp_grid(s, lam):
-    """exp(s_j lam_i) for sorted times s; by powers of exp(ds lam) where s is uniform."""
-    if len(s) > 2:
-        ds = (s[-1] - s[0]) / (len(s) - 1)
-        if np.allclose(np.diff(s), ds, rtol=1e-9, atol=1e-15):
-            out = np.empty((len(s), len(lam)), dtype=complex)
+    """exp(s_j lam_i) for sorted times s; where s is uniform, from exp(s_0 lam) by repeated
+    doubling of the block of powers of exp(ds lam) (log2(len(s)) products, no long recursion)."""
+    m = len(s)
+    if m > 2:
+        ds = (s[-1] - s[0]) / (m - 1)
+        if np.max(np.abs(np.diff(s) - ds)) <= 1e-9 * ds:
+            out = np.empty((m, len(lam)), dtype=complex)
             out[0] = np.exp(s[0] * lam)
-            out[1:] = np.exp(ds * lam)
-            return np.cumprod(out, axis=0)
+            k = 1
+            while k < m:
+                j = min(k, m - k)
+                out[k:k + j] = out[:j] * np.exp((k * ds) * lam)
+                k += j
+            return out
     return np.exp(np.outer(s, lam))
 
 
@@ -117,6 +123,10 @@ class AdaptiveETD:
         sel = np.zeros((n_xi, mf.n))
         sel[:, i_xi:] = np.eye(n_xi)
         self.i_xi, self.n_xi = i_xi, n_xi
+        self.Txi = mf.rows(sel)  # controller states on the modal state
+        self._P = np.vstack([self.Rw, self.Txi])  # readouts and controller states in one product
+        self._q = self.Rw.shape[0]
+        self.Txi_inv = mf.Tinv[:, i_xi:]
         self.signal_rows = mf.rows(split.Sz)  # every signal, for the dense output
         keep = [i for i, nm in enumerate(split.names) if nm not in UNMONITORED]
         self.monitor = mf.rows(np.vstack([split.Sz[keep], sel]))  # the error is measured on these
@@ -131,14 +141,15 @@ class AdaptiveETD:
     def _nu(self, w, t):
         self.n_nu += 1
         d = np.asarray(self.dist(t), dtype=float)
-        s = (self.Rw @ w).real + self.split.Rd @ d + self.split.Rc
-        return self.split.nu(s, w[self.i_xi:].real, d)
+        u = (self._P @ w).real
+        return self.split.forcing_from(u, self._q, d)
 
     def _project(self, w):
         if self.bounds is not None:
-            xi = np.clip(w[self.i_xi:].real, self.bounds[0], self.bounds[1])
-            w = w.copy()
-            w[self.i_xi:] = xi
+            xi = (self.Txi @ w).real
+            clipped = np.clip(xi, self.bounds[0], self.bounds[1])
+            if np.any(clipped != xi):
+                w = w + self.Txi_inv @ (clipped - xi)
         return w
 
     def _group(self, y):
@@ -176,8 +187,9 @@ class AdaptiveETD:
             if len(steps) + self.n_rejected > _MAX_STEPS:
                 raise RuntimeError(f"more than {_MAX_STEPS} steps before t = {t:g} s")
             h = min(h, T - t)
-            E, P1, P2, P3, P4 = phi_functions(h * lam, kmax=4)
-            E2, Q1 = phi_functions(0.5 * h * lam, kmax=1)
+            mf = self.mf
+            E, P1, P2, P3, P4 = phi_functions(h * lam, kmax=4, n_small=mf.n_small(h))
+            E2, Q1 = phi_functions(0.5 * h * lam, kmax=1, n_small=mf.n_small(0.5 * h))
             Q1 = 0.5 * h * Q1
             Ew2 = E2 * w
             a = Ew2 + Q1 * (Bm @ nu0)
@@ -196,7 +208,7 @@ class AdaptiveETD:
             nu1 = self._nu(w1, t + h)
             # the forcing at 3/4 of the step (state from the dense output) against its quadratic:
             # a cubic correction k s(s - 1/2)(s - 1), k = -64/3 (nu(3/4) - p(3/4))
-            R0, R1, R2, R3 = phi_functions(0.75 * h * lam)
+            R0, R1, R2, R3 = phi_functions(0.75 * h * lam, n_small=mf.n_small(0.75 * h))
             s4 = 0.75 * h
             wq = R0 * w + s4 * (R1 * beta[0] + 0.75 * R2 * beta[1] + 2.0 * 0.5625 * R3 * beta[2])
             kap = (-64.0 / 3.0) * (self._nu(wq, t + s4) - (nu0 + 0.75 * c1 + 0.5625 * c2))
@@ -245,6 +257,7 @@ class AdaptiveETD:
         lam, h, w = self.lam, st.h, st.w
         b0, b1, b2 = st.beta
         res = np.zeros((len(s), C.shape[0]), dtype=complex)
+        s = np.asarray(s, dtype=float)
         s1 = s[:, None]
         zero, wgt = self._zero, self._weight
         if zero.any():  # lambda = 0 (controller states): the forcing polynomial integrated
@@ -265,7 +278,8 @@ class AdaptiveETD:
             q1 = -(a1 + 2.0 * a2 / lf) / lf
             q0 = (q1 - a0) / lf
             Cf = C[:, fast] * wgt[fast]
-            res += _exp_grid(s, lf) @ (Cf * (w[fast] - q0)).T
+            E, M = _exp_grid(s, lf), (Cf * (w[fast] - q0)).T
+            res += E.real @ M.real - E.imag @ M.imag  # the real part is all that is kept
             res += (Cf @ q0)[None, :] + s1 * (Cf @ q1)[None, :] + s1**2 * (Cf @ q2)[None, :]
         return res.real
 

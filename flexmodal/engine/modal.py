@@ -27,28 +27,36 @@ _N_SERIES = 18  # Taylor terms of phi_k for |x| < 1: 1/18! = 1.6e-16
 _COEF = np.array([[1.0 / math.factorial(j + k) for k in range(5)] for j in range(_N_SERIES)])
 
 
-def phi_functions(x, kmax=3):
+def phi_functions(x, kmax=3, n_small=None):
     r""":math:`[\varphi_0(x), \dots, \varphi_{k_{max}}(x)]` elementwise (``kmax`` <= 4),
     :math:`\varphi_0 = e^x`, :math:`\varphi_{k+1}(x) = (\varphi_k(x) - 1/k!)/x`,
     :math:`\varphi_k(0) = 1/k!`.
 
     The recurrence is used for :math:`|x| \ge 1`, the Taylor series
-    :math:`\varphi_k(x) = \sum_j x^j/(j+k)!` below (no cancellation anywhere).
+    :math:`\varphi_k(x) = \sum_j x^j/(j+k)!` below (no cancellation anywhere). ``n_small``: the
+    entries with :math:`|x| < 1` are the first ``n_small`` ones (x sorted by modulus), which
+    saves the search.
     """
     x = np.asarray(x, dtype=complex)
-    small = np.abs(x) < 1.0
+    if n_small is None:
+        xf = x.ravel()
+        order = np.argsort(np.abs(xf), kind="stable")
+        ns = int(np.searchsorted(np.abs(xf)[order], 1.0, side="left"))
+        back = np.argsort(order, kind="stable")
+        return [o[back].reshape(x.shape) for o in phi_functions(xf[order], kmax, ns)]
     out = [np.exp(x)]
-    with np.errstate(divide="ignore", invalid="ignore"):
-        for k in range(kmax):
-            out.append((out[-1] - 1.0 / math.factorial(k)) / x)
-    if small.any():
-        xs = x[small]
-        powers = np.empty((len(xs), _N_SERIES), dtype=complex)
+    xl = x[n_small:]
+    for k in range(kmax):
+        o = np.empty_like(x)
+        o[n_small:] = (out[-1][n_small:] - 1.0 / math.factorial(k)) / xl
+        out.append(o)
+    if n_small:
+        powers = np.empty((n_small, _N_SERIES), dtype=complex)
         powers[:, 0] = 1.0
-        powers[:, 1:] = xs[:, None]
+        powers[:, 1:] = x[:n_small, None]
         series = np.cumprod(powers, axis=1) @ _COEF[:, :kmax + 1]
         for k in range(kmax + 1):
-            out[k][small] = series[:, k]
+            out[k][:n_small] = series[:, k]
     return out
 
 
@@ -78,10 +86,19 @@ class ModalForm:
     """
 
     def __init__(self, split):
-        A, n_p = split.A, split.i_xi
-        Ap = A[:n_p, :n_p]
+        A = split.A
+        n = A.shape[0]
+        # states on which A is zero (row and column: the controller states of the plain split)
+        # keep their coordinates; the rest is diagonalized
+        idle = ~(np.abs(A).max(axis=0) > 0) & ~(np.abs(A).max(axis=1) > 0)
+        act = np.flatnonzero(~idle)
+        Ap = A[np.ix_(act, act)]
         Ab, (scale, _) = sla.matrix_balance(Ap, permute=False, separate=True)
         lam_p, Vb = np.linalg.eig(Ab)
+        # by |lambda|, conjugate pairs kept adjacent (positive imaginary part first): the modes
+        # with |h lambda| < 1 are then a prefix
+        key = np.lexsort((-lam_p.imag, np.abs(lam_p)))
+        lam_p, Vb = lam_p[key], Vb[:, key]
         Vb = Vb / np.linalg.norm(Vb, axis=0)
         cond = float(np.linalg.cond(Vb))
         if not np.isfinite(cond) or cond > MAX_CONDITION:
@@ -89,17 +106,25 @@ class ModalForm:
                              f"{cond:.3g} > {MAX_CONDITION:g}; use method='exact' or 'trbdf2'")
         Vp = scale[:, None] * Vb
         Vp_inv = np.linalg.solve(Vb, np.diag(1.0 / scale))
-        n = A.shape[0]
-        self.n, self.n_p, self.condition = n, n_p, cond
-        self.lam = np.concatenate([lam_p, np.zeros(n - n_p)])
+        self.n, self.condition = n, cond
+        idle_idx = np.flatnonzero(idle)
+        ni, na = len(idle_idx), len(act)
+        # modal order: the idle states (lambda = 0) first, then the plant modes by |lambda|
+        self.lam = np.concatenate([np.zeros(ni), lam_p])
+        self.abs_lam = np.abs(self.lam)  # ascending
         self.T = np.zeros((n, n), dtype=complex)
         self.Tinv = np.zeros((n, n), dtype=complex)
-        self.T[:n_p, :n_p], self.Tinv[:n_p, :n_p] = Vp, Vp_inv
-        self.T[n_p:, n_p:] = self.Tinv[n_p:, n_p:] = np.eye(n - n_p)
+        self.T[idle_idx, np.arange(ni)] = 1.0
+        self.Tinv[np.arange(ni), idle_idx] = 1.0
+        self.T[np.ix_(act, ni + np.arange(na))] = Vp
+        self.Tinv[np.ix_(ni + np.arange(na), act)] = Vp_inv
         self.Bm = self.Tinv @ split.BN
-        # accuracy of the decomposition on the original matrix (reported in tests and docs)
         self.residual = float(np.abs(Ap @ Vp - Vp * lam_p).max() / max(np.abs(Ap).max(), 1e-300)
                               / max(np.abs(Vp).max(), 1e-300))
+
+    def n_small(self, h):
+        """Number of leading modes with |h lambda| < 1."""
+        return int(np.searchsorted(self.abs_lam, 1.0 / h, side="left"))
 
     def to_modal(self, z):
         return self.Tinv @ z

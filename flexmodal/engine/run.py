@@ -9,7 +9,7 @@ import sys
 import numpy as np
 
 from flexmodal.engine.closed_loop import ClosedLoop
-from flexmodal.disturbances import as_disturbance
+from flexmodal.disturbances import Constant, as_disturbance
 from flexmodal.engine.etdrk4 import DEFAULT_RTOL, AdaptiveETD
 from flexmodal.engine.integrate import FIXED_STEP, METHODS, integrate
 from flexmodal.engine.lazy import LazySignals
@@ -23,7 +23,7 @@ import scipy
 
 from flexmodal._version import __version__
 
-__all__ = ["simulate", "choose_method"]
+__all__ = ["simulate", "choose_method", "modal_split"]
 
 _MAX_FRAMES = 801
 
@@ -31,6 +31,24 @@ _MAX_FRAMES = 801
 def _versions():
     return {"flexmodal": __version__, "numpy": np.__version__, "scipy": scipy.__version__,
             "control": control.__version__, "casadi": casadi.__version__, "python": platform.python_version()}
+
+
+def modal_split(cl: ClosedLoop, d=(0.0, 0.0)):
+    """(split, ModalForm) for ``"etdrk4"``: a law with states is split around its linearization
+    at the closed loop's rest point (the forcing left is second order in the distance from it:
+    3x fewer steps on the paper scenario), falling back to the plain split where that
+    linearization is defective.
+
+    Raises ValueError if neither is diagonalizable.
+    """
+    split = affine_split(cl)
+    if cl.n_xi:
+        try:
+            lin = split.linearized(cl.equilibrium(), d)
+            return lin, ModalForm(lin)
+        except ValueError:
+            pass
+    return split, ModalForm(split)
 
 
 def choose_method(cl: ClosedLoop):
@@ -46,8 +64,7 @@ def choose_method(cl: ClosedLoop):
     """
     if can_split(cl) and not cl.controller.nonlinear_tip_rate:
         try:
-            split = affine_split(cl)
-            return "etdrk4", (split, ModalForm(split))
+            return "etdrk4", modal_split(cl)
         except ValueError:
             pass
     if cl.is_linear:
@@ -86,7 +103,7 @@ def simulate(model, controller, t_final, dt=5e-4, theta_d=0.5, disturbance=None,
     n_field : int
         Number of points of the stored y(x, t) grid.
     rtol : float, optional
-        Relative tolerance of ``"etdrk4"`` on every signal and controller state (default 1e-6);
+        Relative tolerance of ``"etdrk4"`` on every signal and controller state (default 3e-7);
         only for that method.
 
     Returns
@@ -118,8 +135,7 @@ def simulate(model, controller, t_final, dt=5e-4, theta_d=0.5, disturbance=None,
     if method == "auto":
         method, modal = choose_method(cl)
     elif method == "etdrk4":
-        split = affine_split(cl)
-        modal = (split, ModalForm(split))
+        modal = modal_split(cl)
     bar = _Bar(progress, f"{cl.fo.name} {type(controller).__name__}")
     if method == "etdrk4":
         rtol = DEFAULT_RTOL if rtol is None else rtol
@@ -129,7 +145,7 @@ def simulate(model, controller, t_final, dt=5e-4, theta_d=0.5, disturbance=None,
         stats = {"rtol": rtol, "steps": ig.n_steps, "rejected": ig.n_rejected}
         return _make_result(cl, t, sig, xi, frames, energy, dist, method, dt, n_field, stats)
     Z = integrate(cl, z0, t, dist, method=method, progress=progress)
-    D = np.array([dist(tk) for tk in t]).T
+    D = _on_grid(dist, t)
     _, sig = cl.evaluate(Z.T, D)
     fo = cl.fo
     X = Z[:, : cl.n]
@@ -157,6 +173,13 @@ class _Bar:
             sys.stderr.write("\n")
 
 
+def _on_grid(dist, t):
+    """Disturbance on the grid, shape (2, n_t)."""
+    if isinstance(dist, Constant):
+        return np.repeat(np.asarray(dist(0.0), dtype=float)[:, None], len(t), axis=1)
+    return np.array([dist(tk) for tk in t]).T
+
+
 def _frame_index(t):
     step = max(1, int(math.ceil((len(t) - 1) / (_MAX_FRAMES - 1))))
     return np.arange(0, len(t), step)
@@ -166,7 +189,7 @@ def _adaptive_signals(cl, ig, t, dist):
     """Signals on the output grid from the adaptive run's dense output: signals = S_z z + S_nu nu,
     with nu from the law at every output time; frames and (lazily) the energy from the state."""
     split = ig.split
-    D = np.array([dist(tk) for tk in t]).T
+    D = _on_grid(dist, t)
     Y = ig.dense(np.vstack([ig.signal_rows, ig.mf.rows(_selector(split))]), t)
     ns = len(split.names)
     xi = Y[:, ns:]

@@ -99,9 +99,13 @@ class AffineSplit:
     c0: float = 0.0
     n_nl: int = 0
     reads: tuple = field(default=())
+    J: np.ndarray | None = None
+    A0: np.ndarray | None = None
 
     def __post_init__(self):
         cl = self.cl
+        if self.A0 is None:
+            self.A0 = self.A  # the plain split's linear part
         self.i_xi, self.n_xi = cl.i_xi, cl.n_xi
         rows = [self.names.index(s) for s in self.reads]
         self.R, self.Rd = self.Sz[rows], self.Snu[rows][:, self.n_nl:self.n_nl + 2]
@@ -127,6 +131,45 @@ class AffineSplit:
         out = np.empty((self.r,) + np.shape(s)[1:])
         out[0], out[1], out[2:2 + nx], out[2 + nx:4 + nx], out[4 + nx] = tau_nl, F_nl, xidot, d, 1.0
         return out
+
+    def forcing(self, s, xi, d):
+        """The integrator's nonlinear input: nu, less its linearization where the split was
+        re-centred (:meth:`linearized`)."""
+        v = self.nu(s, xi, d)
+        if self.J is not None:
+            v = v - self.J @ np.concatenate([s - self.Rd @ d - self.Rc, xi])
+        return v
+
+    def forcing_from(self, u, q, d):
+        """:meth:`forcing` from u = (R z, xi) (readouts without their offsets, then the states)."""
+        s = u[:q] + self.Rd @ d + self.Rc
+        v = self.nu(s, u[q:], d)
+        return v if self.J is None else v - self.J @ u
+
+    def linearized(self, z, d) -> "AffineSplit":
+        r"""The same closed loop with :math:`\partial\nu/\partial(s, \xi)` at (z, d) moved into the
+        linear part, :math:`A' = A + B_N J P`, :math:`\nu' = \nu - J P z` (an exact rewriting:
+        :math:`\dot z = A'z + B_N\nu'`); the forcing left is then second order in the distance
+        from z. Central differences on the readouts and controller states."""
+        s0 = self.readouts(z, d)
+        x0 = np.asarray(z[self.i_xi:], dtype=float)
+        v0 = np.concatenate([s0, x0])
+        k = len(v0)
+        eps = 1e-6 * np.maximum(1.0, np.abs(v0))
+        V = np.repeat(v0[:, None], 2 * k, axis=1)
+        V[np.arange(k), np.arange(k)] += eps
+        V[np.arange(k), k + np.arange(k)] -= eps
+        q = len(s0)
+        D = np.repeat(np.asarray(d, dtype=float)[:, None], 2 * k, axis=1)
+        F = self.nu(V[:q], V[q:], D)
+        J = (F[:, :k] - F[:, k:]) / (2 * eps)
+        P = np.zeros((k, self.A.shape[0]))
+        P[:q] = self.R
+        P[q:, self.i_xi:] = np.eye(self.n_xi)
+        J_total = J if self.J is None else J  # always relative to the plain split
+        A = self.A0 + self.BN @ J_total @ P
+        return AffineSplit(self.cl, A, self.BN, self.Sz, self.Snu, self.names, c0=self.c0, n_nl=self.n_nl,
+                           reads=self.reads, J=J_total, A0=self.A0)
 
     def readouts(self, z, d):
         """Values of the signals the law reads, at closed-loop state(s) z and disturbance(s) d."""
