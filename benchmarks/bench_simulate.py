@@ -1,26 +1,28 @@
-"""Timing of the paper scenario against two baselines: ``python benchmarks/bench_simulate.py``.
+"""Work-precision of the paper scenario: ``python benchmarks/bench_simulate.py``.
 
-Scenario (spec §8): BoundaryPDRBF (Table 1 gains, lambda = 200, the m l_xxxt(L) term included),
-theta_d = 0.5 rad, disturbance "constant" (p1 = +0.5 N m, p2 = -0.5 N), 20 s at dt = 5e-4 s.
+Scenario (docs/simulation.md §6): BoundaryPDRBF (Table 1 gains, lambda = 200, the m l_xxxt(L)
+term included), theta_d = 0.5 rad, disturbance "constant" (p1 = +0.5 N m, p2 = -0.5 N), 20 s,
+output grid dt = 5e-4 s (40 001 points), on FD-100, FEM-20 and Galerkin-6.
 
-* flexmodal ``simulate`` (default method) on FD-100, FEM-20 and Galerkin-6 (if
-  flexmodal.galerkin imports), each checked against its own dt/8 run (largest |theta| and |y(L)|
-  difference).
-* Baseline (a): a plain explicit leapfrog loop on the same FD-100 grid, with the model's sparse
-  M^-1 K (in the coordinates (theta, l_1..l_N), where the FD mass matrix is diagonal) and the same
-  law, rates by backward differences (spec §7). Its step is the closed loop's stability limit,
-  found by bisection on the spectral radius of the linearized one-step map (weights frozen),
-  times a safety factor, rounded so that it divides 5e-4. It runs a shorter span and is
-  extrapolated linearly in the number of steps (said so in the output). The loop is checked
-  against ``simulate(..., method="explicit")`` at the same step.
-* Baseline (b): scipy ``solve_ivp`` on the same closed loop (``ClosedLoop.rhs``) with the
-  Jacobian from ``ClosedLoop.jacobian`` (casadi): Radau over the full span, BDF over a short span
-  extrapolated linearly.
+For each model, one table: every method of ``flexmodal.simulate`` (``etdrk4`` at its default
+and at other ``rtol``; the fixed-step methods at dt = 5e-4; ``exact`` is for linear laws only)
+and scipy ``solve_ivp(method="Radau")`` on ``ClosedLoop.rhs`` with the casadi Jacobian
+``ClosedLoop.jacobian`` at rtol 1e-3 ... 1e-6 (atol = 1e-3 rtol): wall time and the largest
+error on the grid in theta, y(L) and the tip force F against a reference (``etdrk4`` at
+rtol = 1e-10, checked against two independent integrators: Radau at rtol 1e-6 over the whole
+run and the fixed-step ETD2 at dt/8 over the first second, printed).
 
-Every time is a run's wall time (``time.perf_counter``) in this process after a warm-up run
-(flexmodal: best of 2), including building the closed loop (casadi Jacobian, matrix exponentials).
-``--profile`` adds a cProfile of the FD-100 flexmodal run. Single-threaded BLAS is forced (the
-matrices are small; threads only contend).
+The explicit leapfrog baseline runs at 0.95 x its closed-loop stability limit (bisection on the
+spectral radius of its linearized one-step map, RBF weights frozen) over a short span and is
+extrapolated linearly in the number of steps (said so). On FD-100 it is a hand-written numpy loop
+over the sparse M^-1 K in (theta, l) coordinates (diagonal mass; checked against
+``simulate(method="explicit")``), on the others ``simulate(method="explicit")`` itself.
+
+Every time is a run's wall time (``time.perf_counter``) in this process after a warm-up,
+including the closed-loop build (split, eigendecomposition, casadi Jacobian); the default method
+is the best of 3. Single-threaded BLAS is forced. The ratios printed at the end are the issue's
+targets: >= 10x faster than Radau(rtol = 1e-4), >= 1000x faster than the leapfrog.
+``--quick`` runs 2 s instead of 20 s and skips the slow fixed-step methods.
 """
 
 from __future__ import annotations
@@ -43,8 +45,9 @@ from scipy.integrate import solve_ivp  # noqa: E402
 from scipy.sparse import _sparsetools  # noqa: E402
 
 import flexmodal as fm  # noqa: E402
-from flexmodal.controllers import RBF_CENTRES, BoundaryPDRBF  # noqa: E402
+from flexmodal.controllers import RBF_CENTRES, BoundaryPD, BoundaryPDRBF  # noqa: E402
 from flexmodal.disturbances import as_disturbance  # noqa: E402
+from flexmodal.engine.integrate import explicit_step_limit  # noqa: E402
 
 P = fm.PAPER
 DT = 5e-4
@@ -62,18 +65,15 @@ def timed(fn):
     return time.perf_counter() - t0, out
 
 
-# ------------------------------------------------------------------------------------------------
-# flexmodal
-# ------------------------------------------------------------------------------------------------
-def flexmodal_case(model, t_final, reference=True, repeat=2):
-    run = lambda: fm.simulate(model, law(), t_final, dt=DT, theta_d=TH_D, disturbance=DIST)  # noqa: E731
-    wall, r = min((timed(run) for _ in range(repeat)), key=lambda x: x[0])
-    out = {"name": model.name, "wall": wall, "method": r.meta["method"], "result": r, "steps": len(r.t) - 1}
-    if reference:
-        wall8, r8 = timed(lambda: fm.simulate(model, law(), t_final, dt=DT / 8, theta_d=TH_D, disturbance=DIST))
-        out.update(wall_ref=wall8, ref=r8, d_theta=float(np.abs(r["theta"] - r8["theta"][::8]).max()),
-                   d_yL=float(np.abs(r["yL"] - r8["yL"][::8]).max()))
-    return out
+SIGNALS = ("theta", "yL", "F")
+
+
+def errors(sig, ref):
+    return [float(np.abs(np.asarray(sig[nm]) - ref[nm]).max()) for nm in SIGNALS]
+
+
+def sim(model, t_final, **kw):
+    return fm.simulate(model, law(), t_final, dt=DT, theta_d=TH_D, disturbance=DIST, **kw)
 
 
 # ------------------------------------------------------------------------------------------------
@@ -177,68 +177,107 @@ class Leapfrog:
 
 
 # ------------------------------------------------------------------------------------------------
-# baseline (b): scipy solve_ivp
+# baseline (b): scipy solve_ivp Radau
 # ------------------------------------------------------------------------------------------------
-def ivp_case(model, span, method, rtol, atol):
-    def build_and_run():
-        cl = fm.ClosedLoop(model, law(), TH_D)
-        d = as_disturbance(DIST)(0.0)  # constant
-        z0 = cl.initial_state()
-        tg = np.arange(int(round(span / DT)) + 1) * DT
-        sol = solve_ivp(lambda t, z: cl.rhs(z, d), (0.0, span), z0, method=method,
-                        jac=lambda t, z: cl.jacobian(z, d), rtol=rtol, atol=atol, t_eval=tg)
-        if sol.status != 0:
-            raise RuntimeError(sol.message)
-        ys = {nm: cl.fo.C[cl.fo.index(nm)] @ sol.y[: cl.n] for nm in ("theta", "yL")}
-        if cl.folded:  # the folded tip force w enters y(L)? only the shear row has feedthrough
-            assert not np.any(cl.Dw[[cl.fo.index("theta"), cl.fo.index("yL")]])
-        return ys, sol
+def radau(model, span, rtol):
+    """Signals theta, y(L), F on the output grid from Radau on ClosedLoop.rhs (closed loop built
+    inside the timing)."""
+    cl = fm.ClosedLoop(model, law(), TH_D)
+    d = as_disturbance(DIST)(0.0)  # constant
+    tg = np.arange(int(round(span / DT)) + 1) * DT
+    sol = solve_ivp(lambda t, z: cl.rhs(z, d), (0.0, span), cl.initial_state(), method="Radau",
+                    jac=lambda t, z: cl.jacobian(z, d), rtol=rtol, atol=1e-3 * rtol, t_eval=tg)
+    if sol.status != 0:
+        raise RuntimeError(sol.message)
+    _, sig = cl.evaluate(sol.y, np.repeat(d[:, None], len(tg), axis=1))
+    return {nm: sig[nm] for nm in SIGNALS}, sol
 
-    wall, (ys, sol) = timed(build_and_run)
-    return wall, ys, sol
+
+def explicit_limit(model, safety=1e-9):
+    """Closed-loop stability limit of simulate(method="explicit") (leapfrog on q, backward-difference
+    rates, Euler on the other states), law linearized with the weights frozen (BoundaryPD gains)."""
+    cl = fm.ClosedLoop(model, BoundaryPD(), TH_D)
+    J, n, nz = cl.jacobian(cl.equilibrium()), model.n_dof, cl.n_z
+
+    def rho(h):  # map of (z^n, q^{n-1})
+        M = np.zeros((nz + n, nz + n))
+        a = J[n:2 * n]  # accelerations
+        M[:n, :n] += 2 * np.eye(n)
+        M[:n, nz:] -= np.eye(n)
+        M[:n, :nz] += h * h * a
+        M[n:2 * n] = (M[:n] - np.hstack([np.eye(n), np.zeros((n, nz))])) / h
+        M[2 * n:nz, :nz] = np.eye(nz)[2 * n:] + h * J[2 * n:]
+        M[nz:, :n] = np.eye(n)
+        return np.abs(np.linalg.eigvals(M)).max()
+
+    lo, hi = 1e-9, explicit_step_limit(cl)
+    for _ in range(40):
+        mid = 0.5 * (lo + hi)
+        lo, hi = (mid, hi) if rho(mid) <= 1 + safety else (lo, mid)
+    return lo
 
 
 # ------------------------------------------------------------------------------------------------
-def main(argv=None) -> int:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--t-final", type=float, default=20.0, help="scenario length [s] (default 20)")
-    ap.add_argument("--explicit-span", type=float, default=0.5, help="span timed for the leapfrog loop [s]")
-    ap.add_argument("--explicit-safety", type=float, default=0.95, help="leapfrog step / stability limit")
-    ap.add_argument("--bdf-span", type=float, default=0.2, help="span timed for solve_ivp BDF [s]")
-    ap.add_argument("--rtol", type=float, default=1e-3, help="solve_ivp rtol (atol = 1e-3 rtol)")
-    ap.add_argument("--no-reference", action="store_true", help="skip the dt/8 reference runs")
-    ap.add_argument("--profile", action="store_true", help="cProfile the FD-100 flexmodal run")
-    args = ap.parse_args(argv)
-    T = args.t_final
-    ref = not args.no_reference
-    print(f"scenario: BoundaryPDRBF, theta_d = {TH_D}, disturbance {DIST!r}, {T:g} s at dt = {DT:g} s")
+def model_table(model, T, quick, rtols, leap=None):
+    """Work-precision rows for one model; returns (rows, default wall, radau1e-4 wall, leapfrog wall)."""
+    name = model.name
+    _, ref_r = timed(lambda: sim(model, T, rtol=1e-10))
+    ref = {nm: ref_r[nm] for nm in SIGNALS}
+    rows = []
+    walls = [timed(lambda: sim(model, T)) for _ in range(3)]
+    wall, r = min(walls, key=lambda x: x[0])
+    rows.append((f"simulate auto -> {r.meta['method']} (rtol {r.meta.get('rtol', '-')}, {r.meta.get('steps', '-')} steps)",
+                 wall, *errors(r, ref)))
+    for rt in rtols:
+        w, rr = timed(lambda: sim(model, T, method="etdrk4", rtol=rt))
+        rows.append((f"simulate etdrk4 rtol {rt:g} ({rr.meta['steps']} steps)", w, *errors(rr, ref)))
+    methods = ("etd2",) if quick else ("etd2", "trbdf2", "trapezoidal")
+    for mth in methods:
+        try:
+            w, rr = timed(lambda: sim(model, T, method=mth))
+            rows.append((f"simulate {mth} (dt = 5e-4)", w, *errors(rr, ref)))
+        except Exception as exc:  # e.g. etd2's folded split is not accurate: reported, not hidden
+            rows.append((f"simulate {mth}: {type(exc).__name__}: {exc}"[:90], float("nan"), *([float("nan")] * 3)))
+    rows.append(("simulate exact: linear laws only (ValueError for BoundaryPDRBF)", float("nan"), *([float("nan")] * 3)))
+    radau_walls = {}
+    for rt in (1e-3, 1e-4, 1e-5, 1e-6):
+        w, (sig, sol) = timed(lambda: radau(model, T, rt))
+        radau_walls[rt] = w
+        rows.append((f"scipy Radau rtol {rt:g} (nfev {sol.nfev}, nlu {sol.nlu})", w, *errors(sig, ref)))
+        if rt == 1e-6:
+            radau6 = sig
+    # the reference against independent integrators
+    chk = errors(radau6, ref)
+    span = min(1.0, T)
+    e2 = fm.simulate(model, law(), span, dt=DT / 8, theta_d=TH_D, disturbance=DIST, method="etd2")
+    n1 = int(round(span / DT)) + 1
+    chk2 = [float(np.abs(e2[nm][::8] - ref[nm][:n1]).max()) for nm in SIGNALS]
+    # explicit leapfrog at its closed-loop limit, extrapolated
+    if leap is not None:
+        leap_wall = leap
+    else:
+        h_lim = explicit_limit(model)
+        every = int(math.ceil(DT / (0.95 * h_lim)))
+        h = DT / every
+        span_e = 0.05
+        n_e = int(round(span_e / h))
+        w_e, _ = timed(lambda: fm.simulate(model, law(), n_e * h, dt=h, theta_d=TH_D, disturbance=DIST,
+                                           method="explicit"))
+        leap_wall = w_e * (T / h) / n_e
+        print(f"    {name}: simulate(method='explicit') closed-loop limit {h_lim:.4g} s, run at {h:.4g} s; "
+              f"timed {n_e} steps: {w_e:.2f} s, EXTRAPOLATED to {T:g} s: {leap_wall:.0f} s")
+    rows.append((f"explicit leapfrog at 0.95 x its limit [extrapolated]", leap_wall, *([float("nan")] * 3)))
+    print(f"\n{name}, {T:g} s, reference etdrk4 rtol 1e-10 ({ref_r.meta['steps']} steps); reference vs "
+          f"Radau rtol 1e-6: theta {chk[0]:.1e}, y(L) {chk[1]:.1e}, F {chk[2]:.1e}; vs ETD2 at dt/8 over "
+          f"{span:g} s: {chk2[0]:.1e}, {chk2[1]:.1e}, {chk2[2]:.1e}; max|F_ref| = {np.abs(ref['F']).max():.3f} N")
+    print(f"| method | wall [s] | err θ [rad] | err y(L) [m] | err F [N] |\n|---|---|---|---|---|")
+    for lab, w, *e in rows:
+        es = " | ".join("–" if not math.isfinite(x) else f"{x:.1e}" for x in e)
+        print(f"| {lab} | {'–' if not math.isfinite(w) else f'{w:.3g}'} | {es} |")
+    return rows, wall, radau_walls[1e-4], leap_wall, ref, r
 
-    # --- flexmodal ------------------------------------------------------------------------------
-    fd = fm.fd_model(P, 100)
-    models = [fd, fm.fem_model(P, 20)]
-    try:
-        from flexmodal.reductions.modal import galerkin
 
-        models.append(galerkin(P, 6))
-    except ImportError as exc:  # pragma: no cover - while the reductions land
-        print(f"(galerkin not available: {exc})")
-    fm.simulate(fm.fd_model(P, 10), law(), 0.01, dt=1e-3)  # warm-up: imports, casadi, first calls
-    cases = [flexmodal_case(m, T, ref) for m in models]
-    for c in cases:
-        c["theta_final"] = float(c["result"]["theta"][-1])
-    print("\nflexmodal simulate, best of 2 runs each (closed-loop build included; dt/8 run for the error)")
-    print(f"{'model':14s} {'method':8s} {'steps':>7s} {'wall [s]':>9s} {'us/step':>8s} {'max|dtheta| [rad]':>18s} "
-          f"{'max|dy(L)| [m]':>15s} {'dt/8 wall [s]':>13s} {'theta(T)':>9s}")
-    for c in cases:
-        dth = f"{c['d_theta']:18.2e}" if ref else f"{'-':>18s}"
-        dy = f"{c['d_yL']:15.2e}" if ref else f"{'-':>15s}"
-        w8 = f"{c['wall_ref']:13.1f}" if ref else f"{'-':>13s}"
-        print(f"{c['name']:14s} {c['method']:8s} {c['steps']:7d} {c['wall']:9.2f} {1e6 * c['wall'] / c['steps']:8.0f} "
-              f"{dth} {dy} {w8} {c['theta_final']:9.5f}")
-    fdc = cases[0]
-    ref_theta = fdc["ref"]["theta"][::8] if ref else fdc["result"]["theta"]
-
-    # --- (a) leapfrog -----------------------------------------------------------------------------
+def fd_leapfrog(fd, T, args, ref_theta):
     lf = Leapfrog(fd)
     t_lim, (limit, open_limit) = timed(lf.stable_limit)
     every = int(math.ceil(DT / (args.explicit_safety * limit)))
@@ -246,70 +285,57 @@ def main(argv=None) -> int:
     span = min(args.explicit_span, T)
     n_blocks = int(round(span / DT))
     n_steps = n_blocks * every
-    # the loop is the library's leapfrog: check on a short span
     n_chk = 20 * every
     chk = fm.simulate(fd, law(), n_chk * h, dt=h, theta_d=TH_D, disturbance=DIST, method="explicit")
     d_chk = np.abs(lf.run(h, n_chk, every) - chk["theta"][::every]).max()
     wall_lf, th_lf = timed(lambda: lf.run(h, n_steps, every))
     full_steps = int(round(T / h))
-    wall_lf_full = wall_lf * full_steps / n_steps
+    wall_full = wall_lf * full_steps / n_steps
     err_lf = np.abs(th_lf - ref_theta[: n_blocks + 1]).max()
-    print(f"\n(a) explicit leapfrog loop on {fd.name}: closed-loop stable step {limit:.4g} s "
-          f"(open loop {open_limit:.4g} s; "
-          f"bisection on the one-step map's spectral radius, {t_lim:.1f} s), run at dt = {h:.4g} s "
-          f"({args.explicit_safety:g} x limit, 5e-4/{every})")
-    print(f"    agrees with simulate(method='explicit') to {d_chk:.1e} rad over {n_chk} steps")
-    print(f"    timed {span:g} s = {n_steps} steps: {wall_lf:.2f} s ({1e6 * wall_lf / n_steps:.1f} us/step); "
-          f"EXTRAPOLATED linearly to {T:g} s ({full_steps} steps): {wall_lf_full:.0f} s")
-    print(f"    max |theta - theta_ref| over the {span:g} s span: {err_lf:.2e} rad")
+    print(f"    {fd.name}: leapfrog loop, closed-loop stable step {limit:.4g} s (open loop {open_limit:.4g} s; "
+          f"bisection {t_lim:.1f} s), run at {h:.4g} s (5e-4/{every}); agrees with simulate(method='explicit') "
+          f"to {d_chk:.1e} rad over {n_chk} steps; timed {span:g} s = {n_steps} steps: {wall_lf:.2f} s "
+          f"({1e6 * wall_lf / n_steps:.1f} us/step), EXTRAPOLATED to {T:g} s: {wall_full:.0f} s; "
+          f"max|theta - ref| over the span {err_lf:.1e} rad")
+    return wall_full
 
-    # --- (b) solve_ivp ----------------------------------------------------------------------------
-    rtol, atol = args.rtol, 1e-3 * args.rtol
-    print(f"\n(b) scipy solve_ivp on the same closed loop, analytic (casadi) Jacobian, "
-          f"rtol = {rtol:g}, atol = {atol:g}")
-    radau = {}
-    for c in cases:
-        wall_r, ys_r, sol_r = ivp_case(models[cases.index(c)], T, "Radau", rtol, atol)
-        if ref:
-            e_th = np.abs(ys_r["theta"] - c["ref"]["theta"][::8]).max()
-            e_y = np.abs(ys_r["yL"] - c["ref"]["yL"][::8]).max()
-        else:
-            e_th = np.abs(ys_r["theta"] - c["result"]["theta"]).max()
-            e_y = np.abs(ys_r["yL"] - c["result"]["yL"]).max()
-        radau[c["name"]] = (wall_r, e_th)
-        print(f"    Radau on {c['name']:10s} full {T:g} s: {wall_r:6.2f} s (nfev {sol_r.nfev}, njev {sol_r.njev}, "
-              f"nlu {sol_r.nlu}); max |theta - ref| {e_th:.2e} rad, max |y(L) - ref| {e_y:.2e} m; "
-              f"flexmodal {c['wall']:.2f} s ({c['wall'] / wall_r:.1f}x the Radau time)")
-    wall_r, err_r = radau[fd.name]
-    bspan = min(args.bdf_span, T)
-    wall_b, ys_b, sol_b = ivp_case(fd, bspan, "BDF", rtol, atol)
-    th_b = ys_b["theta"]
-    wall_b_full = wall_b * T / bspan
-    err_b = np.abs(th_b - ref_theta[: len(th_b)]).max()
-    print(f"    BDF, timed {bspan:g} s: {wall_b:.2f} s (nfev {sol_b.nfev}, nlu {sol_b.nlu}), EXTRAPOLATED linearly to "
-          f"{T:g} s: {wall_b_full:.0f} s; max |theta - theta_ref| {err_b:.2e} rad over the span")
 
-    # --- summary ----------------------------------------------------------------------------------
-    w = fdc["wall"]
-    print(f"\nsummary on {fd.name} ({T:g} s), flexmodal {w:.2f} s:")
-    for label, other, target in (("(a) leapfrog loop [extrapolated]", wall_lf_full, 100),
-                                 ("(b) solve_ivp Radau", wall_r, 10),
-                                 ("(b) solve_ivp BDF [extrapolated]", wall_b_full, 10)):
-        ratio = other / w
-        verdict = "met" if ratio >= target else "NOT met"
-        print(f"    {label:34s} {other:9.2f} s   flexmodal is {ratio:8.2f}x faster   target >= {target}x: {verdict}")
-    acc = [("flexmodal", fdc.get("d_theta", float("nan"))), ("leapfrog", err_lf), ("Radau", err_r), ("BDF", err_b)]
-    print("    accuracy (max |theta - dt/8 reference|, rad): " + ", ".join(f"{k} {v:.1e}" for k, v in acc)
-          + "   (1e-4 required)")
-
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--t-final", type=float, default=20.0, help="scenario length [s] (default 20)")
+    ap.add_argument("--explicit-span", type=float, default=0.2, help="span timed for the FD leapfrog loop [s]")
+    ap.add_argument("--explicit-safety", type=float, default=0.95, help="leapfrog step / stability limit")
+    ap.add_argument("--models", default="fd:100,fem:20,galerkin:6")
+    ap.add_argument("--quick", action="store_true", help="2 s, fewer methods")
+    ap.add_argument("--profile", action="store_true", help="cProfile the FD-100 default run")
+    args = ap.parse_args(argv)
+    T = 2.0 if args.quick else args.t_final
+    print(f"scenario: BoundaryPDRBF, theta_d = {TH_D}, disturbance {DIST!r}, {T:g} s, output grid dt = {DT:g} s; "
+          f"{os.cpu_count()} CPUs, single-threaded BLAS")
+    fm.simulate(fm.fd_model(P, 10), law(), 0.01, dt=1e-3)  # warm-up: imports, casadi, first calls
+    fm.simulate(fm.fd_model(P, 10), law(), 0.01, dt=1e-3, method="trbdf2")
+    summary = []
+    for spec in args.models.split(","):
+        model = fm.build_model(spec, P)
+        leap = None
+        if spec.startswith("fd:"):
+            ref_theta = sim(model, min(T, args.explicit_span) + DT, rtol=1e-10)["theta"]
+            leap = fd_leapfrog(model, T, args, ref_theta)
+        rows, w, w_r4, w_lf, ref, r = model_table(model, T, args.quick, (1e-5, 1e-6, 1e-8), leap)
+        summary.append((model.name, w, w_r4, w_lf, r))
+    print("\nratios (the issue's targets: >= 10x faster than Radau(rtol = 1e-4) at no worse error in theta and "
+          "y(L), F within 1e-3 max|F|; >= 1000x faster than the leapfrog)")
+    for name, w, w_r4, w_lf, r in summary:
+        print(f"    {name:12s} simulate {w:.3f} s ({r.meta['method']}): Radau 1e-4 {w_r4:.2f} s -> {w_r4 / w:.1f}x "
+              f"[{'met' if w_r4 / w >= 10 else 'NOT met'}]; leapfrog {w_lf:.0f} s -> {w_lf / w:.0f}x "
+              f"[{'met' if w_lf / w >= 1000 else 'NOT met'}]")
     if args.profile:
         prof = cProfile.Profile()
         prof.enable()
-        fm.simulate(fd, law(), T, dt=DT, theta_d=TH_D, disturbance=DIST)
+        sim(fm.fd_model(P, 100), T)
         prof.disable()
         s = io.StringIO()
         pstats.Stats(prof, stream=s).sort_stats("tottime").print_stats(15)
-        print(f"\ncProfile of flexmodal on {fd.name} ({T:g} s), top 15 by own time:")
         print(s.getvalue())
     return 0
 

@@ -3,12 +3,18 @@
 
 from __future__ import annotations
 
+import dataclasses
 import multiprocessing as mp
 import os
+import time
 from concurrent.futures import ProcessPoolExecutor, as_completed
 
+from flexmodal.controllers import Controller
+from flexmodal.engine.run import simulate
+from flexmodal.params import PAPER, Manipulator
+from flexmodal.specs import build_model
 
-__all__ = ["run_sweep"]
+__all__ = ["run_sweep", "simulate_many"]
 
 
 def run_sweep(func, points, workers=None, scheduler=None, chunksize=None, on_result=None, order=None) -> list:
@@ -79,3 +85,71 @@ def run_sweep(func, points, workers=None, scheduler=None, chunksize=None, on_res
             out[i] = fu.result()
             on_result(k, i, out[i])
     return out
+
+
+def _simulate_point(job):
+    """Worker of :func:`simulate_many`: one run, its metrics (or the error it raised)."""
+    spec, controller, params, gains, kw = job
+    t0 = time.perf_counter()
+    out = {"params": params, "gains": gains}
+    try:
+        ctrl = dataclasses.replace(controller, **gains) if gains else controller
+        r = simulate(build_model(spec, Manipulator(**params)), ctrl, **kw)
+    except Exception as exc:  # a diverging or refused run is a result of the sweep, not a crash
+        out.update(error=f"{type(exc).__name__}: {exc}", wall_time=time.perf_counter() - t0)
+        return out
+    out.update(r.metrics(), method=r.meta["method"], steps=r.meta.get("steps"), wall_time=time.perf_counter() - t0)
+    return out
+
+
+def simulate_many(model_spec, controller, params_list=None, gains_list=None, workers=None, scheduler=None,
+                  t_final=20.0, dt=2e-3, theta_d=0.5, disturbance="constant", method="auto", rtol=None,
+                  on_result=None) -> list:
+    """Run one law on many plants (or many gain sets) through :func:`run_sweep`; per-run metrics.
+
+    Parameters
+    ----------
+    model_spec : str
+        Model specification (``"fd:100"``, flexmodal.specs).
+    controller : Controller
+        The law; with ``gains_list`` each run replaces its fields (``dataclasses.replace``).
+    params_list : sequence of Manipulator or dict, optional
+        Plants (a dict updates :data:`flexmodal.PAPER`); default: PAPER for every gain set.
+    gains_list : sequence of dict, optional
+        Controller field overrides, e.g. ``{"kp": 50.0}``; with ``params_list`` both lists pair up.
+    workers, scheduler
+        As :func:`run_sweep` (local processes, or a Dask scheduler address).
+    t_final, dt, theta_d, disturbance, method, rtol
+        As :func:`flexmodal.simulate`. ``dt`` is the output grid (default 2e-3 s: the adaptive
+        method's accuracy does not depend on it; the response time is resolved to dt).
+
+    Returns
+    -------
+    list of dict
+        Per run, in order: the metrics of :meth:`Result.metrics` (``response_time``,
+        ``peak_tip_deflection``, ...), ``method``, ``steps``, ``wall_time``, the run's ``params``
+        and ``gains``; or ``error`` (a message) where the run failed.
+    """
+    if not isinstance(controller, Controller):
+        raise TypeError(f"controller must be a flexmodal Controller, got {type(controller).__name__}")
+    if params_list is None and gains_list is None:
+        raise ValueError("give params_list (plants) or gains_list (controller gains), or both")
+    plants = [_params(p) for p in params_list] if params_list is not None else None
+    gains = [dict(g) for g in gains_list] if gains_list is not None else None
+    if plants is not None and gains is not None and len(plants) != len(gains):
+        raise ValueError(f"params_list ({len(plants)}) and gains_list ({len(gains)}) must have the same length")
+    n = len(plants if plants is not None else gains)
+    plants = plants or [PAPER.to_dict()] * n
+    gains = gains or [{}] * n
+    kw = dict(t_final=t_final, dt=dt, theta_d=theta_d, disturbance=disturbance, method=method, rtol=rtol)
+    build_model(model_spec, Manipulator(**plants[0]))  # a bad spec fails here, not in every worker
+    jobs = [(model_spec, controller, p, g, kw) for p, g in zip(plants, gains)]
+    return run_sweep(_simulate_point, jobs, workers=workers, scheduler=scheduler, on_result=on_result)
+
+
+def _params(p) -> dict:
+    if isinstance(p, Manipulator):
+        return p.to_dict()
+    if isinstance(p, dict):
+        return PAPER.with_(**p).to_dict()
+    raise TypeError(f"params_list items must be Manipulator or dict, got {type(p).__name__}")

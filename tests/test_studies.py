@@ -15,11 +15,12 @@ import eigen_plots  # noqa: E402
 import lyapunov_gains  # noqa: E402
 import mode_convergence  # noqa: E402
 import reproduce_paper  # noqa: E402
+import robustness  # noqa: E402
 import spillover as spillover_study  # noqa: E402  (studies/spillover.py, not flexmodal.spillover)
 
 
 def test_every_study_is_tested():
-    tested = {"eigen_plots", "lyapunov_gains", "mode_convergence", "reproduce_paper", "spillover"}
+    tested = {"eigen_plots", "lyapunov_gains", "mode_convergence", "reproduce_paper", "robustness", "spillover"}
     assert {p.stem for p in STUDIES.glob("*.py")} == tested
 
 
@@ -80,3 +81,14 @@ def test_eigen_plots_quick(tmp_path):
     err = res["fem:10"]["rel_error"]
     assert max(abs(e) for e in err[:3]) < 1e-3
     assert all(Path(f).stat().st_size > 0 for f in res["files"])
+
+
+def test_robustness_quick(tmp_path):
+    res = robustness.main(quick=True, out=str(tmp_path), workers=1, laws=["BoundaryPDRBF", "RBFNN"])
+    for name in ("BoundaryPDRBF", "RBFNN"):
+        s = res["laws"][name]
+        assert s["runs"] == 6 and not s["failed"] and s["methods"] == ["etdrk4"]
+        assert 0.0 < s["peak_tip_deflection"][0] <= s["peak_tip_deflection"][100] < 0.5
+    assert (tmp_path / "robustness.png").stat().st_size > 10_000
+    blob = json.loads((tmp_path / "robustness.json").read_text())
+    assert len(blob["plants"]) == 6 and set(blob["plants"][0]) == {"EI", "rho", "Im", "m"}

@@ -1,0 +1,110 @@
+"""Robustness of the reproduction's three laws to the plant: response time and peak tip deflection
+over perturbed plants (docs/simulation.md §6).
+
+Each plant draws EI, rho, Im and m independently and uniformly within +-20 % of Table 1
+(``flexmodal.PAPER``, seeded); every law (the proposed BoundaryPDRBF, RBFNN, AdaptiveBoundary,
+Table 1 / default gains) runs the paper scenario on every plant (theta_d = 0.5 rad, disturbance
+"constant", 20 s) through :func:`flexmodal.sweep.simulate_many`, reported on a 2 ms grid. Writes
+``robustness.json`` (per law: quantiles, the plants that never settle, wall time) and
+``robustness.png`` (the two distributions).
+
+    python studies/robustness.py --out results/robustness --workers 2            # 1000 plants
+    python studies/robustness.py --quick --out /tmp/rob                           # tests
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import os
+import time
+
+import numpy as np
+from matplotlib.figure import Figure
+
+from flexmodal.controllers import AdaptiveBoundary, BoundaryPDRBF, RBFNN
+from flexmodal.io import atomic_savefig, write_json
+from flexmodal.params import PAPER
+from flexmodal.sweep import simulate_many
+
+LAWS = {"BoundaryPDRBF": BoundaryPDRBF(), "RBFNN": RBFNN(), "AdaptiveBoundary": AdaptiveBoundary()}
+PERTURBED = ("EI", "rho", "Im", "m")
+
+
+def plants(n, spread=0.2, seed=11) -> list:
+    """n plants with EI, rho, Im, m uniform in [1 - spread, 1 + spread] x Table 1."""
+    rng = np.random.default_rng(seed)
+    f = rng.uniform(1 - spread, 1 + spread, size=(n, len(PERTURBED)))
+    return [{k: float(getattr(PAPER, k) * fi) for k, fi in zip(PERTURBED, row)} for row in f]
+
+
+def _summary(runs, wall):
+    ok = [r for r in runs if "error" not in r]
+    rt = np.array([r["response_time"] for r in ok])
+    pk = np.array([r["peak_tip_deflection"] for r in ok])
+    fin = rt[np.isfinite(rt)]
+    q = lambda a: {p: float(np.percentile(a, p)) for p in (0, 5, 50, 95, 100)} if len(a) else {}  # noqa: E731
+    return {"runs": len(runs), "failed": [r["error"] for r in runs if "error" in r],
+            "never_settled": int(np.sum(~np.isfinite(rt))), "response_time": q(fin), "peak_tip_deflection": q(pk),
+            "methods": sorted({r["method"] for r in ok}), "wall_time": wall,
+            "mean_run_time": float(np.mean([r["wall_time"] for r in runs]))}
+
+
+def figure(results, path):
+    fig = Figure(figsize=(10, 4), constrained_layout=True)
+    ax1, ax2 = fig.subplots(1, 2)
+    for name, res in results.items():
+        rt = np.array([r["response_time"] for r in res["runs"] if "error" not in r])
+        pk = np.array([r["peak_tip_deflection"] for r in res["runs"] if "error" not in r])
+        fin = rt[np.isfinite(rt)]
+        lab = f"{name} (n = {len(rt)}, {len(rt) - len(fin)} never settle)"
+        if len(fin):
+            ax1.hist(fin, bins=40, histtype="step", lw=1.5, label=lab)
+        ax2.hist(1e3 * pk, bins=40, histtype="step", lw=1.5, label=name)
+    ax1.set_xlabel("response time (2 % band) [s]")
+    ax2.set_xlabel("peak tip deflection |y(L)| [mm]")
+    for ax in (ax1, ax2):
+        ax.set_ylabel("plants")
+        ax.grid(True, alpha=0.3)
+        ax.legend(fontsize=8)
+    fig.suptitle("EI, ρ, I_m, m uniform within ±20 % of Table 1; θ_d = 0.5 rad, constant disturbance, 20 s")
+    return atomic_savefig(fig, path)
+
+
+def main(quick=False, out="results/robustness", n=1000, model="fd:100", workers=2, laws=None, t_final=20.0,
+         progress=False) -> dict:
+    """Run the study into ``out``; return per law its summary and the figure path."""
+    if quick:
+        n, model, t_final = 6, "fd:10", 4.0
+    os.makedirs(out, exist_ok=True)
+    pl = plants(n)
+    results = {}
+    for name in laws or LAWS:
+        t0 = time.perf_counter()
+        runs = simulate_many(model, LAWS[name], pl, workers=workers, t_final=t_final)
+        wall = time.perf_counter() - t0
+        results[name] = {"runs": runs, "summary": _summary(runs, wall)}
+        if progress:
+            s = results[name]["summary"]
+            print(f"{name:17s} {n} plants on {model}: {wall:6.1f} s wall ({workers} workers), methods {s['methods']}, "
+                  f"never settled {s['never_settled']}, response time median "
+                  f"{s['response_time'].get(50, math.nan):.3g} s, peak deflection median "
+                  f"{1e3 * s['peak_tip_deflection'].get(50, math.nan):.3g} mm", flush=True)
+    fig = figure(results, os.path.join(out, "robustness.png"))
+    summary = {k: v["summary"] for k, v in results.items()}
+    write_json(os.path.join(out, "robustness.json"), {"model": model, "n": n, "t_final": t_final,
+                                                       "perturbed": PERTURBED, "spread": 0.2, "laws": summary,
+                                                       "plants": pl})
+    return {"model": model, "n": n, "laws": summary, "figure": fig}
+
+
+if __name__ == "__main__":  # pragma: no cover
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--quick", action="store_true")
+    ap.add_argument("--out", default="results/robustness")
+    ap.add_argument("--n", type=int, default=1000)
+    ap.add_argument("--model", default="fd:100")
+    ap.add_argument("--workers", type=int, default=2)
+    ap.add_argument("--laws", default=",".join(LAWS), help="comma-separated subset of " + ", ".join(LAWS))
+    a = ap.parse_args()
+    main(quick=a.quick, out=a.out, n=a.n, model=a.model, workers=a.workers, laws=a.laws.split(","), progress=True)
