@@ -50,30 +50,37 @@ def _summary(runs, wall):
             "mean_run_time": float(np.mean([r["wall_time"] for r in runs]))}
 
 
-def figure(results, path):
-    fig = Figure(figsize=(10, 4), constrained_layout=True)
-    ax1, ax2 = fig.subplots(1, 2)
-    for name, res in results.items():
-        rt = np.array([r["response_time"] for r in res["runs"] if "error" not in r])
-        pk = np.array([r["peak_tip_deflection"] for r in res["runs"] if "error" not in r])
+def figure(results, path, model="fd:100", t_final=20.0):
+    """Per law (columns): the response-time and the peak-deflection histograms (rows)."""
+    names = list(results)
+    fig = Figure(figsize=(4 * len(names), 6.5), constrained_layout=True)
+    axes = fig.subplots(2, len(names), squeeze=False)
+    for j, name in enumerate(names):
+        ok = [r for r in results[name]["runs"] if "error" not in r]
+        rt = np.array([r["response_time"] for r in ok])
+        pk = 1e3 * np.array([r["peak_tip_deflection"] for r in ok])
         fin = rt[np.isfinite(rt)]
-        lab = f"{name} (n = {len(rt)}, {len(rt) - len(fin)} never settle)"
+        n_fail = len(results[name]["runs"]) - len(ok)
         if len(fin):
-            ax1.hist(fin, bins=40, histtype="step", lw=1.5, label=lab)
-        ax2.hist(1e3 * pk, bins=40, histtype="step", lw=1.5, label=name)
-    ax1.set_xlabel("response time (2 % band) [s]")
-    ax2.set_xlabel("peak tip deflection |y(L)| [mm]")
-    for ax in (ax1, ax2):
-        ax.set_ylabel("plants")
-        ax.grid(True, alpha=0.3)
-        ax.legend(fontsize=8)
-    fig.suptitle("EI, ρ, I_m, m uniform within ±20 % of Table 1; θ_d = 0.5 rad, constant disturbance, 20 s")
+            axes[0, j].hist(fin, bins=40, color=f"C{j}")
+        axes[0, j].set_title(f"{name}: {len(ok)} plants, {len(rt) - len(fin)} never settle, {n_fail} failed",
+                             fontsize=9)
+        axes[0, j].set_xlabel("response time (2 % band) [s]")
+        axes[1, j].hist(pk, bins=40, color=f"C{j}")
+        axes[1, j].set_xlabel("peak tip deflection |y(L)| [mm]")
+        for ax in axes[:, j]:
+            ax.set_ylabel("plants")
+            ax.grid(True, alpha=0.3)
+    fig.suptitle(f"{model}: EI, ρ, I_m, m uniform within ±20 % of Table 1; θ_d = 0.5 rad, constant disturbance, "
+                 f"{t_final:g} s")
     return atomic_savefig(fig, path)
 
 
 def main(quick=False, out="results/robustness", n=1000, model="fd:100", workers=2, laws=None, t_final=20.0,
-         progress=False) -> dict:
-    """Run the study into ``out``; return per law its summary and the figure path."""
+         progress=False, n_law=None) -> dict:
+    """Run the study into ``out``; return per law its summary and the figure path. ``n_law``
+    ({law: n}) runs a law on the first n plants only (AdaptiveBoundary runs the fixed-step
+    TR-BDF2, about 10x slower per run than the adaptive method of the others)."""
     if quick:
         n, model, t_final = 6, "fd:10", 4.0
     os.makedirs(out, exist_ok=True)
@@ -81,20 +88,23 @@ def main(quick=False, out="results/robustness", n=1000, model="fd:100", workers=
     results = {}
     for name in laws or LAWS:
         t0 = time.perf_counter()
-        runs = simulate_many(model, LAWS[name], pl, workers=workers, t_final=t_final)
+        n_this = min(n, (n_law or {}).get(name, n))
+        runs = simulate_many(model, LAWS[name], pl[:n_this], workers=workers, t_final=t_final)
         wall = time.perf_counter() - t0
         results[name] = {"runs": runs, "summary": _summary(runs, wall)}
         if progress:
             s = results[name]["summary"]
-            print(f"{name:17s} {n} plants on {model}: {wall:6.1f} s wall ({workers} workers), methods {s['methods']}, "
+            print(f"{name:17s} {n_this} plants on {model}: {wall:6.1f} s wall ({workers} workers), methods {s['methods']}, "
                   f"never settled {s['never_settled']}, response time median "
                   f"{s['response_time'].get(50, math.nan):.3g} s, peak deflection median "
                   f"{1e3 * s['peak_tip_deflection'].get(50, math.nan):.3g} mm", flush=True)
-    fig = figure(results, os.path.join(out, "robustness.png"))
+    fig = figure(results, os.path.join(out, "robustness.png"), model, t_final)
     summary = {k: v["summary"] for k, v in results.items()}
+    per_run = {k: [{m: r.get(m) for m in ("response_time", "peak_tip_deflection", "final_error", "error")}
+                   for r in v["runs"]] for k, v in results.items()}
     write_json(os.path.join(out, "robustness.json"), {"model": model, "n": n, "t_final": t_final,
                                                        "perturbed": PERTURBED, "spread": 0.2, "laws": summary,
-                                                       "plants": pl})
+                                                       "plants": pl, "runs": per_run})
     return {"model": model, "n": n, "laws": summary, "figure": fig}
 
 
@@ -106,5 +116,8 @@ if __name__ == "__main__":  # pragma: no cover
     ap.add_argument("--model", default="fd:100")
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--laws", default=",".join(LAWS), help="comma-separated subset of " + ", ".join(LAWS))
+    ap.add_argument("--n-law", default="", help="per-law plant counts, e.g. AdaptiveBoundary=100")
     a = ap.parse_args()
-    main(quick=a.quick, out=a.out, n=a.n, model=a.model, workers=a.workers, laws=a.laws.split(","), progress=True)
+    n_law = {k: int(v) for k, v in (kv.split("=") for kv in a.n_law.split(",") if kv)}
+    main(quick=a.quick, out=a.out, n=a.n, model=a.model, workers=a.workers, laws=a.laws.split(","), progress=True,
+         n_law=n_law)

@@ -1,6 +1,9 @@
 r"""Time integrators for closed loops (docs/simulation.md §3).
 
-* ``"auto"`` (default): ``"exact"`` for a linear law; ``"trbdf2"`` where the nonlinearity reaches
+The fixed-step methods; the default of :func:`flexmodal.simulate` is the adaptive ``"etdrk4"``
+(flexmodal.engine.etdrk4) wherever it applies.
+
+* ``"auto"`` (here): ``"exact"`` for a linear law; ``"trbdf2"`` where the nonlinearity reaches
   the stiff tip dynamics (a folded tip rate, or an adaptive gain on the tip-shear rate); ``"etd2"``
   otherwise (the RBF compensators on FD and modal models).
 * ``"exact"``: linear laws only. The closed loop is affine, :math:`\dot z = Jz + Ed(t) + f_0`;

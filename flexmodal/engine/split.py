@@ -166,10 +166,10 @@ class AffineSplit:
         P = np.zeros((k, self.A.shape[0]))
         P[:q] = self.R
         P[q:, self.i_xi:] = np.eye(self.n_xi)
-        J_total = J if self.J is None else J  # always relative to the plain split
-        A = self.A0 + self.BN @ J_total @ P
+        # nu is always the law's own, so J and A' are relative to the plain split
+        A = self.A0 + self.BN @ J @ P
         return AffineSplit(self.cl, A, self.BN, self.Sz, self.Snu, self.names, c0=self.c0, n_nl=self.n_nl,
-                           reads=self.reads, J=J_total, A0=self.A0)
+                           reads=self.reads, J=J, A0=self.A0)
 
     def readouts(self, z, d):
         """Values of the signals the law reads, at closed-loop state(s) z and disturbance(s) d."""
@@ -231,5 +231,6 @@ def affine_split(cl: ClosedLoop, c0: float | None = None) -> AffineSplit:
     for s in reads:
         if s not in names:
             raise ValueError(f"the law reads {s!r}, which the closed loop does not produce")
-    assert tuple(names[-4:]) == INPUTS or set(INPUTS) <= set(names)
+    if not set(INPUTS) <= set(names):  # pragma: no cover - ClosedLoop always reports its inputs
+        raise ValueError("the closed loop does not report its inputs")
     return AffineSplit(cl, A, BN, Sz, Snu, names, c0=c0, n_nl=2 + nx, reads=reads)
