@@ -142,7 +142,7 @@ class AdaptiveETD:
         self.n_nu += 1
         d = np.asarray(self.dist(t), dtype=float)
         u = (self._P @ w).real
-        return self.split.forcing_from(u, self._q, d)
+        return self.split.forcing_from(u, self._q, d, t)
 
     def _project(self, w):
         if self.bounds is not None:

@@ -117,9 +117,11 @@ class AffineSplit:
         self._rate = ctrl.nonlinear_tip_rate
         self.r = self.BN.shape[1]
 
-    def nu(self, s, xi, d):
+    def nu(self, s, xi, d, t=None):
         r"""Nonlinear inputs :math:`\nu` from the readouts ``s`` (values of ``reads``), the
-        controller states ``xi`` and the disturbance ``d``; batched if ``s`` has columns."""
+        controller states ``xi`` and the disturbance ``d`` at time(s) ``t``; batched if ``s`` has
+        columns. (The laws do not depend on t yet; the integrator always passes it, so a
+        time-varying set-point changes this function, not the integrator.)"""
         sig = dict(zip(self.reads, s))
         ctrl, nx = self._ctrl, self.n_xi
         if nx:
@@ -132,18 +134,18 @@ class AffineSplit:
         out[0], out[1], out[2:2 + nx], out[2 + nx:4 + nx], out[4 + nx] = tau_nl, F_nl, xidot, d, 1.0
         return out
 
-    def forcing(self, s, xi, d):
+    def forcing(self, s, xi, d, t=None):
         """The integrator's nonlinear input: nu, less its linearization where the split was
         re-centred (:meth:`linearized`)."""
-        v = self.nu(s, xi, d)
+        v = self.nu(s, xi, d, t)
         if self.J is not None:
             v = v - self.J @ np.concatenate([s - self.Rd @ d - self.Rc, xi])
         return v
 
-    def forcing_from(self, u, q, d):
+    def forcing_from(self, u, q, d, t=None):
         """:meth:`forcing` from u = (R z, xi) (readouts without their offsets, then the states)."""
         s = u[:q] + self.Rd @ d + self.Rc
-        v = self.nu(s, u[q:], d)
+        v = self.nu(s, u[q:], d, t)
         return v if self.J is None else v - self.J @ u
 
     def linearized(self, z, d) -> "AffineSplit":
