@@ -2,26 +2,23 @@
 
 from __future__ import annotations
 
-import ctypes
-import glob
 import math
-import os
-import platform
+import sys
 
 import numpy as np
 
 from flexmodal.engine.closed_loop import ClosedLoop
-from flexmodal.disturbances import as_disturbance
-from flexmodal.engine.integrate import METHODS, SimulationDiverged, integrate
-from flexmodal.params import check_array, check_bool, check_choice, check_positive, check_range, check_size
+from flexmodal.disturbances import Constant, as_disturbance
+from flexmodal.engine.etdrk4 import DEFAULT_RTOL, AdaptiveETD
+from flexmodal.engine.integrate import FIXED_STEP, METHODS, SimulationDiverged, integrate
+from flexmodal.engine.lazy import LazySignals
+from flexmodal.engine.modal import ModalForm
+from flexmodal.engine.provenance import versions
 from flexmodal.engine.result import ControllerRecord, Result
-import casadi
-import control
-import scipy
+from flexmodal.engine.split import affine_split, can_split
+from flexmodal.params import check_array, check_bool, check_choice, check_positive, check_range, check_size
 
-from flexmodal._version import __version__
-
-__all__ = ["simulate"]
+__all__ = ["simulate", "choose_method", "modal_split"]
 
 _MAX_FRAMES = 801
 #: Largest stored y(x, t) grid.
@@ -30,33 +27,51 @@ MAX_FIELD_POINTS = 10_001
 MAX_THETA_D = 1e6
 #: Largest stored trajectory (time steps x closed-loop states x 8 bytes).
 MAX_TRAJECTORY_BYTES = 2e9
-_BLAS_ENV = ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS")
 
 
-def blas_info() -> dict:
-    """numpy's BLAS and its thread count at run time (results differ at 1e-9 between thread
-    counts), read from the loaded OpenBLAS when there is one, and the threading variables."""
-    cfg = np.show_config(mode="dicts").get("Build Dependencies", {}).get("blas", {})
-    info = {"name": cfg.get("name"), "version": cfg.get("version"), "threads": None,
-            "environment": {k: os.environ[k] for k in _BLAS_ENV if k in os.environ}}
-    for lib in glob.glob(os.path.join(os.path.dirname(np.__file__), os.pardir, "numpy.libs", "*openblas*")):
-        handle = ctypes.CDLL(lib)  # the already loaded library: dlopen returns the same handle
-        for sym in ("scipy_openblas_get_num_threads64_", "openblas_get_num_threads64_", "openblas_get_num_threads"):
-            fn = getattr(handle, sym, None)
-            if fn is not None:
-                info["threads"] = int(fn())
-                return info
-    return info
+def modal_split(cl: ClosedLoop, d=(0.0, 0.0)):
+    """(split, ModalForm) for ``"etdrk4"``: a law with states is split around its linearization
+    at the closed loop's rest point (the forcing left is second order in the distance from it:
+    3x fewer steps on the paper scenario), falling back to the plain split where that
+    linearization is defective.
+
+    Raises ValueError if neither is diagonalizable.
+    """
+    split = affine_split(cl)
+    if cl.n_xi:
+        try:
+            lin = split.linearized(cl.equilibrium(), d)
+            return lin, ModalForm(lin)
+        except ValueError:
+            pass
+    return split, ModalForm(split)
 
 
-def _versions():
-    return {"flexmodal": __version__, "numpy": np.__version__, "scipy": scipy.__version__,
-            "control": control.__version__, "casadi": casadi.__version__, "python": platform.python_version(),
-            "blas": blas_info()}
+def choose_method(cl: ClosedLoop):
+    """The method ``"auto"`` runs on ``cl``, and the modal split it needs (or None).
+
+    ``"etdrk4"`` (adaptive, exponential, fourth order) wherever the closed loop splits into a
+    diagonalizable linear part and a low-rank, non-stiff nonlinearity: every law but the
+    adaptive payload estimate, on every model. Otherwise the fixed-step methods of before:
+    ``"exact"`` for a linear law whose linear part is defective (the open loop's rigid mode),
+    ``"trbdf2"`` for a state-dependent gain on the stiff tip-shear rate (AdaptiveBoundary: its
+    m_hat l_xxxt(L) is stiff and explicit in "etdrk4", which then needs ~1e4 steps a second),
+    ``"etd2"`` for the rest.
+    """
+    if can_split(cl) and not cl.controller.nonlinear_tip_rate:
+        try:
+            return "etdrk4", modal_split(cl)
+        except ValueError:
+            pass
+    if cl.is_linear:
+        return "exact", None
+    if cl.folded or cl.controller.nonlinear_tip_rate:
+        return "trbdf2", None
+    return "etd2", None
 
 
 def simulate(model, controller, t_final, dt=5e-4, theta_d=0.5, disturbance=None, method="auto",
-             progress=False, x0=None, n_field=51) -> Result:
+             progress=False, x0=None, n_field=51, rtol=None) -> Result:
     r"""Run ``controller`` on ``model`` from rest at theta = 0 towards the set-point ``theta_d``.
 
     Parameters
@@ -67,21 +82,25 @@ def simulate(model, controller, t_final, dt=5e-4, theta_d=0.5, disturbance=None,
     t_final : float
         Duration [s], > 0.
     dt : float
-        Time step [s], > 0 (default 5e-4, the paper's).
+        Output grid [s], > 0 (default 5e-4, the paper's). For ``"etdrk4"`` it is only where the
+        signals are reported: the steps are chosen by ``rtol``. The fixed-step methods step on it.
     theta_d : float
         Hub set-point [rad], ``|theta_d| <= 1e6``.
     disturbance : None, str, (p1, p2), callable or Disturbance
         Boundary disturbances (flexmodal.disturbances).
-    method : {"auto", "exact", "trbdf2", "trapezoidal", "explicit"}
-        Integrator (flexmodal.engine.integrate): "auto" is "exact" (matrix exponential) for linear laws
-        and "trbdf2" (L-stable, second order) for nonlinear ones. ``"explicit"`` (leapfrog)
-        raises ``ValueError`` above its stability limit.
+    method : {"auto", "etdrk4", "exact", "etd2", "trbdf2", "trapezoidal", "explicit"}
+        Integrator (docs/simulation.md §3). ``"auto"`` is ``"etdrk4"`` wherever it applies
+        (:func:`choose_method`); the method used is recorded in ``result.meta["method"]``.
+        ``"explicit"`` (leapfrog) raises ``ValueError`` above its stability limit.
     progress : bool
         Show a progress bar on stderr.
     x0 : array, optional
         Initial plant state, finite, of the model's state size (default: rest at theta = 0).
     n_field : int
         Number of points of the stored y(x, t) grid, 2 to 10001.
+    rtol : float, optional
+        Relative tolerance of ``"etdrk4"`` on every signal and controller state (default 3e-7);
+        only for that method.
 
     Returns
     -------
@@ -103,6 +122,10 @@ def simulate(model, controller, t_final, dt=5e-4, theta_d=0.5, disturbance=None,
     method = check_choice("method", method, METHODS)
     progress = check_bool("progress", progress)
     n_field = check_size("n_field", n_field, MAX_FIELD_POINTS, 2)
+    if rtol is not None:
+        rtol = check_range("rtol", rtol, 1e-14, 1e-1)
+    if rtol is not None and method in FIXED_STEP:
+        raise ValueError(f"rtol applies to the adaptive method 'etdrk4', not to method={method!r}")
     dist = as_disturbance(disturbance)
     cl = ClosedLoop(model, controller, theta_d)
     if x0 is not None:
@@ -117,34 +140,124 @@ def simulate(model, controller, t_final, dt=5e-4, theta_d=0.5, disturbance=None,
     t = np.linspace(0.0, n_steps * dt, n_steps + 1)
     z0 = cl.initial_state(x0)
     try:
-        Z = integrate(cl, z0, t, dist, method=method, progress=progress)
+        return _run(cl, z0, t, dist, method, rtol, dt, n_field, progress)
     except SimulationDiverged as exc:
         raise SimulationDiverged(f"{exc}. The inputs passed validation (|theta_d| = {abs(theta_d):g} rad, "
                                  f"max |x0| = {np.abs(z0[:cl.n]).max():g}), so the likely cause is the step "
                                  f"dt = {dt:g} s or an unstable closed loop") from None
-    return _make_result(cl, t, Z, dist, method, dt, n_field)
 
 
-def _make_result(cl, t, Z, dist, method, dt, n_field):
-    D = np.array([dist(tk) for tk in t]).T
+def _run(cl, z0, t, dist, method, rtol, dt, n_field, progress):
+    modal = None
+    if method == "auto":
+        method, modal = choose_method(cl)
+    elif method == "etdrk4":
+        modal = modal_split(cl)
+    bar = _Bar(progress, f"{cl.fo.name} {type(cl.controller).__name__}")
+    if method == "etdrk4":
+        rtol = DEFAULT_RTOL if rtol is None else rtol
+        ig = AdaptiveETD(modal[0], dist, rtol=rtol, modal=modal[1]).run(z0, t[-1], progress=bar.fraction)
+        bar.done()
+        sig, xi, frames, energy = _adaptive_signals(cl, ig, t, dist)
+        stats = {"rtol": rtol, "steps": ig.n_steps, "rejected": ig.n_rejected}
+        return _make_result(cl, t, sig, xi, frames, energy, dist, method, dt, n_field, stats)
+    Z = integrate(cl, z0, t, dist, method=method, progress=progress)
+    D = _on_grid(dist, t)
     _, sig = cl.evaluate(Z.T, D)
+    fo = cl.fo
+    X = Z[:, : cl.n]
+    energy = None
+    if fo.energy_matrix is not None:
+        energy = 0.5 * np.sum((X @ fo.energy_matrix) * X, axis=1)
+    return _make_result(cl, t, sig, Z[:, cl.i_xi:], X[_frame_index(t)], energy, dist, method, dt, n_field)
+
+
+class _Bar:
+    """Progress on stderr for the adaptive method (fraction of the span done)."""
+
+    def __init__(self, enabled, label):
+        self.enabled, self.label, self.last = enabled, label, -1
+
+    def fraction(self, f):
+        pct = int(100 * f)
+        if self.enabled and pct != self.last:
+            self.last = pct
+            sys.stderr.write(f"\r{self.label} [{'#' * (pct // 4):25s}] {pct:3d}%")
+            sys.stderr.flush()
+
+    def done(self):
+        if self.enabled:
+            sys.stderr.write("\n")
+
+
+def _on_grid(dist, t):
+    """Disturbance on the grid, shape (2, n_t)."""
+    if isinstance(dist, Constant):
+        return np.repeat(np.asarray(dist(0.0), dtype=float)[:, None], len(t), axis=1)
+    return np.array([dist(tk) for tk in t]).T
+
+
+def _frame_index(t):
+    step = max(1, int(math.ceil((len(t) - 1) / (_MAX_FRAMES - 1))))
+    return np.arange(0, len(t), step)
+
+
+def _adaptive_signals(cl, ig, t, dist):
+    """Signals on the output grid from the adaptive run's dense output: signals = S_z z + S_nu nu,
+    with nu from the law at every output time; frames and (lazily) the energy from the state."""
+    split = ig.split
+    D = _on_grid(dist, t)
+    Y = ig.dense(np.vstack([ig.signal_rows, ig.mf.rows(_selector(split))]), t)
+    ns = len(split.names)
+    xi = Y[:, ns:]
+    if ig.bounds is not None:
+        xi = np.clip(xi, ig.bounds[0], ig.bounds[1])
+    rows = [split.names.index(r) for r in split.reads]
+    reads = Y[:, rows].T + split.Rd @ D + split.Rc[:, None]
+    nu = split.nu(reads, xi.T, D, t)
+    S = Y[:, :ns] + (split.Snu @ nu).T
+    sig = {nm: S[:, i] for i, nm in enumerate(split.names)}
+    idx = _frame_index(t)
+    n = cl.n
+    Tx = ig.mf.T[:n]
+    frames = ig.dense(Tx, t[idx])
+    Q = cl.fo.energy_matrix
+
+    def energy():
+        out = np.empty(len(t))
+        for a in range(0, len(t), 4096):  # in blocks: the full state is never stored
+            X = ig.dense(Tx, t[a:a + 4096])
+            out[a:a + 4096] = 0.5 * np.sum((X @ Q) * X, axis=1)
+        return out
+
+    return sig, xi, frames, (energy if Q is not None else None)
+
+
+def _selector(split):
+    sel = np.zeros((split.n_xi, split.A.shape[0]))
+    sel[:, split.i_xi:] = np.eye(split.n_xi)
+    return sel
+
+
+def _make_result(cl, t, sig, xi_states, frames, energy, dist, method, dt, n_field, stats=None):
     fo = cl.fo
     signals = {k: np.broadcast_to(np.asarray(v, dtype=float), t.shape).copy() for k, v in sig.items()}
     ctrl = cl.controller
     for j, nm in enumerate(ctrl.state_names):
-        signals[nm] = Z[:, cl.i_xi + j].copy()
+        signals[nm] = np.ascontiguousarray(xi_states[:, j])
     if hasattr(ctrl, "estimates"):
-        xi = [Z[:, cl.i_xi + j] for j in range(cl.n_xi)]
+        xi = [signals[nm] for nm in ctrl.state_names]
         p1h, p2h = ctrl.estimates(xi, {nm: signals[nm] for nm in ctrl.nl_reads()}, cl.theta_d)
         signals["p1_hat"], signals["p2_hat"] = np.asarray(p1h), np.asarray(p2h)
     signals["e"] = signals["theta"] - cl.theta_d
     signals["u_alpha"] = signals["lL_t"] - signals["lxxx_L"]
-    X = Z[:, : cl.n]
-    if fo.energy_matrix is not None:
-        signals["energy"] = 0.5 * np.sum((X @ fo.energy_matrix) * X, axis=1)
-    step = max(1, int(math.ceil((len(t) - 1) / (_MAX_FRAMES - 1))))
-    idx = np.arange(0, len(t), step)
-    frames = X[idx]
+    lazy = {}
+    if callable(energy):
+        lazy["energy"] = energy
+    elif energy is not None:
+        signals["energy"] = energy
+    signals = LazySignals(signals, lazy)
+    idx = _frame_index(t)
     xg = np.linspace(0.0, fo.p.L, n_field)
     if fo.has_field:
         field_y = fo.field(frames.T, xg).T
@@ -158,7 +271,9 @@ def _make_result(cl, t, Z, dist, method, dt, n_field):
         "method": method,
         "dt": dt,
         "folded_tip_rate": cl.folded,
-        "versions": _versions(),
+        "versions": versions(),
     }
+    if stats:
+        meta.update(stats)
     return Result(t, signals, cl.theta_d, meta, t[idx], xg, field_y, frames, tuple(fo.state_names), fo,
                   ControllerRecord.of(ctrl, fo.p))

@@ -1,0 +1,134 @@
+r"""Modal coordinates of a split closed loop and the exponential functions on them
+(docs/simulation.md §3).
+
+The plant block of :math:`A` (the closed loop's linear part, :mod:`flexmodal.engine.split`) is
+diagonalized after a diagonal balancing, :math:`A_p = S V \Lambda V^{-1} S^{-1}`; the controller
+states, on which :math:`A` is zero, keep their own coordinates (:math:`\lambda = 0`). In these
+coordinates :math:`e^{hA}` and the :math:`\varphi_k(hA)` are elementwise, so a step costs
+:math:`O(n)` for any step size, and the nonlinear forcing :math:`B_N\nu` enters through the few
+columns of :math:`V^{-1}S^{-1}B_N`.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import scipy.linalg as sla
+
+__all__ = ["phi_functions", "ModalForm", "MAX_CONDITION"]
+
+#: Largest accepted condition number of the (balanced, column-normalized) eigenvector matrix;
+#: above it (a defective or nearly defective plant block, e.g. an open-loop rigid mode) the modal
+#: form is refused.
+MAX_CONDITION = 1e10
+
+_N_SERIES = 18  # Taylor terms of phi_k for |x| < 1: 1/18! = 1.6e-16
+_COEF = np.array([[1.0 / math.factorial(j + k) for k in range(5)] for j in range(_N_SERIES)])
+
+
+def phi_functions(x, kmax=3, n_small=None):
+    r""":math:`[\varphi_0(x), \dots, \varphi_{k_{max}}(x)]` elementwise (``kmax`` <= 4),
+    :math:`\varphi_0 = e^x`, :math:`\varphi_{k+1}(x) = (\varphi_k(x) - 1/k!)/x`,
+    :math:`\varphi_k(0) = 1/k!`.
+
+    The recurrence is used for :math:`|x| \ge 1`, the Taylor series
+    :math:`\varphi_k(x) = \sum_j x^j/(j+k)!` below (no cancellation anywhere). ``n_small``: the
+    entries with :math:`|x| < 1` are the first ``n_small`` ones (x sorted by modulus), which
+    saves the search.
+    """
+    x = np.asarray(x, dtype=complex)
+    if n_small is None:
+        xf = x.ravel()
+        order = np.argsort(np.abs(xf), kind="stable")
+        ns = int(np.searchsorted(np.abs(xf)[order], 1.0, side="left"))
+        back = np.argsort(order, kind="stable")
+        return [o[back].reshape(x.shape) for o in phi_functions(xf[order], kmax, ns)]
+    out = [np.exp(x)]
+    xl = x[n_small:]
+    for k in range(kmax):
+        o = np.empty_like(x)
+        o[n_small:] = (out[-1][n_small:] - 1.0 / math.factorial(k)) / xl
+        out.append(o)
+    if n_small:
+        powers = np.empty((n_small, _N_SERIES), dtype=complex)
+        powers[:, 0] = 1.0
+        powers[:, 1:] = x[:n_small, None]
+        series = np.cumprod(powers, axis=1) @ _COEF[:, :kmax + 1]
+        for k in range(kmax + 1):
+            out[k][:n_small] = series[:, k]
+    return out
+
+
+class ModalForm:
+    r"""The split closed loop in modal coordinates :math:`z = T w`.
+
+    Parameters
+    ----------
+    split : flexmodal.engine.split.AffineSplit
+
+    Attributes
+    ----------
+    lam : complex array (n_z,)
+        Eigenvalues (zeros for the controller states).
+    T, Tinv : arrays
+        :math:`z = T w`, :math:`w = T^{-1} z` (block diagonal: plant, controller states).
+    Bm : complex array (n_z, r)
+        :math:`T^{-1} B_N`.
+    condition : float
+        Condition number of the plant block's eigenvector matrix (balanced, unit columns).
+
+    Raises
+    ------
+    ValueError
+        If the plant block is defective or its eigenvectors are ill-conditioned (condition above
+        :data:`MAX_CONDITION`).
+    """
+
+    def __init__(self, split):
+        A = split.A
+        n = A.shape[0]
+        # states on which A is zero (row and column: the controller states of the plain split)
+        # keep their coordinates; the rest is diagonalized
+        idle = ~(np.abs(A).max(axis=0) > 0) & ~(np.abs(A).max(axis=1) > 0)
+        act = np.flatnonzero(~idle)
+        Ap = A[np.ix_(act, act)]
+        Ab, (scale, _) = sla.matrix_balance(Ap, permute=False, separate=True)
+        lam_p, Vb = np.linalg.eig(Ab)
+        # by |lambda|, conjugate pairs kept adjacent (positive imaginary part first): the modes
+        # with |h lambda| < 1 are then a prefix
+        key = np.lexsort((-lam_p.imag, np.abs(lam_p)))
+        lam_p, Vb = lam_p[key], Vb[:, key]
+        Vb = Vb / np.linalg.norm(Vb, axis=0)
+        cond = float(np.linalg.cond(Vb))
+        if not np.isfinite(cond) or cond > MAX_CONDITION:
+            raise ValueError(f"the closed loop's linear part is (nearly) defective: eigenvector condition "
+                             f"{cond:.3g} > {MAX_CONDITION:g}; use method='exact' or 'trbdf2'")
+        Vp = scale[:, None] * Vb
+        Vp_inv = np.linalg.solve(Vb, np.diag(1.0 / scale))
+        self.n, self.condition = n, cond
+        idle_idx = np.flatnonzero(idle)
+        ni, na = len(idle_idx), len(act)
+        # modal order: the idle states (lambda = 0) first, then the plant modes by |lambda|
+        self.lam = np.concatenate([np.zeros(ni), lam_p])
+        self.abs_lam = np.abs(self.lam)  # ascending
+        self.T = np.zeros((n, n), dtype=complex)
+        self.Tinv = np.zeros((n, n), dtype=complex)
+        self.T[idle_idx, np.arange(ni)] = 1.0
+        self.Tinv[np.arange(ni), idle_idx] = 1.0
+        self.T[np.ix_(act, ni + np.arange(na))] = Vp
+        self.Tinv[np.ix_(ni + np.arange(na), act)] = Vp_inv
+        self.Bm = self.Tinv @ split.BN
+        self.residual = float(np.abs(Ap @ Vp - Vp * lam_p).max() / max(np.abs(Ap).max(), 1e-300)
+                              / max(np.abs(Vp).max(), 1e-300))
+
+    def n_small(self, h):
+        """Number of leading modes with |h lambda| < 1."""
+        return int(np.searchsorted(self.abs_lam, 1.0 / h, side="left"))
+
+    def to_modal(self, z):
+        return self.Tinv @ z
+
+    def rows(self, C):
+        """Rows C of the original coordinates as rows on the modal state (C T)."""
+        return C @ self.T

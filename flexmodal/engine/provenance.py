@@ -1,0 +1,43 @@
+"""Provenance of a run: library versions and the BLAS thread count (docs/architecture.md,
+"Reproducibility metadata")."""
+
+from __future__ import annotations
+
+import ctypes
+import glob
+import os
+import platform
+
+import casadi
+import control
+import numpy as np
+import scipy
+
+from flexmodal._version import __version__
+
+__all__ = ["blas_info", "versions"]
+
+_BLAS_ENV = ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS")
+
+
+def blas_info() -> dict:
+    """numpy's BLAS and its thread count at run time (results differ at 1e-9 between thread
+    counts), read from the loaded OpenBLAS when there is one, and the threading variables."""
+    cfg = np.show_config(mode="dicts").get("Build Dependencies", {}).get("blas", {})
+    info = {"name": cfg.get("name"), "version": cfg.get("version"), "threads": None,
+            "environment": {k: os.environ[k] for k in _BLAS_ENV if k in os.environ}}
+    for lib in glob.glob(os.path.join(os.path.dirname(np.__file__), os.pardir, "numpy.libs", "*openblas*")):
+        handle = ctypes.CDLL(lib)  # the already loaded library: dlopen returns the same handle
+        for sym in ("scipy_openblas_get_num_threads64_", "openblas_get_num_threads64_", "openblas_get_num_threads"):
+            fn = getattr(handle, sym, None)
+            if fn is not None:
+                info["threads"] = int(fn())
+                return info
+    return info
+
+
+def versions() -> dict:
+    """Versions of flexmodal, its dependencies, Python and the BLAS in use."""
+    return {"flexmodal": __version__, "numpy": np.__version__, "scipy": scipy.__version__,
+            "control": control.__version__, "casadi": casadi.__version__, "python": platform.python_version(),
+            "blas": blas_info()}
