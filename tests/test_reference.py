@@ -82,3 +82,91 @@ def test_parse_reference_rejects(bad, match):
 def test_bad_references(make, match):
     with pytest.raises(ValueError, match=match):
         make()
+
+
+# --- the engine under a moving reference ---------------------------------------------------------
+import flexmodal as fm  # noqa: E402
+from scipy.integrate import solve_ivp  # noqa: E402
+
+from flexmodal.analysis import closed_loop_poles  # noqa: E402
+from flexmodal.controllers import RBFNN, AdaptiveBoundary, BoundaryPD, BoundaryPDRBF, JointPD, rbf_features  # noqa: E402
+
+LAWS = [BoundaryPD(), JointPD(), BoundaryPDRBF(), RBFNN(), AdaptiveBoundary()]
+
+
+@pytest.mark.parametrize("law", LAWS, ids=lambda c: type(c).__name__)
+def test_a_step_object_is_the_float_set_point_bit_for_bit(law):
+    m = fm.fd_model(fm.PAPER, 10)
+    a = fm.simulate(m, law, 1.0, theta_d=0.5, disturbance="constant")
+    b = fm.simulate(m, law, 1.0, theta_d=ref.step(0.5), disturbance="constant")
+    for nm in a.names:
+        np.testing.assert_array_equal(a[nm], b[nm], err_msg=nm)
+    assert "theta_d" not in a.names
+
+
+def test_linear_law_tracks_like_an_independent_ode_solve():
+    """BoundaryPD on amm:3 (no feedthrough): x' = (A + B G C) x - B G r(t) solved by scipy's DOP853
+    from the model's own matrices and the law's gains, against the engine's modal split."""
+    m, law, q = fm.assumed_modes(fm.PAPER, 3), BoundaryPD(), ref.quintic(0.5, 2.0)
+    fo = m.first_order()
+    assert not np.any(fo.D[:, :2])
+    G = np.zeros((2, len(fo.output_names)))
+    for (inp, sig), g in law.gains(fm.PAPER).items():
+        G[("tau", "F").index(inp), fo.index(sig)] += g
+    Acl = fo.A + fo.B[:, :2] @ G @ fo.C
+    L = fm.PAPER.L
+
+    def r(t):
+        th, th_t, _ = q(t)
+        out = np.zeros(len(fo.output_names))
+        for nm, v in (("theta", th), ("theta_t", th_t), ("lL", L * th), ("lL_t", L * th_t)):
+            out[fo.index(nm)] = v
+        return out
+
+    sol = solve_ivp(lambda t, x: Acl @ x - fo.B[:, :2] @ G @ r(t), (0, 4), np.zeros(fo.n_states), method="DOP853",
+                    rtol=1e-11, atol=1e-13, dense_output=True, max_step=0.01)
+    res = fm.simulate(m, law, 4.0, dt=1e-2, theta_d=q, rtol=1e-10)
+    theta = (fo.C[fo.index("theta")] @ sol.sol(res.t))
+    assert np.abs(res["theta"] - theta).max() < 1e-7
+    tau = G[0] @ (fo.C @ sol.sol(res.t) - np.array([r(t) for t in res.t]).T)
+    assert np.abs(res["tau"] - tau).max() < 1e-5 * np.abs(tau).max()
+
+
+@pytest.mark.parametrize("law", [BoundaryPDRBF(), AdaptiveBoundary()], ids=lambda c: type(c).__name__)
+def test_nonlinear_laws_agree_across_integrators_under_a_quintic(law):
+    m, q = fm.fd_model(fm.PAPER, 6), ref.quintic(0.5, 0.8)
+    a = fm.simulate(m, law, 1.0, dt=2.5e-4, theta_d=q, method="trbdf2")
+    b = fm.simulate(m, law, 1.0, dt=2.5e-4, theta_d=q, method="trapezoidal")
+    assert np.abs(a["theta"] - b["theta"]).max() < 2e-5
+    assert np.abs(a["yL"] - b["yL"]).max() < 2e-5
+
+
+@pytest.mark.parametrize("spec", ["fd:20", "fem:8", "amm:3", "galerkin:4", "balanced:8"])
+def test_tracking_on_every_model_kind(spec):
+    m = fm.build_model(spec, fm.PAPER)
+    q = ref.quintic(0.5, 3.0)
+    r = fm.simulate(m, BoundaryPDRBF(), 8.0, dt=2e-3, theta_d=q)
+    th_d = q(r.t)[0]
+    np.testing.assert_allclose(r["theta_d"], th_d)
+    np.testing.assert_allclose(r["e"], r["theta"] - th_d)
+    assert np.abs(r["theta"] - th_d).max() < 0.02  # tracks the moving set-point within 4 %
+    assert abs(r["theta"][-1] - 0.5) < 2e-3
+    assert r.meta["reference"] == q.describe()
+    # the smooth reference asks far less of the arm than the step
+    s = fm.simulate(m, BoundaryPDRBF(), 8.0, dt=2e-3, theta_d=0.5)
+    assert np.abs(r["tau"]).max() < 0.1 * np.abs(s["tau"]).max()
+
+
+def test_rbf_network_sees_the_reference_rates():
+    law = BoundaryPDRBF()
+    y = {"theta": 0.3, "theta_t": 0.7, "lL_t": 0.0, "lxxx_L": 0.0, "theta_d_t": 0.2, "theta_d_tt": -0.1}
+    expect = rbf_features([0.3 - 0.4, 0.7 - 0.2, 0.4, 0.2, -0.1], width=law.width)
+    got = law.estimates([1.0] * 5 + [0.0] * 5, y, 0.4)[0]
+    assert got == pytest.approx(float(np.sum(expect)), rel=1e-12)
+
+
+def test_linearization_stays_at_the_final_set_point():
+    m = fm.fem_model(fm.PAPER, 6)
+    a = closed_loop_poles(m, BoundaryPDRBF(), theta_d=0.5)
+    b = closed_loop_poles(m, BoundaryPDRBF(), theta_d=ref.quintic(0.5, 4.0))
+    np.testing.assert_allclose(np.sort_complex(a), np.sort_complex(b), rtol=1e-12, atol=1e-12)

@@ -9,7 +9,7 @@ import numpy as np
 
 from flexmodal.params import Manipulator
 from flexmodal.controllers.backend import NUMPY
-from flexmodal.controllers.base import positive
+from flexmodal.controllers.base import positive, reference_rates
 from flexmodal.controllers.boundary import JointPD
 
 __all__ = ["AdaptiveBoundary"]
@@ -79,7 +79,7 @@ class AdaptiveBoundary(JointPD):
         return 0.0, 0.0, xi[0]
 
     def nl_state_derivative(self, xi, y, theta_d, p, xp=NUMPY):
-        u_alpha = y["lL_t"] - y["lxxx_L"]
+        u_alpha = y["lL_t"] - p.L * reference_rates(y)[0] - y["lxxx_L"]
         return xp.stack([-self.gamma * u_alpha * y["lxxx_L_t"]])
 
     def state_bounds(self, p):

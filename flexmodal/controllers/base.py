@@ -26,7 +26,17 @@ from flexmodal.controllers.backend import NUMPY
 from flexmodal.controllers.projection import projected_rate
 import control
 
-__all__ = ["Controller", "references"]
+__all__ = ["Controller", "references", "reference_rates", "REFERENCE_RATE_SIGNALS"]
+
+#: Keys under which the engine passes a moving reference's rates to the laws' nonlinear parts,
+#: in the signal dict ``y`` (absent for a constant set-point; docs/controllers.md (C8)).
+REFERENCE_RATE_SIGNALS = ("theta_d_t", "theta_d_tt")
+
+
+def reference_rates(y) -> tuple:
+    """(theta_d_t, theta_d_tt) [rad/s, rad/s^2] of the reference, from the signal dict ``y``;
+    zero for a constant set-point."""
+    return y.get("theta_d_t", 0.0), y.get("theta_d_tt", 0.0)
 
 
 def references(p: Manipulator, theta_d: float) -> dict:

@@ -7,7 +7,7 @@ from dataclasses import dataclass
 
 from flexmodal.params import Manipulator
 from flexmodal.controllers.backend import NUMPY
-from flexmodal.controllers.base import Controller, positive
+from flexmodal.controllers.base import Controller, positive, reference_rates
 from flexmodal.controllers.rbf import RBF_CENTRES, rbf_features
 
 __all__ = ["RBFNN"]
@@ -62,8 +62,10 @@ class RBFNN(Controller):
         return ("theta", "theta_t", "lL", "lL_t")
 
     def _features(self, y, theta_d, xp):
+        th_t, th_tt = reference_rates(y)
         e = y["theta"] - theta_d
-        return rbf_features([e, y["theta_t"], theta_d + 0.0 * e, 0.0 * e, 0.0 * e], width=self.width, xp=xp)
+        return rbf_features([e, y["theta_t"] - th_t, theta_d + 0.0 * e, th_t + 0.0 * e, th_tt + 0.0 * e],
+                            width=self.width, xp=xp)
 
     def nl_output(self, xi, y, theta_d, p, xp=NUMPY):
         S = self._features(y, theta_d, xp)
@@ -73,7 +75,9 @@ class RBFNN(Controller):
     def nl_state_derivative(self, xi, y, theta_d, p, xp=NUMPY):
         S = self._features(y, theta_d, xp)
         n = len(S)
-        z2 = (y["theta_t"] + self.k1[0] * (y["theta"] - theta_d), y["lL_t"] + self.k1[1] * (y["lL"] - p.L * theta_d))
+        th_t = reference_rates(y)[0]
+        z2 = (y["theta_t"] - th_t + self.k1[0] * (y["theta"] - theta_d),
+              y["lL_t"] - p.L * th_t + self.k1[1] * (y["lL"] - p.L * theta_d))
         g, s = self.gamma, self.sigma
         S_v = xp.vec(S)
         return xp.join([(-g * z2[0]) * S_v - (g * s) * xp.vec(xi[:n]), (-g * z2[1]) * S_v - (g * s) * xp.vec(xi[n:2 * n])])

@@ -17,7 +17,7 @@ import numpy as np
 from flexmodal.params import Manipulator
 from flexmodal.controllers.backend import NUMPY
 from flexmodal.controllers.boundary import BoundaryPD
-from flexmodal.controllers.base import boolean, positive
+from flexmodal.controllers.base import boolean, positive, reference_rates
 
 __all__ = ["RBF_CENTRES", "rbf_features", "BoundaryPDRBF"]
 
@@ -92,12 +92,14 @@ class BoundaryPDRBF(BoundaryPD):
         return ("theta", "theta_t", "lL_t", "lxxx_L")
 
     def _features(self, y, theta_d, xp):
-        e = y["theta"] - theta_d
-        return e, rbf_features([e, y["theta_t"], theta_d + 0.0 * e, 0.0 * e, 0.0 * e], width=self.width, xp=xp)
+        th_t, th_tt = reference_rates(y)
+        e, e_t = y["theta"] - theta_d, y["theta_t"] - th_t
+        return e, e_t, rbf_features([e, e_t, theta_d + 0.0 * e, th_t + 0.0 * e, th_tt + 0.0 * e], width=self.width,
+                                    xp=xp)
 
     def estimates(self, xi, y, theta_d, xp=NUMPY, _features=None):
         """(p1_hat, p2_hat) = (W1' phi, W2' phi)."""
-        _, phi = _features or self._features(y, theta_d, xp)
+        _, _, phi = _features or self._features(y, theta_d, xp)
         n = len(phi)
         return xp.wsum(xi[:n], phi), xp.wsum(xi[n:2 * n], phi)
 
@@ -111,9 +113,9 @@ class BoundaryPDRBF(BoundaryPD):
         return (*self.nl_output(xi, y, theta_d, p, xp, feats), self.nl_state_derivative(xi, y, theta_d, p, xp, feats))
 
     def nl_state_derivative(self, xi, y, theta_d, p: Manipulator, xp=NUMPY, _features=None):
-        e, phi = _features or self._features(y, theta_d, xp)
-        u_alpha = y["lL_t"] - y["lxxx_L"]
-        r1 = y["theta_t"] + self.regressor_alpha * e
+        e, e_t, phi = _features or self._features(y, theta_d, xp)
+        u_alpha = y["lL_t"] - p.L * reference_rates(y)[0] - y["lxxx_L"]
+        r1 = e_t + self.regressor_alpha * e
         s = -1.0 if self.paper_sign else 1.0
         lam, sig, n = self.learning_rate, self.sigma, len(phi)
         phi_v = xp.vec(phi)

@@ -31,6 +31,7 @@ import scipy.linalg as sla
 
 from flexmodal.controllers.backend import CASADI, NUMPY
 from flexmodal.controllers.base import Controller, references
+from flexmodal.reference import Step, as_reference
 from flexmodal.params import check_finite, check_model
 from flexmodal.system import INPUTS
 import casadi as ca
@@ -38,6 +39,24 @@ import casadi as ca
 __all__ = ["ClosedLoop"]
 
 _TAU, _F, _P1, _P2 = range(4)
+#: Signals whose set-point moves with the reference.
+_REFERENCED = ("theta", "theta_t", "lL", "lL_t")
+
+
+class _Drive:
+    """The exogenous input the integrators see under a moving reference (:meth:`ClosedLoop.shifted`)."""
+
+    def __init__(self, cl, disturbance, with_time):
+        self.cl, self.dist, self.with_time = cl, disturbance, with_time
+
+    def __call__(self, t):
+        d = np.asarray(self.dist(t), dtype=float) + self.cl.reference_shift(t)
+        return np.append(d, t) if self.with_time else d
+
+    def on_grid(self, t, grid_of):
+        """Values at every t, shape (2 or 3, n_t), from ``grid_of(disturbance, t)`` (vectorized)."""
+        D = grid_of(self.dist, t) + self.cl.reference_shift(t)
+        return np.vstack([D, t]) if self.with_time else D
 
 
 def _clean(D: np.ndarray) -> np.ndarray:
@@ -64,14 +83,18 @@ class ClosedLoop:
         Whether the tip-rate term was folded into the closed loop.
     """
 
-    def __init__(self, model, controller: Controller, theta_d: float = 0.5):
+    def __init__(self, model, controller: Controller, theta_d=0.5):
         if not isinstance(controller, Controller):
             raise TypeError(f"controller must be a flexmodal.controllers.Controller, got {type(controller).__name__}")
         self.model = check_model(model)
         self.fo = fo = model.first_order()
         self.controller = controller
         self.p = p = fo.p
-        self.theta_d = check_finite("theta_d", theta_d)
+        #: The reference (flexmodal.reference); ``theta_d`` is its final set-point, where the loop
+        #: is linearized and has its rest point.
+        self.reference = as_reference(theta_d)
+        self.theta_d = check_finite("theta_d", self.reference.final)
+        self.moving = not isinstance(self.reference, Step)
         self.names = tuple(fo.output_names)
         self.n = fo.n_states
         D = _clean(fo.D)
@@ -96,6 +119,12 @@ class ClosedLoop:
             G[("tau", "F").index(inp), self.names.index(sig)] += g
         refs = references(p, self.theta_d)
         r = np.array([refs.get(nm, 0.0) for nm in self.names])
+        self._G_ref = {nm: G[:, self.names.index(nm)].copy() for nm in _REFERENCED if nm in self.names}
+        if self.moving:
+            alike = np.array_equal(fo.B[:, _TAU], fo.B[:, _P1]) and np.array_equal(fo.B[:, _F], fo.B[:, _P2]) and \
+                np.array_equal(D[:, _TAU], D[:, _P1]) and np.array_equal(D[:, _F], D[:, _P2])
+            if not alike:
+                raise ValueError(f"a moving reference needs tau, p1 (and F, p2) to enter model {fo.name!r} alike")
         A, B, C = fo.A, fo.B, fo.C
         self.nl_rows = [self.names.index(s) for s in controller.nl_reads()
                         if not (s == "lxxx_L_t" and self.folded)]
@@ -192,6 +221,10 @@ class ClosedLoop:
         x = z[0:n]
         xi = [z[self.i_xi + j] for j in range(self.n_xi)]
         p1, p2 = d[0], d[1]
+        rates = {}
+        if self.moving and xp is NUMPY and len(d) > 2:  # d = (p1, p2, t) from with_time()
+            th, th_t, th_tt = self.reference(d[2])
+            rates = {"theta_d_t": th_t, "theta_d_tt": th_tt}
         pp = xp.stack([p1, p2])
         rows = self.nl_rows
         if self.folded:
@@ -206,6 +239,7 @@ class ClosedLoop:
             # exact on the rows the nonlinear part reads (they have no control feedthrough)
             y_nl = mv(self.Cy[rows], x) + mv(self.Dp[rows], pp) if rows else []
             sig_nl = {self.names[i]: y_nl[k] for k, i in enumerate(rows)}
+        sig_nl.update(rates)
         tau_nl, F_nl, c_nl = ctrl.nl_output(xi, sig_nl, th, p, xp)
         if self.folded:
             tau = xp.dotrow(self.GC[0], x) + self.GDw[0] * w - self.Gr[0] + tau_nl
@@ -275,13 +309,15 @@ class ClosedLoop:
         rate = ctrl.nonlinear_tip_rate
 
         def nu(z, d):
-            xi = z[self.i_xi:]
+            xi, th_k, d, sig = z[self.i_xi:], th, d[:2], self.reference_signals(d[2] if len(d) > 2 else None)
             y = Cnl @ z[:n] + Dnl @ d if rows else ()
-            sig = {names[i]: y[k] for k, i in enumerate(rows)}
+            sig.update({names[i]: y[k] for k, i in enumerate(rows)})
+            if sig:
+                th_k = sig.pop("theta_d", th)
             if nx:
-                tau_nl, F_nl, c_nl, xidot = ctrl.nl_all(xi, sig, th, p, NUMPY)
+                tau_nl, F_nl, c_nl, xidot = ctrl.nl_all(xi, sig, th_k, p, NUMPY)
             else:
-                (tau_nl, F_nl, c_nl), xidot = ctrl.nl_output(xi, sig, th, p, NUMPY), ()
+                (tau_nl, F_nl, c_nl), xidot = ctrl.nl_output(xi, sig, th_k, p, NUMPY), ()
             if rate:
                 F_nl = F_nl + c_nl * sig["lxxx_L_t"]
             return np.concatenate([[tau_nl, F_nl], np.atleast_1d(xidot), d, [1.0]])
@@ -301,8 +337,42 @@ class ClosedLoop:
 
     def jacobian(self, z, d=(0.0, 0.0)) -> np.ndarray:
         """Dense Jacobian of the right-hand side at (z, d), from casadi."""
-        J = self.casadi_functions()[1](np.asarray(z, dtype=float), np.asarray(d, dtype=float))
+        J = self.casadi_functions()[1](np.asarray(z, dtype=float), np.asarray(d, dtype=float)[:2])
         return np.array(J.full() if hasattr(J, "full") else J)
+
+    # --- a moving reference (docs/controllers.md (C8)) -------------------------------------------
+    def reference_signals(self, t) -> dict:
+        """``{"theta_d", "theta_d_t", "theta_d_tt"}`` at time(s) t for a moving reference; empty for
+        a set-point or t None (the laws then see the final set-point at rest)."""
+        if not self.moving or t is None:
+            return {}
+        th, th_t, th_tt = self.reference(t)
+        return {"theta_d": th, "theta_d_t": th_t, "theta_d_tt": th_tt}
+
+    def reference_shift(self, t) -> np.ndarray:
+        r"""The linear part's reference term beyond the final set-point,
+        :math:`\Delta u(t) = -G\,(r(t) - r_f)` with :math:`r = (\theta_d, \dot\theta_d, L\theta_d,
+        L\dot\theta_d)` on ``theta, theta_t, lL, lL_t``; shape (2,) or (2, n_t).
+
+        tau enters every model like p1 and F like p2, so the engine applies it as a shift of the
+        disturbance (:meth:`shifted`), which leaves every integrator and split unchanged."""
+        th, th_t, _ = self.reference(np.asarray(t, dtype=float))
+        dth = th - self.theta_d
+        r = {"theta": dth, "theta_t": th_t, "lL": self.p.L * dth, "lL_t": self.p.L * th_t}
+        out = np.zeros((2,) + np.shape(th))
+        for nm, g in self._G_ref.items():
+            out -= np.multiply.outer(g, r[nm])
+        return out
+
+    def shifted(self, disturbance):
+        """``t -> disturbance(t) + reference_shift(t)`` (the disturbance itself for a set-point)."""
+        return disturbance if not self.moving else _Drive(self, disturbance, False)
+
+    def with_time(self, disturbance):
+        """``t -> (p1 + du_tau, p2 + du_F, t)``: the shifted disturbance and the time, for the
+        fixed-step integrators of a nonlinear law under a moving reference (:meth:`evaluate` reads
+        the reference at that time)."""
+        return _Drive(self, disturbance, True)
 
     @property
     def is_linear(self) -> bool:

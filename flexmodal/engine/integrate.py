@@ -103,7 +103,7 @@ def integrate(cl, z0, t, disturbance, method="auto", progress=False, newton_tol=
     nt = len(t)
     Z = np.empty((nt, len(z0)))
     Z[0] = z0
-    D = np.array([disturbance(tk) for tk in t]).reshape(nt, 2)
+    D = np.array([disturbance(tk) for tk in t]).reshape(nt, -1)  # (p1, p2[, t]): ClosedLoop.with_time
     bar = _Progress(nt - 1, progress, f"{cl.fo.name} {type(cl.controller).__name__}")
     if method == "explicit":
         _leapfrog(cl, Z, D, t, h, bar)

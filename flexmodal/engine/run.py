@@ -16,6 +16,7 @@ from flexmodal.engine.modal import ModalForm
 from flexmodal.engine.provenance import versions
 from flexmodal.engine.result import ControllerRecord, Result
 from flexmodal.engine.split import affine_split, can_split
+from flexmodal.reference import as_reference
 from flexmodal.params import check_array, check_bool, check_choice, check_positive, check_range, check_size
 
 __all__ = ["simulate", "choose_method", "modal_split"]
@@ -118,7 +119,8 @@ def simulate(model, controller, t_final, dt=5e-4, theta_d=0.5, disturbance=None,
     dt = check_positive("dt", dt)
     if dt > t_final:
         raise ValueError(f"dt = {dt:g} s must not exceed t_final = {t_final:g} s")
-    theta_d = check_range("theta_d", theta_d, -MAX_THETA_D, MAX_THETA_D)
+    reference = as_reference(theta_d)
+    check_range("theta_d", reference.final, -MAX_THETA_D, MAX_THETA_D)
     method = check_choice("method", method, METHODS)
     progress = check_bool("progress", progress)
     n_field = check_size("n_field", n_field, MAX_FIELD_POINTS, 2)
@@ -127,7 +129,7 @@ def simulate(model, controller, t_final, dt=5e-4, theta_d=0.5, disturbance=None,
     if rtol is not None and method in FIXED_STEP:
         raise ValueError(f"rtol applies to the adaptive method 'etdrk4', not to method={method!r}")
     dist = as_disturbance(disturbance)
-    cl = ClosedLoop(model, controller, theta_d)
+    cl = ClosedLoop(model, controller, reference)
     if x0 is not None:
         x0 = check_array("x0", x0, (cl.n,))
     n_steps = int(round(t_final / dt))
@@ -142,7 +144,7 @@ def simulate(model, controller, t_final, dt=5e-4, theta_d=0.5, disturbance=None,
     try:
         return _run(cl, z0, t, dist, method, rtol, dt, n_field, progress)
     except SimulationDiverged as exc:
-        raise SimulationDiverged(f"{exc}. The inputs passed validation (|theta_d| = {abs(theta_d):g} rad, "
+        raise SimulationDiverged(f"{exc}. The inputs passed validation (|theta_d| = {abs(cl.theta_d):g} rad, "
                                  f"max |x0| = {np.abs(z0[:cl.n]).max():g}), so the likely cause is the step "
                                  f"dt = {dt:g} s or an unstable closed loop") from None
 
@@ -156,13 +158,15 @@ def _run(cl, z0, t, dist, method, rtol, dt, n_field, progress):
     bar = _Bar(progress, f"{cl.fo.name} {type(cl.controller).__name__}")
     if method == "etdrk4":
         rtol = DEFAULT_RTOL if rtol is None else rtol
-        ig = AdaptiveETD(modal[0], dist, rtol=rtol, modal=modal[1]).run(z0, t[-1], progress=bar.fraction)
+        drive = cl.shifted(dist)
+        ig = AdaptiveETD(modal[0], drive, rtol=rtol, modal=modal[1]).run(z0, t[-1], progress=bar.fraction)
         bar.done()
-        sig, xi, frames, energy = _adaptive_signals(cl, ig, t, dist)
+        sig, xi, frames, energy = _adaptive_signals(cl, ig, t, drive)
         stats = {"rtol": rtol, "steps": ig.n_steps, "rejected": ig.n_rejected}
         return _make_result(cl, t, sig, xi, frames, energy, dist, method, dt, n_field, stats)
-    Z = integrate(cl, z0, t, dist, method=method, progress=progress)
-    D = _on_grid(dist, t)
+    drive = cl.with_time(dist) if cl.moving and not cl.is_linear else cl.shifted(dist)
+    Z = integrate(cl, z0, t, drive, method=method, progress=progress)
+    D = _on_grid(drive, t)
     _, sig = cl.evaluate(Z.T, D)
     fo = cl.fo
     X = Z[:, : cl.n]
@@ -191,7 +195,9 @@ class _Bar:
 
 
 def _on_grid(dist, t):
-    """Disturbance on the grid, shape (2, n_t)."""
+    """Disturbance on the grid, shape (2, n_t) (3 with the time row of ClosedLoop.with_time)."""
+    if hasattr(dist, "on_grid"):
+        return dist.on_grid(t, _on_grid)
     if isinstance(dist, Constant):
         return np.repeat(np.asarray(dist(0.0), dtype=float)[:, None], len(t), axis=1)
     return np.array([dist(tk) for tk in t]).T
@@ -245,11 +251,19 @@ def _make_result(cl, t, sig, xi_states, frames, energy, dist, method, dt, n_fiel
     ctrl = cl.controller
     for j, nm in enumerate(ctrl.state_names):
         signals[nm] = np.ascontiguousarray(xi_states[:, j])
+    ref = cl.reference_signals(t)
+    th = ref.pop("theta_d", cl.theta_d)
+    if cl.moving:  # the engine drove the linear part's reference term as a disturbance shift
+        du = cl.reference_shift(t)
+        for k, (u_name, p_name) in enumerate((("tau", "p1"), ("F", "p2"))):
+            signals[u_name] = signals[u_name] + du[k]
+            signals[p_name] = signals[p_name] - du[k]
+        signals["theta_d"] = np.asarray(th, dtype=float)
     if hasattr(ctrl, "estimates"):
         xi = [signals[nm] for nm in ctrl.state_names]
-        p1h, p2h = ctrl.estimates(xi, {nm: signals[nm] for nm in ctrl.nl_reads()}, cl.theta_d)
+        p1h, p2h = ctrl.estimates(xi, {**ref, **{nm: signals[nm] for nm in ctrl.nl_reads()}}, th)
         signals["p1_hat"], signals["p2_hat"] = np.asarray(p1h), np.asarray(p2h)
-    signals["e"] = signals["theta"] - cl.theta_d
+    signals["e"] = signals["theta"] - th
     signals["u_alpha"] = signals["lL_t"] - signals["lxxx_L"]
     lazy = {}
     if callable(energy):
@@ -269,6 +283,7 @@ def _make_result(cl, t, sig, xi_states, frames, energy, dist, method, dt, n_fiel
         "controller": ctrl.describe(),
         "disturbance": dist.describe(),
         "method": method,
+        "reference": getattr(cl.reference, "describe", lambda: repr(cl.reference))(),
         "dt": dt,
         "folded_tip_rate": cl.folded,
         "versions": versions(),

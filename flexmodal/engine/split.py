@@ -120,14 +120,16 @@ class AffineSplit:
     def nu(self, s, xi, d, t=None):
         r"""Nonlinear inputs :math:`\nu` from the readouts ``s`` (values of ``reads``), the
         controller states ``xi`` and the disturbance ``d`` at time(s) ``t``; batched if ``s`` has
-        columns. (The laws do not depend on t yet; the integrator always passes it, so a
-        time-varying set-point changes this function, not the integrator.)"""
-        sig = dict(zip(self.reads, s))
+        columns. A moving reference enters here, through t (its linear-part term is already in
+        the shifted disturbance ``d``, :meth:`ClosedLoop.shifted`)."""
+        sig = self.cl.reference_signals(t)
+        th = sig.pop("theta_d", self._th)
+        sig.update(zip(self.reads, s))
         ctrl, nx = self._ctrl, self.n_xi
         if nx:
-            tau_nl, F_nl, c_nl, xidot = ctrl.nl_all(xi, sig, self._th, self._p, NUMPY)
+            tau_nl, F_nl, c_nl, xidot = ctrl.nl_all(xi, sig, th, self._p, NUMPY)
         else:
-            (tau_nl, F_nl, c_nl), xidot = ctrl.nl_output(xi, sig, self._th, self._p, NUMPY), 0.0
+            (tau_nl, F_nl, c_nl), xidot = ctrl.nl_output(xi, sig, th, self._p, NUMPY), 0.0
         if self._rate:
             F_nl = F_nl + (c_nl - self.c0) * sig["lxxx_L_t"]
         out = np.empty((self.r,) + np.shape(s)[1:])
