@@ -214,13 +214,15 @@ def _step_convergence(model, t_final, disturbance="constant", method="auto"):
     return (np.abs(r1["theta"] - r8["theta"][::8]).max(), np.abs(r1["yL"] - r8["yL"][::8]).max())
 
 
-@pytest.mark.parametrize("kind,t_final", [("fd-100", 0.6), ("fem-20", 0.25)])
-def test_paper_step_converged(kind, t_final):
-    # the spans cover the largest differences: on FEM-20 (auto = 'trbdf2', folded tip rate) theta
-    # at the 30 N m torque step (t ~ 4 ms) and y(L) at t ~ 0.04 s; on FD-100 (auto = 'etd2') both
-    # around t ~ 0.4-0.55 s. Measured: FD-100 9.7e-7 rad, 5.0e-7 m; FEM-20 1.1e-6 rad, 1.7e-6 m
-    # (the same over 20 s, test_paper_step_converged_full_length)
-    d_theta, d_yL = _step_convergence(FULL[kind](), t_final)
+@pytest.mark.parametrize("kind,t_final,method", [("fd-100", 0.6, "etd2"), ("fem-20", 0.25, "trbdf2")])
+def test_paper_step_converged(kind, t_final, method):
+    # the fixed-step methods at the paper's step against dt/8 (the adaptive default reports on the
+    # dt grid, so dt and dt/8 agree by construction: its accuracy is tested against tight
+    # references in tests/test_integrate_adaptive.py). The spans cover the largest differences: on
+    # FEM-20 (folded tip rate) theta at the 30 N m torque step (t ~ 4 ms) and y(L) at t ~ 0.04 s; on
+    # FD-100 both around t ~ 0.4-0.55 s. Measured: FD-100 9.7e-7 rad, 5.0e-7 m; FEM-20 1.1e-6 rad,
+    # 1.7e-6 m (the same over 20 s, test_paper_step_converged_full_length)
+    d_theta, d_yL = _step_convergence(FULL[kind](), t_final, method=method)
     assert d_theta < 1e-4 and d_yL < 1e-4, (d_theta, d_yL)
 
 
@@ -247,9 +249,9 @@ def test_etd2_is_exact_for_a_linear_law(kind):
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("kind", ["fd-100", "fem-20"])
-def test_paper_step_converged_full_length(kind):
-    d_theta, d_yL = _step_convergence(FULL[kind](), 20.0)
+@pytest.mark.parametrize("kind,method", [("fd-100", "etd2"), ("fem-20", "trbdf2")])
+def test_paper_step_converged_full_length(kind, method):
+    d_theta, d_yL = _step_convergence(FULL[kind](), 20.0, method=method)
     assert d_theta < 1e-4 and d_yL < 1e-4, (d_theta, d_yL)
 
 

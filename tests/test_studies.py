@@ -17,10 +17,12 @@ import mode_convergence  # noqa: E402
 import reproduce_paper  # noqa: E402
 import robustness  # noqa: E402
 import spillover as spillover_study  # noqa: E402  (studies/spillover.py, not flexmodal.spillover)
+import table2_audit  # noqa: E402  (run in tests/test_audit.py on a small search)
 
 
 def test_every_study_is_tested():
-    tested = {"eigen_plots", "lyapunov_gains", "mode_convergence", "reproduce_paper", "robustness", "spillover"}
+    tested = {"eigen_plots", "lyapunov_gains", "mode_convergence", "reproduce_paper", "robustness", "spillover",
+              "table2_audit"}
     assert {p.stem for p in STUDIES.glob("*.py")} == tested
 
 

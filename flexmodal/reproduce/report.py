@@ -12,6 +12,7 @@ from flexmodal.engine.closed_loop import ClosedLoop
 from flexmodal.controllers import BoundaryPD
 from flexmodal.pde.fd import fd_model
 from flexmodal.engine.integrate import explicit_step_limit
+from flexmodal.reference import parse_reference
 from flexmodal.lyapunov import best_decay, conditions
 
 __all__ = ["write_report", "paper_findings"]
@@ -36,13 +37,13 @@ def paper_findings(p: Manipulator) -> dict:
     }
 
 
-def write_report(out, summaries, rows, faster, figs, grid, disturbance, t_final, p: Manipulator):
+def write_report(out, summaries, rows, faster, figs, grid, disturbance, t_final, p: Manipulator, reference="step"):
     f = paper_findings(p)
     md = open(os.path.join(out, "table2.md")).read()
     failed = [s for s in summaries if "error" in s]
     lines = [
         "# flexmodal reproduction of Pei et al., Micromachines 2021, 12, 799", "",
-        f"Scenario: θ_d = 0.5 rad step from rest, t_final = {t_final:g} s, dt = 5e-4 s, disturbance preset "
+        f"Scenario: θ_d: {parse_reference(reference, 0.5).describe()} from rest (`--reference {reference}`), t_final = {t_final:g} s, dt = 5e-4 s, disturbance preset "
         f"`{disturbance}`, grid `{grid}`. Parameters (Table 1): EI = {p.EI:g} N·m², ρ = {p.rho:g} kg/m, L = {p.L:g} m, "
         f"I_m = {p.Im:g} kg·m², m = {p.m:g} kg.", "",
         "Files: [table2.md](table2.md), [table2.json](table2.json), runs in `runs/*.npz` "

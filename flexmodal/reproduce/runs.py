@@ -10,6 +10,7 @@ import time
 
 
 from flexmodal.io import check_out_dir, remove_temporaries, write_json, write_text
+from flexmodal.reference import parse_reference
 from flexmodal.params import PAPER, Manipulator, check_bool, check_choice, check_count, check_manipulator
 from flexmodal.controllers import RBFNN, AdaptiveBoundary, BoundaryPDRBF
 from flexmodal.sweep import Interrupted, run_sweep
@@ -63,11 +64,11 @@ def scenario(grid="paper", quick=False):
 def _run_one(job):
     """Worker: one (controller, model) simulation, saved to disk; returns its summary."""
 
-    ctrl_name, spec, method, t_final, disturbance, params, path = job
+    ctrl_name, spec, method, t_final, disturbance, params, path, reference = job
     t0 = time.perf_counter()
     model = build_model(spec, Manipulator(**params))
     try:
-        res = simulate(model, _controller(ctrl_name), t_final, dt=_DT, theta_d=0.5, disturbance=disturbance,
+        res = simulate(model, _controller(ctrl_name), t_final, dt=_DT, theta_d=parse_reference(reference, 0.5), disturbance=disturbance,
                        method=method)
     except Exception as exc:  # a diverging or refused run is a result to report, not a crash
         return {"controller": ctrl_name, "spec": spec, "model": model.name, "method": method, "error": str(exc),
@@ -149,7 +150,7 @@ def _table2_md(rows, faster) -> str:
 
 
 def run(out="results", grid="paper", disturbance="constant", t_final=20.0, quick=False, workers=2,
-        p: Manipulator = PAPER, progress=True) -> dict:
+        p: Manipulator = PAPER, progress=True, reference="step") -> dict:
     """Run the reproduction and write every file to ``out``; returns the summary.
 
     Parameters
@@ -165,6 +166,10 @@ def run(out="results", grid="paper", disturbance="constant", t_final=20.0, quick
         Coarse full model and short runs.
     workers : int
         Processes for the runs (spawned with single-threaded BLAS).
+    reference : str
+        The hub reference to 0.5 rad: ``"step"``, ``"quintic:T"`` or ``"filtered:T"``
+        (:func:`flexmodal.reference.parse_reference`; docs/reproduction.md §5 on which one the
+        audit supports).
     """
 
     # validate everything before the first run (docs/architecture.md, "Validation and interruption rules")
@@ -175,6 +180,7 @@ def run(out="results", grid="paper", disturbance="constant", t_final=20.0, quick
     quick = check_bool("quick", quick)
     progress = check_bool("progress", progress)
     workers = check_count("workers", workers, 1)
+    parse_reference(reference, 0.5)
     if isinstance(t_final, bool) or not (isinstance(t_final, (int, float)) and math.isfinite(t_final) and t_final > 0):
         raise ValueError(f"t_final must be a positive number of seconds, got {t_final!r}")
     n_steps = round(t_final / _DT)
@@ -190,10 +196,11 @@ def run(out="results", grid="paper", disturbance="constant", t_final=20.0, quick
     for ctrl in CONTROLLERS:
         for spec, method, _ in scenario(grid, quick):
             path = os.path.join(out, "runs", f"{ctrl}__{spec.replace(':', '-').replace('/', '-')}.npz")
-            jobs.append((ctrl, spec, method, float(t_final), disturbance, p.to_dict(), path))
+            jobs.append((ctrl, spec, method, float(t_final), disturbance, p.to_dict(), path, reference))
     say = (lambda msg: print(msg, file=sys.stderr, flush=True)) if progress else (lambda msg: None)
     say(f"flexmodal reproduce: {len(jobs)} runs ({len(CONTROLLERS)} controllers × {len(jobs) // len(CONTROLLERS)} "
-        f"models), t_final = {t_final:g} s, dt = 5e-4 s, disturbance {disturbance!r}, {workers} worker(s)")
+        f"models), t_final = {t_final:g} s, dt = 5e-4 s, reference {reference!r}, disturbance {disturbance!r}, "
+        f"{workers} worker(s)")
     t0, started = time.perf_counter(), time.time()
     order = sorted(range(len(jobs)), key=lambda i: jobs[i][1] != scenario(grid, quick)[0][0])  # slow runs first
     try:
@@ -207,13 +214,15 @@ def run(out="results", grid="paper", disturbance="constant", t_final=20.0, quick
     rows = table2_rows(summaries)
     faster = faster_check([r for r in rows if r.get("response_time") is not None])
     write_json(os.path.join(out, "table2.json"), {"rows": rows, "faster_claim": faster, "paper": PAPER_TABLE2,
-                                                    "disturbance": disturbance, "t_final": t_final, "grid": grid})
+                                                    "disturbance": disturbance, "t_final": t_final, "grid": grid,
+                                                    "reference": reference})
     write_text(os.path.join(out, "table2.md"), _table2_md(rows, faster))
     say("figures ...")
 
     figs = write_figures(out, summaries)
 
-    write_report(out, summaries, rows, faster, figs, grid=grid, disturbance=disturbance, t_final=t_final, p=p)
+    write_report(out, summaries, rows, faster, figs, grid=grid, disturbance=disturbance, t_final=t_final, p=p,
+                 reference=reference)
     elapsed = time.perf_counter() - t0
     say(f"done in {elapsed:.1f} s: {out}/report.md, table2.md, table2.json, {len(figs)} figures")
     return {"out": out, "rows": rows, "faster": faster, "figures": figs, "elapsed": elapsed, "summaries": summaries}
