@@ -40,6 +40,9 @@ __all__ = [
     "DerivedField",
     "PlainField",
     "as_field_map",
+    "mechanical_outputs",
+    "payload_balance_outputs",
+    "input_matrix",
     "SecondOrderSystem",
     "FirstOrderSystem",
 ]
@@ -502,6 +505,15 @@ def mechanical_outputs(n: int, theta: np.ndarray, yL: np.ndarray, lxxx: np.ndarr
         out["lxxx_L"] = Output(z, z, shear_balance["ca"], shear_balance["du"])
     out["lxx_0"] = Output(lxx0, z)
     return out
+
+
+def payload_balance_outputs(n: int, theta: np.ndarray, yL: np.ndarray, lxx0: np.ndarray, p: Manipulator,
+                            lL: np.ndarray) -> dict:
+    r""":func:`mechanical_outputs` with the tip shear of the payload's force balance
+    :math:`EI\,l_{xxx}(L) = m\,\ddot l(L) - F - p_2` (docs/model.md (D5), (E3))."""
+    du = np.zeros(len(INPUTS))
+    du[INPUTS.index("F")] = du[INPUTS.index("p2")] = -1.0 / p.EI
+    return mechanical_outputs(n, theta, yL, None, lxx0, p.L, shear_balance={"ca": p.m * lL / p.EI, "du": du})
 
 
 def input_matrix(n: int, theta: np.ndarray, lL: np.ndarray) -> np.ndarray:

@@ -38,8 +38,8 @@ import numpy as np
 import scipy.sparse as sp
 
 from flexmodal.params import Manipulator, check_choice, check_manipulator, check_size
-from flexmodal.pde.viscosity import modal_viscosity, viscosity_rate
-from flexmodal.system import INPUTS, FieldMap, SecondOrderSystem, input_matrix, mechanical_outputs
+from flexmodal.pde.viscosity import damping, viscosity_rate
+from flexmodal.system import FieldMap, SecondOrderSystem, input_matrix, mechanical_outputs, payload_balance_outputs
 
 __all__ = ["fd_model", "FD_TIP_SHEARS"]
 
@@ -151,14 +151,12 @@ def fd_model(p: Manipulator, n_segments: int = 100, tip_shear: str = "node", vis
     if tip_shear == "node":
         outputs = mechanical_outputs(n, theta, yL, -K[N].toarray().ravel() / p.EI, lxx0, p.L)
     else:  # (D5): m l_tt(L) = EI l_xxx(L) + F + p2, the node's extra rho dx/2 left out
-        du = np.zeros(len(INPUTS))
-        du[INPUTS.index("F")] = du[INPUTS.index("p2")] = -1.0 / p.EI
-        outputs = mechanical_outputs(n, theta, yL, None, lxx0, p.L, shear_balance={"ca": p.m * b / p.EI, "du": du})
-    D = modal_viscosity(M, K, sigma) if sigma > 0 else sp.csr_matrix((n, n))
+        outputs = payload_balance_outputs(n, theta, yL, lxx0, p, b)
+    D, visc, visc_text = damping(M, K, sigma)
     return SecondOrderSystem(
         M=M, D=D, K=K, B=input_matrix(n, theta, b), outputs=outputs, p=p,
-        name=f"fd:{N}" + ("" if tip_shear == "node" else f"/{tip_shear}") + ("/visc" if sigma > 0 else ""),
+        name=f"fd:{N}" + ("" if tip_shear == "node" else f"/{tip_shear}") + visc,
         description=f"finite differences, ghost-node closure, {N} segments (dx = {dx:g} m), tip shear: {tip_shear}"
-                    + (f", top-octave viscosity {sigma:g} 1/s" if sigma > 0 else ""),
+                    + visc_text,
         field_map=NodalField(p.L, N), tip_shear=tip_shear,
     )

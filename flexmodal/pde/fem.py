@@ -34,8 +34,8 @@ import numpy as np
 import scipy.sparse as sp
 
 from flexmodal.params import Manipulator, check_manipulator, check_size
-from flexmodal.pde.viscosity import modal_viscosity, viscosity_rate
-from flexmodal.system import INPUTS, FieldMap, SecondOrderSystem, input_matrix, mechanical_outputs
+from flexmodal.pde.viscosity import damping, viscosity_rate
+from flexmodal.system import FieldMap, SecondOrderSystem, input_matrix, mechanical_outputs, payload_balance_outputs
 
 __all__ = ["fem_model", "hermite"]
 
@@ -171,15 +171,11 @@ def fem_model(p: Manipulator, n_elements: int = 20, tip_shear: str = "flux", vis
                 lxxx[d] += H3[k]
         outputs = mechanical_outputs(n, theta, yL, lxxx, lxx0, p.L)
     else:
-        du = np.zeros(len(INPUTS))
-        du[INPUTS.index("F")] = du[INPUTS.index("p2")] = -1.0 / p.EI
-        outputs = mechanical_outputs(n, theta, yL, None, lxx0, p.L,
-                                     shear_balance={"ca": p.m * b / p.EI, "du": du})
-    D = modal_viscosity(M, K, sigma) if sigma > 0 else sp.csr_matrix((n, n))
+        outputs = payload_balance_outputs(n, theta, yL, lxx0, p, b)
+    D, visc, visc_text = damping(M, K, sigma)
     return SecondOrderSystem(
         M=M, D=D, K=K, B=input_matrix(n, theta, b), outputs=outputs, p=p,
-        name=f"fem:{N}" + ("" if tip_shear == "flux" else f"/{tip_shear}") + ("/visc" if sigma > 0 else ""),
-        description=f"cubic Hermite FE, consistent mass, {N} elements, tip shear: {tip_shear}"
-                    + (f", top-octave viscosity {sigma:g} 1/s" if sigma > 0 else ""),
+        name=f"fem:{N}" + ("" if tip_shear == "flux" else f"/{tip_shear}") + visc,
+        description=f"cubic Hermite FE, consistent mass, {N} elements, tip shear: {tip_shear}" + visc_text,
         field_map=HermiteField(p.L, N), tip_shear=tip_shear,
     )

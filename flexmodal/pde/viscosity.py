@@ -26,7 +26,7 @@ import scipy.sparse as sp
 
 from flexmodal.params import check_positive
 
-__all__ = ["AUTO_RATE", "CUTOFF", "viscosity_rate", "modal_viscosity"]
+__all__ = ["AUTO_RATE", "CUTOFF", "viscosity_rate", "modal_viscosity", "damping"]
 
 #: sigma [1/s] of ``viscosity="auto"``
 AUTO_RATE = 30.0
@@ -59,3 +59,11 @@ def modal_viscosity(M, K, rate: float, cutoff: float = CUTOFF) -> sp.csr_matrix:
     MV = Md @ V[:, keep]
     D = (MV * (2.0 * sig[keep])) @ MV.T
     return sp.csr_matrix(0.5 * (D + D.T))
+
+
+def damping(M, K, rate: float) -> tuple:
+    """(D, name suffix, description suffix) of a full model with viscosity ``rate`` [1/s]
+    (D = 0 and empty suffixes for rate 0)."""
+    if rate <= 0:
+        return sp.csr_matrix(M.shape), "", ""
+    return modal_viscosity(M, K, rate), "/visc", f", top-octave viscosity {rate:g} 1/s"
