@@ -35,7 +35,7 @@ def _figures(out: str, readings: dict, runs: dict) -> list:
     names = []
     for tag, sig, label in _PANELS:
         fig = Figure(figsize=(12, 4.2), layout="constrained")
-        axes = fig.subplots(1, 2, sharey=True)
+        axes = fig.subplots(1, 2)
         for ax, (key, reading) in zip(axes, readings.items()):
             for law in CONTROLLERS:
                 r = runs[key][law]
@@ -47,7 +47,8 @@ def _figures(out: str, readings: dict, runs: dict) -> list:
             ax.set_title(f"{key}: {reading.reference().describe()}, {reading.disturbance} disturbance", fontsize=9)
             ax.set_xlabel("t [s]")
             ax.grid(True, alpha=0.3)
-        axes[0].set_ylabel(label)
+        for ax in axes:
+            ax.set_ylabel(label)
         axes[0].legend(fontsize=7)
         fig.suptitle(f"{tag.replace('fig', 'Fig. ')} — step reading against the best-supported reading")
         name = f"audit_{tag}.png"

@@ -43,7 +43,8 @@ def write_report(out, summaries, rows, faster, figs, grid, disturbance, t_final,
     failed = [s for s in summaries if "error" in s]
     lines = [
         "# flexmodal reproduction of Pei et al., Micromachines 2021, 12, 799", "",
-        f"Scenario: θ_d: {parse_reference(reference, 0.5).describe()} from rest (`--reference {reference}`), t_final = {t_final:g} s, dt = 5e-4 s, disturbance preset "
+        f"Scenario: θ_d: {parse_reference(reference, 0.5).describe()} from rest (`--reference {reference}`; the "
+        "default is the reference of the best reading of the Table 2 audit, docs/reproduction.md §5), t_final = {t_final:g} s, dt = 5e-4 s, disturbance preset "
         f"`{disturbance}`, grid `{grid}`. Parameters (Table 1): EI = {p.EI:g} N·m², ρ = {p.rho:g} kg/m, L = {p.L:g} m, "
         f"I_m = {p.Im:g} kg·m², m = {p.m:g} kg.", "",
         "Files: [table2.md](table2.md), [table2.json](table2.json), runs in `runs/*.npz` "
