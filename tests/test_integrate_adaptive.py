@@ -101,7 +101,8 @@ def test_accuracy_on_every_model_kind_and_law(kind, law):
     cl = ClosedLoop(model, ctrl, TH_D)
     method, _ = choose_method(cl)
     if ctrl.nonlinear_tip_rate:
-        assert method == "trbdf2"  # the state-dependent gain on the stiff tip rate is not split
+        # the state-dependent gain on the stiff tip rate: implicit steps (tests/test_integrate_trbdf2a.py)
+        assert method == ("trbdf2" if cl.folded else "trbdf2a")
         return
     assert method == "etdrk4"
     r = simulate(model, ctrl, 0.2, dt=1e-3, disturbance="sinusoidal")

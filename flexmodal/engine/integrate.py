@@ -35,9 +35,9 @@ import scipy.linalg as sla
 
 __all__ = ["METHODS", "FIXED_STEP", "SimulationDiverged", "integrate", "explicit_step_limit", "check_state"]
 
-METHODS = ("auto", "etdrk4", "exact", "etd2", "trbdf2", "trapezoidal", "explicit")
-#: The methods of this module: fixed steps on the output grid (``"etdrk4"`` is adaptive,
-#: flexmodal.engine.etdrk4).
+METHODS = ("auto", "etdrk4", "trbdf2a", "exact", "etd2", "trbdf2", "trapezoidal", "explicit")
+#: The methods of this module: fixed steps on the output grid (``"etdrk4"`` and ``"trbdf2a"``
+#: are adaptive, flexmodal.engine.etdrk4 and flexmodal.engine.trbdf2a).
 FIXED_STEP = ("exact", "etd2", "trbdf2", "trapezoidal", "explicit")
 _GAMMA = 2.0 - math.sqrt(2.0)
 
@@ -97,7 +97,7 @@ def integrate(cl, z0, t, disturbance, method="auto", progress=False, newton_tol=
     """Integrate the closed loop ``cl`` on the uniform grid ``t`` with a fixed-step method (the
     grid's step); returns the states (n_t, n_z). ``"auto"`` here chooses among the fixed-step
     methods only (:func:`flexmodal.simulate` chooses ``"etdrk4"`` where it applies)."""
-    if method not in METHODS or method == "etdrk4":
+    if method not in METHODS or method in ("etdrk4", "trbdf2a"):
         raise ValueError(f"method must be one of {('auto',) + FIXED_STEP}, got {method!r}")
     h = float(t[1] - t[0])
     nt = len(t)

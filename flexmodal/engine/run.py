@@ -16,6 +16,7 @@ from flexmodal.engine.modal import ModalForm
 from flexmodal.engine.provenance import versions
 from flexmodal.engine.result import ControllerRecord, Result
 from flexmodal.engine.split import affine_split, can_split
+from flexmodal.engine.trbdf2a import DEFAULT_RTOL_TRBDF2, AdaptiveTRBDF2
 from flexmodal.reference import as_reference
 from flexmodal.params import check_array, check_bool, check_choice, check_positive, check_range, check_size
 
@@ -55,15 +56,17 @@ def choose_method(cl: ClosedLoop):
     diagonalizable linear part and a low-rank, non-stiff nonlinearity: every law but the
     adaptive payload estimate, on every model. Otherwise the fixed-step methods of before:
     ``"exact"`` for a linear law whose linear part is defective (the open loop's rigid mode),
-    ``"trbdf2"`` for a state-dependent gain on the stiff tip-shear rate (AdaptiveBoundary: its
-    m_hat l_xxxt(L) is stiff and explicit in "etdrk4", which then needs ~1e4 steps a second),
-    ``"etd2"`` for the rest.
+    ``"trbdf2a"`` (adaptive TR-BDF2 on the split) for a state-dependent gain on the stiff tip-shear
+    rate (AdaptiveBoundary: its m_hat l_xxxt(L) is stiff and explicit in "etdrk4", which then needs
+    ~1e4 steps a second), ``"trbdf2"`` for that law on a folded model, ``"etd2"`` for the rest.
     """
     if can_split(cl) and not cl.controller.nonlinear_tip_rate:
         try:
             return "etdrk4", modal_split(cl)
         except ValueError:
             pass
+    if can_split(cl) and cl.controller.nonlinear_tip_rate:
+        return "trbdf2a", (affine_split(cl), None)
     if cl.is_linear:
         return "exact", None
     if cl.folded or cl.controller.nonlinear_tip_rate:
@@ -89,7 +92,7 @@ def simulate(model, controller, t_final, dt=5e-4, theta_d=0.5, disturbance=None,
         Hub set-point [rad], ``|theta_d| <= 1e6``.
     disturbance : None, str, (p1, p2), callable or Disturbance
         Boundary disturbances (flexmodal.disturbances).
-    method : {"auto", "etdrk4", "exact", "etd2", "trbdf2", "trapezoidal", "explicit"}
+    method : {"auto", "etdrk4", "trbdf2a", "exact", "etd2", "trbdf2", "trapezoidal", "explicit"}
         Integrator (docs/simulation.md §3). ``"auto"`` is ``"etdrk4"`` wherever it applies
         (:func:`choose_method`); the method used is recorded in ``result.meta["method"]``.
         ``"explicit"`` (leapfrog) raises ``ValueError`` above its stability limit.
@@ -100,8 +103,8 @@ def simulate(model, controller, t_final, dt=5e-4, theta_d=0.5, disturbance=None,
     n_field : int
         Number of points of the stored y(x, t) grid, 2 to 10001.
     rtol : float, optional
-        Relative tolerance of ``"etdrk4"`` on every signal and controller state (default 3e-7);
-        only for that method.
+        Relative tolerance of the adaptive methods on every signal and controller state (default
+        3e-7 for ``"etdrk4"``, 5e-7 for ``"trbdf2a"``); only for those.
 
     Returns
     -------
@@ -127,7 +130,7 @@ def simulate(model, controller, t_final, dt=5e-4, theta_d=0.5, disturbance=None,
     if rtol is not None:
         rtol = check_range("rtol", rtol, 1e-14, 1e-1)
     if rtol is not None and method in FIXED_STEP:
-        raise ValueError(f"rtol applies to the adaptive method 'etdrk4', not to method={method!r}")
+        raise ValueError(f"rtol applies to the adaptive methods 'etdrk4' and 'trbdf2a', not to method={method!r}")
     dist = as_disturbance(disturbance)
     cl = ClosedLoop(model, controller, reference)
     if x0 is not None:
@@ -155,11 +158,17 @@ def _run(cl, z0, t, dist, method, rtol, dt, n_field, progress):
         method, modal = choose_method(cl)
     elif method == "etdrk4":
         modal = modal_split(cl)
+    elif method == "trbdf2a":
+        modal = (affine_split(cl), None)
     bar = _Bar(progress, f"{cl.fo.name} {type(cl.controller).__name__}")
-    if method == "etdrk4":
-        rtol = DEFAULT_RTOL if rtol is None else rtol
+    if method in ("etdrk4", "trbdf2a"):
         drive = cl.shifted(dist)
-        ig = AdaptiveETD(modal[0], drive, rtol=rtol, modal=modal[1]).run(z0, t[-1], progress=bar.fraction)
+        if method == "etdrk4":
+            rtol = DEFAULT_RTOL if rtol is None else rtol
+            ig = AdaptiveETD(modal[0], drive, rtol=rtol, modal=modal[1]).run(z0, t[-1], progress=bar.fraction)
+        else:
+            rtol = DEFAULT_RTOL_TRBDF2 if rtol is None else rtol
+            ig = AdaptiveTRBDF2(modal[0], drive, rtol=rtol).run(z0, t, progress=bar.fraction)
         bar.done()
         sig, xi, frames, energy = _adaptive_signals(cl, ig, t, drive)
         stats = {"rtol": rtol, "steps": ig.n_steps, "rejected": ig.n_rejected}

@@ -1,0 +1,340 @@
+r"""Adaptive TR-BDF2 on the closed loop's affine split, with low-rank Newton solves and cubic
+Hermite dense output (docs/simulation.md §3, method ``"trbdf2a"``).
+
+For the laws whose nonlinearity is stiff (the adaptive payload estimate's
+:math:`\hat m\,l_{xxxt}(L)`, explicit in ``"etdrk4"``), the step must be implicit. On the split
+:math:`\dot z = f(z, t) = Az + B_N\nu(Pz, t)` (:mod:`flexmodal.engine.split`; :math:`P` stacks
+the readouts and the controller states) one step of size :math:`h` is TR-BDF2
+(:math:`\gamma = 2 - \sqrt2`, :math:`a = \gamma h/2`),
+
+.. math::
+
+    z_\gamma - a f(z_\gamma, t_n + \gamma h) &= z_n + a f_n, \\
+    z_{n+1} - a f(z_{n+1}, t_{n+1}) &= \frac{z_\gamma}{\gamma(2-\gamma)}
+        - \frac{(1-\gamma)^2}{\gamma(2-\gamma)} z_n,
+
+the same method as the fixed-step ``"trbdf2"``. Newton's matrix
+:math:`I - a(A + B_N J_\nu P)` is the matrix :math:`M = I - aA` of the linear part, factorized
+once per step size (sizes are quantized to :math:`2^{j/4}` so they recur), plus a rank-k
+correction (k = readouts + controller states, 4 for the adaptive law) solved by the Woodbury
+identity with a k x k matrix; :math:`J_\nu = \partial\nu/\partial(Pz)` comes from central
+differences at the start of each step, so every step runs a near-exact Newton iteration.
+
+Error estimate (Hosea & Shampine 1996): the third-order quadrature
+:math:`\hat z_{n+1} = z_n + h[\tfrac{1-w}3 f_n + \tfrac{3w+1}3 f_\gamma + \tfrac d3 f_{n+1}]`,
+:math:`w = \sqrt2/4`, :math:`d = \gamma/2`, minus :math:`z_{n+1}`, filtered by Newton's matrix
+(which damps its stiff components, as in Shampine's filtering for stiff problems). It is
+measured on every signal (but the tip force and shear rate, as ``"etdrk4"``) and controller
+state against ``rtol`` times the signal's running maximum (max norm). Steps with
+:math:`\varepsilon > 1` are rejected; the step is resized by :math:`0.9\varepsilon^{-1/3}`
+within [0.2, 4].
+
+Dense output: on each step the cubic Hermite interpolant of :math:`(z_n, f_n, z_{n+1},
+f_{n+1})` (fourth order, above the method's third-order local error), evaluated on the output
+grid. Controller states are projected onto the law's bounds after every step, as the fixed-step
+methods do.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from flexmodal.engine.integrate import SimulationDiverged, check_state
+
+__all__ = ["AdaptiveTRBDF2", "DEFAULT_RTOL_TRBDF2"]
+
+#: Default relative tolerance of ``method="trbdf2a"`` (docs/simulation.md §6: no less accurate
+#: in theta, y(L) and F than the fixed-step ``"trbdf2"`` at dt = 5e-4 on the paper scenario).
+DEFAULT_RTOL_TRBDF2 = 5e-7
+
+#: Signals left out of the error norm (as in flexmodal.engine.etdrk4).
+UNMONITORED = ("lxxx_L_t", "F", "lxxx_L", "lL_t")
+
+_GAMMA = 2.0 - math.sqrt(2.0)
+_C1 = 1.0 / (_GAMMA * (2.0 - _GAMMA))
+_C0 = (1.0 - _GAMMA) ** 2 / (_GAMMA * (2.0 - _GAMMA))
+_W = math.sqrt(2.0) / 4.0
+_B = ((1.0 - _W) / 3.0, (3.0 * _W + 1.0) / 3.0, _GAMMA / 6.0)  # the embedded third-order weights
+_SAFETY, _GROW, _SHRINK = 0.9, 4.0, 0.2
+_QUANT = 4  # step sizes h_ref 2^(j/_QUANT)
+_MAX_STEPS = 400_000
+_MAX_NEWTON = 8
+_MAX_EVENT_REJECTIONS = 4
+
+
+class AdaptiveTRBDF2:
+    """Integrate a split closed loop adaptively with TR-BDF2; states on any grid.
+
+    Parameters
+    ----------
+    split : flexmodal.engine.split.AffineSplit
+    disturbance : callable
+        t -> (p1, p2) (the shifted disturbance of a moving reference, ClosedLoop.shifted).
+    rtol : float
+        Relative tolerance on every monitored signal and controller state, in [1e-10, 0.1].
+    h_max : float, optional
+        Largest step [s].
+    """
+
+    def __init__(self, split, disturbance, rtol=DEFAULT_RTOL_TRBDF2, h_max=None):
+        if not (isinstance(rtol, (int, float)) and math.isfinite(rtol) and 1e-10 <= rtol <= 1e-1):
+            raise ValueError(f"rtol must be a number in [1e-10, 0.1], got {rtol!r}")
+        self.split, self.dist, self.rtol, self.h_max = split, disturbance, float(rtol), h_max
+        self.cl = cl = split.cl
+        n = split.A.shape[0]
+        self.n, self.i_xi, self.n_xi = n, split.i_xi, split.n_xi
+        self.A, self.BN = split.A, split.BN
+        P = np.zeros((split.R.shape[0] + split.n_xi, n))
+        P[:split.R.shape[0]] = split.R
+        P[split.R.shape[0]:, split.i_xi:] = np.eye(split.n_xi)
+        self.P, self.q = P, split.R.shape[0]
+        sel = np.zeros((split.n_xi, n))
+        sel[:, split.i_xi:] = np.eye(split.n_xi)
+        keep = [i for i, nm in enumerate(split.names) if nm not in UNMONITORED]
+        self.monitor = np.vstack([split.Sz[keep], sel])
+        self.bounds = cl.controller.state_bounds(cl.p)
+        self.mf = _Identity(n)  # the states are the closed loop's own (no modal transform)
+        self.signal_rows = split.Sz
+        self._held = None
+        self._cache = {}  # quantized step index -> (M^-1, M^-1 B_N, P M^-1 B_N)
+        self.n_steps = self.n_rejected = self.n_factor = 0
+
+    # --- the split's right-hand side and Newton's matrix --------------------------------------
+    def _d(self, t):
+        return np.asarray(self.dist(t), dtype=float)[:2]
+
+    def f(self, z, t, d):
+        """f(z, t) = A z + B_N nu(P z, t), with the rates of the controller states held at a bound
+        zeroed (the projection)."""
+        v = self.split.forcing_from(self.P @ z, self.q, d, t)
+        if self._held is not None:
+            v[2:2 + self.n_xi][self._held] = 0.0
+        return self.A @ z + self.BN @ v
+
+    def _at_bounds(self, z):
+        """Masks of the controller states at their lower and upper bounds (to rounding)."""
+        xi, (b0, b1) = z[self.i_xi:], self.bounds
+        tol = 1e-12 * np.maximum(1.0, np.maximum(np.abs(b0), np.abs(b1)))
+        return xi <= b0 + tol, xi >= b1 - tol
+
+    def _hold(self, z, t, d):
+        """Controller states at a bound whose rate points outwards are held for the step."""
+        self._held = None
+        if self.bounds is None:
+            return
+        lo, hi = self._at_bounds(z)
+        if lo.any() or hi.any():
+            rate = self.split.forcing_from(self.P @ z, self.q, d, t)[2:2 + self.n_xi]
+            held = (lo & (rate < 0)) | (hi & (rate > 0))
+            self._held = held if held.any() else None
+
+    def _jac_nu(self, z, t, d):
+        """d nu / d (P z) at z by central differences (one batched evaluation of the law)."""
+        u0 = self.P @ z
+        k = len(u0)
+        eps = 1e-6 * np.maximum(1.0, np.abs(u0))
+        U = np.repeat(u0[:, None], 2 * k, axis=1)
+        U[np.arange(k), np.arange(k)] += eps
+        U[np.arange(k), k + np.arange(k)] -= eps
+        D = np.repeat(d[:, None], 2 * k, axis=1)
+        sp, q = self.split, self.q
+        F = sp.forcing(U[:q] + sp.Rd @ D + sp.Rc[:, None], U[q:], D, None if t is None else np.full(2 * k, t))
+        J = (F[:, :k] - F[:, k:]) / (2 * eps)
+        if self._held is not None:
+            J[2:2 + self.n_xi][self._held] = 0.0
+        return J
+
+    def _factors(self, j, h):
+        if j not in self._cache:
+            a = _GAMMA * h / 2
+            Minv = np.linalg.inv(np.eye(self.n) - a * self.A)
+            W = Minv @ self.BN
+            self._cache[j] = (Minv, W, self.P @ W)
+            self.n_factor += 1
+        return self._cache[j]
+
+    def _solver(self, fac, Jnu, a):
+        """x -> (I - a(A + B_N J_nu P))^-1 x by the Woodbury identity on M^-1 = (I - aA)^-1."""
+        Minv, W, PW = fac
+        WJ = a * (W @ Jnu)
+        C = np.linalg.inv(np.eye(Jnu.shape[1]) - a * (PW @ Jnu))
+        P = self.P
+
+        def solve(x):
+            y = Minv @ x
+            return y + WJ @ (C @ (P @ y))
+        return solve
+
+    def _newton(self, solve, a, r, guess, t, d, scale):
+        """Solve z - a f(z, t) = r by Newton (``solve`` applies the inverse of its matrix);
+        returns z or None."""
+        z = guess
+        for _ in range(_MAX_NEWTON):
+            dz = solve(z - a * self.f(z, t, d) - r)
+            z = z - dz
+            size = np.abs(dz).max()
+            if not math.isfinite(size):
+                return None
+            if size <= 1e-10 * scale:
+                return z
+        return None
+
+    # --- one step ------------------------------------------------------------------------------
+    def _step(self, z, fz, t, h, fac, Jnu, scale):
+        a = _GAMMA * h / 2
+        tg, t1 = t + _GAMMA * h, t + h
+        dg, d1 = self._d(tg), self._d(t1)
+        solve = self._solver(fac, Jnu, a)
+        r1 = z + a * fz
+        zg = self._newton(solve, a, r1, z + _GAMMA * h * fz, tg, dg, scale)
+        if zg is None:
+            return None
+        fg = (zg - r1) / a
+        r2 = _C1 * zg - _C0 * z
+        z1 = self._newton(solve, a, r2, zg + (1 - _GAMMA) * h * fg, t1, d1, scale)
+        if z1 is None:
+            return None
+        f1 = (z1 - r2) / a
+        est = h * (_B[0] * fz + _B[1] * fg + _B[2] * f1) - (z1 - z)
+        return z1, f1, solve(est), d1  # the estimate filtered by Newton's matrix
+
+    def _project(self, z):
+        """Clip the controller states; returns (z, mask of clipped states)."""
+        if self.bounds is None:
+            return z, None
+        xi = z[self.i_xi:]
+        c = np.clip(xi, self.bounds[0], self.bounds[1])
+        hit = c != xi
+        if hit.any():
+            z = z.copy()
+            z[self.i_xi:] = c
+            return z, hit
+        return z, None
+
+    def _event_error(self, z1, raw, hit, t1, d1, h, floor):
+        """Error of the projection over a step, in units of rtol: the overshoot of a state that
+        reached its bound inside the step, and the motion a held state would have had if it was
+        released inside the step (its rate at the end points inwards). Either is O(h), so the
+        steps shrink onto the instant the projection switches (at most ``_MAX_EVENT_REJECTIONS``
+        times in a row: where the rate chatters at the bound, with the grid modes in
+        l_xxxt(L), the step is then accepted)."""
+        if self.bounds is None:
+            return 0.0
+        ev = np.zeros(self.n_xi)
+        if hit is not None:
+            ev = np.where(hit, np.abs(raw - z1[self.i_xi:]), 0.0)
+        if self._held is not None:
+            rate = self.split.forcing_from(self.P @ z1, self.q, d1, t1)[2:2 + self.n_xi]
+            lo, hi = self._at_bounds(z1)
+            inward = (lo & (rate > 0)) | (hi & (rate < 0))
+            ev = np.maximum(ev, np.where(self._held & inward, np.abs(rate) * h, 0.0))
+        return float(np.max(ev / floor)) / self.rtol
+
+    def run(self, z0, t_out, h0=1e-5, progress=None):
+        """Integrate from t_out[0] to t_out[-1]; returns self (outputs on any grid: :meth:`dense`)."""
+        t_out = np.asarray(t_out, dtype=float)
+        t, t_end = float(t_out[0]), float(t_out[-1])
+        h_max = self.h_max or (t_end - t) / 8
+        z = np.asarray(z0, dtype=float).copy()
+        d = self._d(t)
+        fz = self.f(z, t, d)
+        T, Zs, Fs = [t], [z], [fz]
+        mon = self.monitor
+        peak = np.abs(mon @ z)
+        h_ref = 1e-6
+        j = int(math.floor(_QUANT * math.log2(h0 / h_ref)))
+        n_ev = 0  # consecutive rejections for the projection's switch
+        while t < t_end:
+            if self.n_steps + self.n_rejected >= _MAX_STEPS:
+                raise SimulationDiverged(f"trbdf2a: more than {_MAX_STEPS} steps by t = {t:.6g} s (the step "
+                                         f"fell to {h_ref * 2 ** (j / _QUANT):.3g} s)")
+            h = h_ref * 2.0 ** (j / _QUANT)
+            last = t + h >= t_end - 1e-12 * max(1.0, t_end)
+            if last:
+                h = t_end - t
+            jj = ("end", h) if last else j
+            fac = self._factors(jj, h)
+            held = self._held
+            self._hold(z, t, d)
+            if held is not None or self._held is not None:
+                fz = self.f(z, t, d)
+            Jnu = self._jac_nu(z, t, d)
+            scale = 1.0 + np.abs(z).max()
+            out = self._step(z, fz, t, h, fac, Jnu, scale)
+            if out is None:
+                self.n_rejected += 1
+                j -= 2 * _QUANT  # Newton failed: a quarter of the step
+                continue
+            z1, f1, est, d1 = out
+            if self._held is not None:  # held states stay exactly where they are
+                z1[self.i_xi:][self._held] = z[self.i_xi:][self._held]
+            raw = z1[self.i_xi:].copy()
+            z1, hit = self._project(z1)
+            em = mon @ est
+            floor = np.maximum(peak, np.abs(mon @ z1))
+            floor = np.maximum(np.maximum(floor, 1e-3 * floor.max()), 1e-300)
+            err = np.abs(em / floor).max() / self.rtol
+            ev = self._event_error(z1, raw, hit, t + h, d1, h, floor[len(floor) - self.n_xi:])
+            if n_ev >= _MAX_EVENT_REJECTIONS:
+                ev = 0.0  # a chattering projection: accept rather than chase every switch
+            if max(err, ev) > 1.0:
+                self.n_rejected += 1
+                n_ev = n_ev + 1 if ev > 1.0 else 0
+                fct = max(_SHRINK, min(_SAFETY * err ** (-1.0 / 3.0), _SAFETY / max(ev, 1e-300)))
+                j += min(-1, int(math.floor(_QUANT * math.log2(fct))))
+                continue
+            if hit is not None:
+                f1 = self.f(z1, t + h, d1)
+            if not np.isfinite(z1).all() or np.abs(z1).max() >= 1e12:
+                check_state(self.cl, z1, t + h, z)
+            t, z, fz, d = t + h, z1, f1, d1
+            n_ev = 0
+            peak = np.maximum(peak, np.abs(mon @ z))
+            T.append(t)
+            Zs.append(z)
+            Fs.append(fz)
+            self.n_steps += 1
+            if progress is not None:
+                progress((t - t_out[0]) / (t_end - t_out[0]))
+            fct = _GROW if err == 0 else min(_GROW, max(_SHRINK, _SAFETY * err ** (-1.0 / 3.0)))
+            j += int(math.floor(_QUANT * math.log2(fct)))
+            j = min(j, int(math.floor(_QUANT * math.log2(h_max / h_ref))))
+        self.t_steps, self._Z, self._F = np.array(T), np.array(Zs), np.array(Fs)
+        return self
+
+    def dense(self, C, t_out):
+        """Outputs C z on the times t_out (within the run) from the cubic Hermite dense output,
+        shape (n_t, rows of C)."""
+        C = np.atleast_2d(C)
+        return hermite(self.t_steps, self._Z @ C.T, self._F @ C.T, t_out)
+
+
+class _Identity:
+    """The identity in place of flexmodal.engine.modal.ModalForm (rows(C) = C, T = I), so the
+    outputs of a run are formed like those of "etdrk4"."""
+
+    def __init__(self, n):
+        self.T = np.eye(n)
+
+    @staticmethod
+    def rows(C):
+        return C
+
+
+def hermite(T, Z, F, t_out):
+    """Cubic Hermite interpolation of the states Z (slopes F) at the step times T onto t_out
+    (sorted): per step one product of the (points x 4) basis with its 4 end values."""
+    t_out = np.asarray(t_out, dtype=float)
+    k = np.clip(np.searchsorted(T, t_out, side="right") - 1, 0, len(T) - 2)
+    out = np.empty((len(t_out), Z.shape[1]))
+    edges = np.flatnonzero(np.diff(k)) + 1
+    for a, b in zip(np.concatenate([[0], edges]), np.concatenate([edges, [len(k)]])):
+        j = k[a]
+        h = T[j + 1] - T[j]
+        s = (t_out[a:b] - T[j]) / h
+        s2, s3 = s * s, s * s * s
+        basis = np.column_stack([2 * s3 - 3 * s2 + 1, (s3 - 2 * s2 + s) * h, 3 * s2 - 2 * s3, (s3 - s2) * h])
+        out[a:b] = basis @ np.vstack([Z[j], F[j], Z[j + 1], F[j + 1]])
+    return out
