@@ -22,7 +22,8 @@ Every time is a run's wall time (``time.perf_counter``) in this process after a 
 including the closed-loop build (split, eigendecomposition, casadi Jacobian); the default method
 is the best of 3. Single-threaded BLAS is forced. The ratios printed at the end are the issue's
 targets: >= 10x faster than Radau(rtol = 1e-4), >= 1000x faster than the leapfrog.
-``--quick`` runs 2 s instead of 20 s and skips the slow fixed-step methods.
+``--quick`` runs 2 s instead of 20 s and skips the slow fixed-step methods. ``--adaptive-law``
+prints only the AdaptiveBoundary table (fixed-step ``trbdf2`` against the adaptive ``trbdf2a``).
 """
 
 from __future__ import annotations
@@ -45,7 +46,7 @@ from scipy.integrate import solve_ivp  # noqa: E402
 from scipy.sparse import _sparsetools  # noqa: E402
 
 import flexmodal as fm  # noqa: E402
-from flexmodal.controllers import RBF_CENTRES, BoundaryPD, BoundaryPDRBF  # noqa: E402
+from flexmodal.controllers import RBF_CENTRES, AdaptiveBoundary, BoundaryPD, BoundaryPDRBF  # noqa: E402
 from flexmodal.disturbances import as_disturbance  # noqa: E402
 from flexmodal.engine.integrate import explicit_step_limit  # noqa: E402
 
@@ -300,6 +301,36 @@ def fd_leapfrog(fd, T, args, ref_theta):
     return wall_full
 
 
+def adaptive_law_table(T, spec="fd:100"):
+    """AdaptiveBoundary (the adaptive payload estimate, its m_hat l_xxxt(L) stiff): the fixed-step
+    TR-BDF2 at dt = 5e-4 against the adaptive ``trbdf2a`` (default and other rtol), errors in theta,
+    y(L), F against two references: ``trbdf2a`` at rtol = 1e-8 over the whole run and the
+    fixed-step TR-BDF2 at dt/8 over the first 2 s (a different projection discretization)."""
+    model = fm.build_model(spec, P)
+    ab = AdaptiveBoundary()
+    run = lambda **kw: fm.simulate(model, ab, T, dt=DT, theta_d=TH_D, disturbance=DIST, **kw)
+    ref = run(method="trbdf2a", rtol=1e-8)
+    t8 = min(T, 2.0)
+    r8 = fm.simulate(model, ab, t8, dt=DT / 8, theta_d=TH_D, disturbance=DIST, method="trbdf2")
+    n8 = int(round(t8 / DT)) + 1
+    ref8 = {nm: r8[nm][::8] for nm in ("theta", "yL", "F")}
+    print(f"\nAdaptiveBoundary on {model.name}, {T:g} s (max |F_ref| = {np.abs(ref['F']).max():.3f} N); errors: "
+          f"vs trbdf2a rtol 1e-8 (whole run) | vs trbdf2 dt/8 (first {t8:g} s)")
+    print(f"    references differ by theta {np.abs(ref['theta'][:n8] - ref8['theta']).max():.1e}, "
+          f"y(L) {np.abs(ref['yL'][:n8] - ref8['yL']).max():.1e}, F {np.abs(ref['F'][:n8] - ref8['F']).max():.1e}")
+    rows = [("trbdf2 (dt = 5e-4)", dict(method="trbdf2"))]
+    rows += [(f"trbdf2a rtol {rt:g}{' (default)' if rt == 5e-7 else ''}", dict(method="trbdf2a", rtol=rt))
+             for rt in (1e-5, 1e-6, 5e-7, 3e-7)]
+    print(f"    {'method':32s} {'time [s]':>9s} {'steps':>6s}  {'theta':>8s} {'y(L)':>8s} {'F':>8s} | "
+          f"{'theta':>8s} {'y(L)':>8s} {'F':>8s}")
+    for name, kw in rows:
+        w, r = timed(lambda: run(**kw))
+        e1 = [np.abs(r[nm] - ref[nm]).max() for nm in ("theta", "yL", "F")]
+        e2 = [np.abs(r[nm][:n8] - ref8[nm]).max() for nm in ("theta", "yL", "F")]
+        print(f"    {name:32s} {w:9.2f} {r.meta.get('steps', len(r.t) - 1):6d}  " + " ".join(f"{e:8.1e}" for e in e1)
+              + " | " + " ".join(f"{e:8.1e}" for e in e2))
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--t-final", type=float, default=20.0, help="scenario length [s] (default 20)")
@@ -308,7 +339,13 @@ def main(argv=None) -> int:
     ap.add_argument("--models", default="fd:100,fem:20,galerkin:6")
     ap.add_argument("--quick", action="store_true", help="2 s, fewer methods")
     ap.add_argument("--profile", action="store_true", help="cProfile the FD-100 default run")
+    ap.add_argument("--adaptive-law", action="store_true",
+                    help="only the AdaptiveBoundary table (trbdf2 against trbdf2a on FD-100)")
     args = ap.parse_args(argv)
+    if args.adaptive_law:
+        fm.simulate(fm.fd_model(P, 10), AdaptiveBoundary(), 0.01, dt=1e-3)  # warm-up
+        adaptive_law_table(2.0 if args.quick else args.t_final)
+        return 0
     T = 2.0 if args.quick else args.t_final
     print(f"scenario: BoundaryPDRBF, theta_d = {TH_D}, disturbance {DIST!r}, {T:g} s, output grid dt = {DT:g} s; "
           f"{os.cpu_count()} CPUs, single-threaded BLAS")
