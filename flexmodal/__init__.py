@@ -11,7 +11,7 @@ FE), ``reductions/`` (assumed modes, Galerkin, balancing), ``engine/`` (closed l
 ``cli/``.
 """
 
-from flexmodal import controllers, disturbances
+from flexmodal import controllers, disturbances, reference
 from flexmodal._version import __version__
 from flexmodal.engine import ClosedLoop, Result, SimulationDiverged, load_result, simulate
 from flexmodal.iosys import to_iosystem
@@ -25,7 +25,7 @@ from flexmodal.system import INPUTS, MEASUREMENTS, FirstOrderSystem, SecondOrder
 __all__ = [
     "Manipulator", "PAPER", "exact_frequencies", "exact_modes", "ExactModes", "fd_model", "fem_model",
     "SecondOrderSystem", "FirstOrderSystem", "INPUTS", "MEASUREMENTS", "build_model", "__version__",
-    "assumed_modes", "galerkin", "balanced", "simulate", "Result", "load_result", "ClosedLoop", "SimulationDiverged", "controllers", "disturbances",
+    "assumed_modes", "galerkin", "balanced", "simulate", "Result", "load_result", "ClosedLoop", "SimulationDiverged", "controllers", "disturbances", "reference",
     "pde_model", "PDEModel",
     "to_iosystem", "from_pymor", "pymor_reduce",
 ]
