@@ -12,7 +12,7 @@ __all__ = ["add_arguments", "run", "DEFAULT_REFERENCE"]
 #: The reading of the paper's reference that ``flexmodal reproduce`` runs by default: the rest-to-rest
 #: quintic of the best Table 2 audit reading (docs/reproduction.md §5); ``--reference step`` is the
 #: step reading of before.
-DEFAULT_REFERENCE = "quintic:4.7"
+DEFAULT_REFERENCE = "quintic:6.6"
 
 
 def add_arguments(rp) -> None:
