@@ -39,9 +39,10 @@ def reference_rates(y) -> tuple:
     return y.get("theta_d_t", 0.0), y.get("theta_d_tt", 0.0)
 
 
-def references(p: Manipulator, theta_d: float) -> dict:
-    """Set-point of each measurement for a constant hub angle theta_d (rigid rotation, at rest)."""
-    return {"theta": theta_d, "lL": p.L * theta_d}
+def references(p: Manipulator, theta_d, theta_d_t=0.0) -> dict:
+    """Set-point of each measurement for a hub angle theta_d moving at theta_d_t (rigid rotation;
+    at rest for a constant set-point); arrays give the set-points at several times."""
+    return {"theta": theta_d, "theta_t": theta_d_t, "lL": p.L * theta_d, "lL_t": p.L * theta_d_t}
 
 
 @dataclass(frozen=True)

@@ -39,8 +39,6 @@ import casadi as ca
 __all__ = ["ClosedLoop"]
 
 _TAU, _F, _P1, _P2 = range(4)
-#: Signals whose set-point moves with the reference.
-_REFERENCED = ("theta", "theta_t", "lL", "lL_t")
 
 
 class _Drive:
@@ -119,7 +117,7 @@ class ClosedLoop:
             G[("tau", "F").index(inp), self.names.index(sig)] += g
         refs = references(p, self.theta_d)
         r = np.array([refs.get(nm, 0.0) for nm in self.names])
-        self._G_ref = {nm: G[:, self.names.index(nm)].copy() for nm in _REFERENCED if nm in self.names}
+        self._G = G
         if self.moving:
             alike = np.array_equal(fo.B[:, _TAU], fo.B[:, _P1]) and np.array_equal(fo.B[:, _F], fo.B[:, _P2]) and \
                 np.array_equal(D[:, _TAU], D[:, _P1]) and np.array_equal(D[:, _F], D[:, _P2])
@@ -357,11 +355,11 @@ class ClosedLoop:
         tau enters every model like p1 and F like p2, so the engine applies it as a shift of the
         disturbance (:meth:`shifted`), which leaves every integrator and split unchanged."""
         th, th_t, _ = self.reference(np.asarray(t, dtype=float))
-        dth = th - self.theta_d
-        r = {"theta": dth, "theta_t": th_t, "lL": self.p.L * dth, "lL_t": self.p.L * th_t}
+        r = references(self.p, th - self.theta_d, th_t)
         out = np.zeros((2,) + np.shape(th))
-        for nm, g in self._G_ref.items():
-            out -= np.multiply.outer(g, r[nm])
+        for i, nm in enumerate(self.names):
+            if nm in r:
+                out -= np.multiply.outer(self._G[:, i], r[nm])
         return out
 
     def shifted(self, disturbance):

@@ -33,7 +33,8 @@ import time
 import numpy as np
 import scipy.linalg as sla
 
-__all__ = ["METHODS", "FIXED_STEP", "SimulationDiverged", "integrate", "explicit_step_limit", "check_state"]
+__all__ = ["METHODS", "FIXED_STEP", "SimulationDiverged", "integrate", "explicit_step_limit", "check_state", "fixed_step_method",
+           "Progress"]
 
 METHODS = ("auto", "etdrk4", "trbdf2a", "exact", "etd2", "trbdf2", "trapezoidal", "explicit")
 #: The methods of this module: fixed steps on the output grid (``"etdrk4"`` and ``"trbdf2a"``
@@ -46,14 +47,23 @@ class SimulationDiverged(RuntimeError):
     """A run produced non-finite or exploding values; the message names the time and the signal."""
 
 
-class _Progress:
+class Progress:
+    """A progress bar on stderr: ``update(k)`` of ``total`` steps, or ``fraction(f)`` of the span
+    (the adaptive methods), ``done()`` at the end."""
+
     def __init__(self, total: int, enabled: bool, label: str = ""):
         self.total, self.enabled, self.label = total, enabled, label
-        self.last = -1
+        self.last, self.finished = -1, False
         self.t0 = time.perf_counter()
 
-    def update(self, k: int):
-        if not self.enabled:
+    def fraction(self, f: float):
+        self.update(f * self.total)
+
+    def done(self):
+        self.update(self.total)
+
+    def update(self, k):
+        if not self.enabled or self.finished:
             return
         pct = int(100 * k / self.total)
         if pct != self.last:
@@ -62,8 +72,9 @@ class _Progress:
             el = time.perf_counter() - self.t0
             sys.stderr.write(f"\r{self.label} [{bar}] {pct:3d}% {el:6.1f} s")
             sys.stderr.flush()
-            if k >= self.total:
-                sys.stderr.write("\n")
+        if k >= self.total:
+            sys.stderr.write("\n")
+            self.finished = True
 
 
 def explicit_step_limit(closed_loop) -> float:
@@ -93,6 +104,17 @@ def check_state(cl, z, t, z_prev):
                              "(flexmodal.analysis.closed_loop_poles)")
 
 
+def fixed_step_method(cl) -> str:
+    """The fixed-step method for ``cl``: ``"exact"`` for a linear law, ``"trbdf2"`` where the
+    nonlinearity reaches the stiff tip dynamics (a folded tip rate or a state-dependent tip-rate
+    gain), ``"etd2"`` otherwise."""
+    if cl.is_linear:
+        return "exact"
+    if cl.folded or cl.controller.nonlinear_tip_rate:
+        return "trbdf2"
+    return "etd2"
+
+
 def integrate(cl, z0, t, disturbance, method="auto", progress=False, newton_tol=1e-9, max_newton=10):
     """Integrate the closed loop ``cl`` on the uniform grid ``t`` with a fixed-step method (the
     grid's step); returns the states (n_t, n_z). ``"auto"`` here chooses among the fixed-step
@@ -104,17 +126,12 @@ def integrate(cl, z0, t, disturbance, method="auto", progress=False, newton_tol=
     Z = np.empty((nt, len(z0)))
     Z[0] = z0
     D = np.array([disturbance(tk) for tk in t]).reshape(nt, -1)  # (p1, p2[, t]): ClosedLoop.with_time
-    bar = _Progress(nt - 1, progress, f"{cl.fo.name} {type(cl.controller).__name__}")
+    bar = Progress(nt - 1, progress, f"{cl.fo.name} {type(cl.controller).__name__}")
     if method == "explicit":
         _leapfrog(cl, Z, D, t, h, bar)
         return Z
     if method == "auto":
-        if cl.is_linear:
-            method = "exact"
-        elif cl.folded or cl.controller.nonlinear_tip_rate:
-            method = "trbdf2"  # the nonlinearity reaches the stiff tip dynamics
-        else:
-            method = "etd2"
+        method = fixed_step_method(cl)
     if method == "etd2":
         _etd2(cl, Z, D, t, h, disturbance, bar)
         return Z

@@ -16,7 +16,7 @@ from flexmodal.io import atomic_write, to_jsonable
 from flexmodal.params import check_positions
 import matplotlib.pyplot as plt
 
-__all__ = ["Result", "ControllerRecord", "load_result", "SETTLING_BAND"]
+__all__ = ["Result", "ControllerRecord", "load_result", "settling_time", "SETTLING_BAND"]
 
 #: The response time is the first time after which |theta - theta_d| stays within this fraction of
 #: |theta_d| (the 2 % band).
@@ -24,6 +24,16 @@ SETTLING_BAND = 0.02
 
 #: Inputs a law's linear gains act on (docs/controllers.md): ``gains[input][signal]``.
 _LAW_INPUTS = ("tau", "F")
+
+
+def settling_time(t, theta, final: float, band: float = SETTLING_BAND) -> float:
+    """First time [s] after which |theta - final| <= band |final| holds to the end (band itself
+    for final = 0); 0 if always, inf if never."""
+    t, theta = np.asarray(t), np.asarray(theta)
+    out = np.abs(theta - final) > (band * abs(final) if final != 0 else band)
+    if out[-1]:
+        return float("inf")
+    return float(t[np.flatnonzero(out)[-1] + 1]) if out.any() else 0.0
 
 
 @dataclass(frozen=True)
@@ -218,14 +228,7 @@ class Result:
         magnitude [m/s]; means are time averages over the run.
         """
         t, th, thd = self.t, self["theta"], self.theta_d
-        band = SETTLING_BAND * abs(thd) if thd != 0 else SETTLING_BAND
-        out = np.abs(th - thd) > band
-        if out[-1]:
-            rt = float("inf")
-        elif not out.any():
-            rt = 0.0
-        else:
-            rt = float(t[np.flatnonzero(out)[-1] + 1])
+        rt = settling_time(t, th, thd)
         rate = self["yL_t"]
         i = int(np.argmax(np.abs(rate)))
         T = t[-1] - t[0]

@@ -3,14 +3,13 @@
 from __future__ import annotations
 
 import math
-import sys
 
 import numpy as np
 
 from flexmodal.engine.closed_loop import ClosedLoop
 from flexmodal.disturbances import Constant, as_disturbance
 from flexmodal.engine.etdrk4 import DEFAULT_RTOL, AdaptiveETD
-from flexmodal.engine.integrate import FIXED_STEP, METHODS, SimulationDiverged, integrate
+from flexmodal.engine.integrate import FIXED_STEP, METHODS, Progress, SimulationDiverged, fixed_step_method, integrate
 from flexmodal.engine.lazy import LazySignals
 from flexmodal.engine.modal import ModalForm
 from flexmodal.engine.provenance import versions
@@ -67,11 +66,7 @@ def choose_method(cl: ClosedLoop):
             pass
     if can_split(cl) and cl.controller.nonlinear_tip_rate:
         return "trbdf2a", (affine_split(cl), None)
-    if cl.is_linear:
-        return "exact", None
-    if cl.folded or cl.controller.nonlinear_tip_rate:
-        return "trbdf2", None
-    return "etd2", None
+    return fixed_step_method(cl), None
 
 
 def simulate(model, controller, t_final, dt=5e-4, theta_d=0.5, disturbance=None, method="auto",
@@ -160,7 +155,7 @@ def _run(cl, z0, t, dist, method, rtol, dt, n_field, progress):
         modal = modal_split(cl)
     elif method == "trbdf2a":
         modal = (affine_split(cl), None)
-    bar = _Bar(progress, f"{cl.fo.name} {type(cl.controller).__name__}")
+    bar = Progress(100, progress, f"{cl.fo.name} {type(cl.controller).__name__}")
     if method in ("etdrk4", "trbdf2a"):
         drive = cl.shifted(dist)
         if method == "etdrk4":
@@ -183,24 +178,6 @@ def _run(cl, z0, t, dist, method, rtol, dt, n_field, progress):
     if fo.energy_matrix is not None:
         energy = 0.5 * np.sum((X @ fo.energy_matrix) * X, axis=1)
     return _make_result(cl, t, sig, Z[:, cl.i_xi:], X[_frame_index(t)], energy, dist, method, dt, n_field)
-
-
-class _Bar:
-    """Progress on stderr for the adaptive method (fraction of the span done)."""
-
-    def __init__(self, enabled, label):
-        self.enabled, self.label, self.last = enabled, label, -1
-
-    def fraction(self, f):
-        pct = int(100 * f)
-        if self.enabled and pct != self.last:
-            self.last = pct
-            sys.stderr.write(f"\r{self.label} [{'#' * (pct // 4):25s}] {pct:3d}%")
-            sys.stderr.flush()
-
-    def done(self):
-        if self.enabled:
-            sys.stderr.write("\n")
 
 
 def _on_grid(dist, t):

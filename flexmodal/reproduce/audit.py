@@ -26,6 +26,7 @@ from scipy.optimize import differential_evolution
 
 from flexmodal.controllers import RBFNN, AdaptiveBoundary, BoundaryPDRBF
 from flexmodal.disturbances import Constant, Sinusoidal
+from flexmodal.engine.result import settling_time
 from flexmodal.engine.run import simulate
 from flexmodal.params import PAPER, Manipulator, check_count, check_positive
 from flexmodal.reference import Filtered, Quintic, Step
@@ -101,13 +102,7 @@ STEP_READING = Reading()
 def response_times(t, theta, final: float) -> dict:
     """The three response-time definitions [s] of one θ(t) trace (inf when never met)."""
     t, theta = np.asarray(t), np.asarray(theta)
-    out = {}
-    for name, band in (("settle_2pct", 0.02), ("settle_5pct", 0.05)):
-        outside = np.abs(theta - final) > band * abs(final)
-        if outside[-1]:
-            out[name] = math.inf
-        else:
-            out[name] = float(t[np.flatnonzero(outside)[-1] + 1]) if outside.any() else 0.0
+    out = {name: settling_time(t, theta, final, band) for name, band in (("settle_2pct", 0.02), ("settle_5pct", 0.05))}
     reached = np.flatnonzero(theta * np.sign(final) >= 0.9 * abs(final))
     out["rise_90pct"] = float(t[reached[0]]) if reached.size else math.inf
     return out
@@ -117,14 +112,9 @@ def table2_of(results: dict, final: float = 0.5) -> dict:
     """{law: {response times..., max_deformation_rate, mean_M, mean_tau}} from finished runs."""
     rows = {}
     for law, r in results.items():
-        t = r.t
-        T = t[-1] - t[0]
-        rate = r["yL_t"]
-        row = response_times(t, r["theta"], final)
-        row["max_deformation_rate"] = float(rate[int(np.argmax(np.abs(rate)))])
-        row["mean_M"] = float(np.trapezoid(r["F"], t) / T)
-        row["mean_tau"] = float(np.trapezoid(r["tau"], t) / T)
-        rows[law] = row
+        m = r.metrics()
+        rows[law] = {**response_times(r.t, r["theta"], final), "max_deformation_rate": m["max_deformation_rate"],
+                     "mean_M": m["mean_F"], "mean_tau": m["mean_tau"]}
     return rows
 
 

@@ -3,7 +3,6 @@ audit.json, audit.md and the side-by-side figures (docs/reproduction.md §5)."""
 
 from __future__ import annotations
 
-import math
 import os
 import time
 
@@ -13,7 +12,7 @@ from flexmodal.io import atomic_savefig, write_json, write_text
 from flexmodal.params import PAPER, Manipulator, check_count
 from flexmodal.reproduce.audit import (AUDIT_METRICS, DISTURBANCE_FORMS, SHAPES, STEP_READING, Reading, claims,
                                        evaluate, search)
-from flexmodal.reproduce.runs import CONTROLLERS, PAPER_TABLE2
+from flexmodal.reproduce.runs import CONTROLLERS, PAPER_TABLE2, fmt_value
 from flexmodal.specs import build_model
 
 __all__ = ["run_audit", "QUICK_AUDIT", "FULL_AUDIT"]
@@ -57,12 +56,6 @@ def _figures(out: str, readings: dict, runs: dict) -> list:
     return names
 
 
-def _fmt(v) -> str:
-    if isinstance(v, float):
-        return "never" if math.isinf(v) else f"{v:.4g}"
-    return str(v)
-
-
 def _markdown(summary: dict) -> str:
     best, step = summary["best"], summary["step"]
     lines = ["# Table 2 audit", "",
@@ -73,7 +66,7 @@ def _markdown(summary: dict) -> str:
     for s in summary["searches"]:
         r = s["reading"]
         lines.append(f"| {s['shape']}, {s['disturbance']} | {s['distance']:.3f} | "
-                     + ", ".join(f"{k} = {_fmt(v)}" for k, v in r.items() if k not in ("shape", "disturbance")) + " |")
+                     + ", ".join(f"{k} = {fmt_value(v)}" for k, v in r.items() if k not in ("shape", "disturbance")) + " |")
     lines += ["", "| reading | d (confirmed) | response-time definition |", "|---|---|---|",
               f"| step (today's) | {step['distance']:.3f} | {step['definition']} |",
               f"| best | {best['distance']:.3f} | {best['definition']} |", "",
@@ -82,8 +75,8 @@ def _markdown(summary: dict) -> str:
         for m in AUDIT_METRICS:
             key = best["definition"] if m == "response_time" else m
             skey = step["definition"] if m == "response_time" else m
-            lines.append(f"| {law} | {m} | {PAPER_TABLE2[law][m]:.4g} | {_fmt(step['rows'][law][skey])} | "
-                         f"{_fmt(best['rows'][law][key])} |")
+            lines.append(f"| {law} | {m} | {PAPER_TABLE2[law][m]:.4g} | {fmt_value(step['rows'][law][skey])} | "
+                         f"{fmt_value(best['rows'][law][key])} |")
     lines += ["", "| claim | step reading | best reading |", "|---|---|---|"]
     for c in ("response_time_ranking", "at_least_30pct_faster", "order_of_magnitude_smaller_deformation_rate"):
         lines.append(f"| {c} | {step['claims'][c]['holds']} | {best['claims'][c]['holds']} |")

@@ -20,7 +20,7 @@ from flexmodal.disturbances import as_disturbance
 from flexmodal.reproduce.figures import write_figures
 from flexmodal.reproduce.report import write_report
 
-__all__ = ["PAPER_TABLE2", "PAPER_TABLE3", "CONTROLLERS", "scenario", "run", "table2_rows", "faster_check"]
+__all__ = ["PAPER_TABLE2", "PAPER_TABLE3", "CONTROLLERS", "scenario", "run", "table2_rows", "faster_check", "fmt_value"]
 
 #: Table 2 of the paper (order of the paper's columns: [5] adaptive, [8] RBF, proposed). "mean M" is
 #: the tip force, printed in N·m in the paper (a unit error: it is a force in N).
@@ -119,7 +119,8 @@ def faster_check(rows) -> list:
     return out
 
 
-def _fmt(v, nd=4):
+def fmt_value(v, nd=4) -> str:
+    """A table entry: ``nd`` significant digits, "never" for a non-finite number, "–" for None."""
     if v is None:
         return "–"
     if isinstance(v, float) and not math.isfinite(v):
@@ -132,8 +133,8 @@ def _table2_md(rows, faster) -> str:
              "mean τ [N·m] | paper: t_r / rate / M / τ |", "|---|---|---|---|---|---|---|"]
     for r in rows:
         p = r["paper"]
-        lines.append(f"| {r['controller']} | {r['model']} | {_fmt(r['response_time'])} | "
-                     f"{_fmt(r['max_deformation_rate'])} | {_fmt(r['mean_M'])} | {_fmt(r['mean_tau'])} | "
+        lines.append(f"| {r['controller']} | {r['model']} | {fmt_value(r['response_time'])} | "
+                     f"{fmt_value(r['max_deformation_rate'])} | {fmt_value(r['mean_M'])} | {fmt_value(r['mean_tau'])} | "
                      f"{p['response_time']:g} / {p['max_deformation_rate']:g} / {p['mean_M']:g} / {p['mean_tau']:g} |")
     lines += ["", "Relative difference from the paper ((ours − paper)/|paper|):", "",
               "| controller | model | response time | max deformation rate | mean M | mean τ |", "|---|---|---|---|---|---|"]
@@ -144,7 +145,7 @@ def _table2_md(rows, faster) -> str:
     lines += ["", "The paper's claim \"at least 30 % faster\" (proposed response time ≤ 0.7 × the other's):", "",
               "| model | against | proposed [s] | other [s] | holds |", "|---|---|---|---|---|"]
     for f in faster:
-        lines.append(f"| {f['model']} | {f['against']} | {_fmt(f['proposed'])} | {_fmt(f['other'])} | "
+        lines.append(f"| {f['model']} | {f['against']} | {fmt_value(f['proposed'])} | {fmt_value(f['other'])} | "
                      f"{'yes' if f['at_least_30pct_faster'] else ('no' if f['at_least_30pct_faster'] is False else '–')} |")
     return "\n".join(lines) + "\n"
 
