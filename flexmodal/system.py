@@ -40,9 +40,6 @@ __all__ = [
     "DerivedField",
     "PlainField",
     "as_field_map",
-    "mechanical_outputs",
-    "payload_balance_outputs",
-    "input_matrix",
     "SecondOrderSystem",
     "FirstOrderSystem",
 ]
@@ -478,48 +475,3 @@ class _PadField(DerivedField):
     def evaluate(self, x, derivative):
         Phi = self.fmap(x, derivative)
         return np.hstack([Phi, np.zeros_like(Phi)])
-
-
-def mechanical_outputs(n: int, theta: np.ndarray, yL: np.ndarray, lxxx: np.ndarray | None,
-                       lxx0: np.ndarray, L: float, shear_balance: dict | None = None) -> dict:
-    """The standard measurement set from the rows of theta, y(L), the shear and the hub curvature.
-
-    ``lxxx`` is a configuration row (lxxx_L = lxxx @ q, lxxx_L_t = lxxx @ qdot). Alternatively
-    ``shear_balance = {"ca": ..., "du": ...}`` defines the shear from the payload's force balance
-    (it then depends on the acceleration and the input, and has no rate measurement).
-    """
-    z = np.zeros(n)
-    lL = L * theta + yL
-    out = {
-        "theta": Output(theta, z),
-        "theta_t": Output(z, theta),
-        "yL": Output(yL, z),
-        "yL_t": Output(z, yL),
-        "lL": Output(lL, z),
-        "lL_t": Output(z, lL),
-    }
-    if shear_balance is None:
-        out["lxxx_L"] = Output(lxxx, z)
-        out["lxxx_L_t"] = Output(z, lxxx)
-    else:
-        out["lxxx_L"] = Output(z, z, shear_balance["ca"], shear_balance["du"])
-    out["lxx_0"] = Output(lxx0, z)
-    return out
-
-
-def payload_balance_outputs(n: int, theta: np.ndarray, yL: np.ndarray, lxx0: np.ndarray, p: Manipulator,
-                            lL: np.ndarray) -> dict:
-    r""":func:`mechanical_outputs` with the tip shear of the payload's force balance
-    :math:`EI\,l_{xxx}(L) = m\,\ddot l(L) - F - p_2` (docs/model.md (D5), (E3))."""
-    du = np.zeros(len(INPUTS))
-    du[INPUTS.index("F")] = du[INPUTS.index("p2")] = -1.0 / p.EI
-    return mechanical_outputs(n, theta, yL, None, lxx0, p.L, shear_balance={"ca": p.m * lL / p.EI, "du": du})
-
-
-def input_matrix(n: int, theta: np.ndarray, lL: np.ndarray) -> np.ndarray:
-    """B with columns (tau, F, p1, p2): a hub torque works on theta, a tip force on l(L)."""
-    B = np.zeros((n, len(INPUTS)))
-    B[:, 0] = B[:, 2] = theta
-    B[:, 1] = B[:, 3] = lL
-    return B
-

@@ -35,7 +35,8 @@ import scipy.sparse as sp
 
 from flexmodal.params import Manipulator, check_manipulator, check_size
 from flexmodal.pde.viscosity import damping, viscosity_rate
-from flexmodal.system import FieldMap, SecondOrderSystem, input_matrix, mechanical_outputs, payload_balance_outputs
+from flexmodal.outputs import input_matrix, mechanical_outputs, payload_balance_outputs
+from flexmodal.system import FieldMap, SecondOrderSystem
 
 __all__ = ["fem_model", "hermite"]
 

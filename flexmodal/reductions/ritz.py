@@ -15,7 +15,8 @@ from numpy.polynomial import legendre as leg
 
 from flexmodal.params import Manipulator, check_count
 from flexmodal.pde.exact import ExactModes, exact_modes
-from flexmodal.system import FieldMap, SecondOrderSystem, input_matrix, mechanical_outputs
+from flexmodal.outputs import input_matrix, mechanical_outputs
+from flexmodal.system import FieldMap, SecondOrderSystem
 
 __all__ = ["shape_basis", "ritz_matrices", "ritz_system", "gauss_legendre", "default_quadrature", "BASES",
            "ExactShapeBasis", "PolynomialBasis", "RigidPlusBasis", "InertialField"]
