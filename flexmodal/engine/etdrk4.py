@@ -38,10 +38,11 @@ import math
 
 import numpy as np
 
+from flexmodal.engine.etd_dense import dense_output
 from flexmodal.engine.integrate import SimulationDiverged, check_state
 from flexmodal.engine.modal import ModalForm, phi_functions
 
-__all__ = ["AdaptiveETD", "DEFAULT_RTOL"]
+__all__ = ["AdaptiveETD", "DEFAULT_RTOL", "quantized", "step_table"]
 
 #: Default relative tolerance of ``method="etdrk4"`` (docs/simulation.md §6: meets the accuracy
 #: of scipy Radau at rtol = 1e-4 on the paper scenario).
@@ -57,49 +58,56 @@ _MAX_STEPS = 200_000
 
 
 class _Step:
-    """Dense-output data of one accepted step: w(t0 + s) for 0 <= s <= h."""
+    """One accepted step: start t0, size h, modal state w at the start (all coordinates)."""
 
-    __slots__ = ("t0", "h", "w", "beta")
+    __slots__ = ("t0", "h", "w")
 
-    def __init__(self, t0, h, w, beta):
-        self.t0, self.h, self.w, self.beta = t0, h, w, beta
+    def __init__(self, t0, h, w):
+        self.t0, self.h, self.w = t0, h, w
 
 
-def _exp_grid(s, lam):
-    """exp(s_j lam_i) for sorted times s; where s is uniform, from exp(s_0 lam) by repeated
-    doubling of the block of powers of exp(ds lam) (log2(len(s)) products, no long recursion)."""
-    m = len(s)
-    if m > 2:
-        ds = (s[-1] - s[0]) / (m - 1)
-        if np.max(np.abs(np.diff(s) - ds)) <= 1e-9 * ds:
-            out = np.empty((m, len(lam)), dtype=complex)
-            out[0] = np.exp(s[0] * lam)
-            k = 1
-            while k < m:
-                j = min(k, m - k)
-                out[k:k + j] = out[:j] * np.exp((k * ds) * lam)
-                k += j
-            return out
-    return np.exp(np.outer(s, lam))
+def quantized(h):
+    """The step size used for a proposal h: the largest 2^(j/8) s <= h (integer j), so that
+    steps repeat and their phi-function tables are computed once (a step at most 9 % below the
+    proposal)."""
+    return 2.0 ** (math.floor(8.0 * math.log2(h) + 1e-9) / 8.0)
 
 
 def _conjugate_weights(lam, T):
     """Modes to evaluate and their weights: real modes once, one of each conjugate pair twice."""
     n = len(lam)
     used, weight = np.ones(n, bool), np.ones(n)
+    partner = np.arange(n)
     i = 0
     while i < n:
         if lam[i].imag > 0 and i + 1 < n and lam[i + 1] == np.conj(lam[i]) \
                 and np.array_equal(T[:, i + 1], np.conj(T[:, i])):
             used[i + 1], weight[i] = False, 2.0
+            partner[i + 1] = i
             i += 2
         else:
             i += 1
-    return used, weight
+    return used, weight, partner
+
+
+def step_table(lam, h, n_small=None):
+    """The step's coefficient arrays on the modes lam (complex, rows):
+    E, h phi1, h phi2, 2h phi3 (at h lam); E2, (h/2) phi1 (at h lam / 2); R0, s R1, 0.75 s R2,
+    1.125 s R3 (at s lam, s = 3h/4); h(4 phi3 - phi2), h(6 phi4 - 3 phi3 + phi2 / 2)."""
+    ns = (lambda x: int(np.searchsorted(np.abs(lam), 1.0 / x, side="left"))) if n_small is None else n_small
+    E, P1, P2, P3, P4 = phi_functions(h * lam, kmax=4, n_small=ns(h))
+    E2, Q1 = phi_functions(0.5 * h * lam, kmax=1, n_small=ns(0.5 * h))
+    s4 = 0.75 * h
+    R0, R1, R2, R3 = phi_functions(s4 * lam, n_small=ns(s4))
+    return np.array([E, h * P1, h * P2, 2.0 * h * P3, E2, 0.5 * h * Q1, R0, s4 * R1, 0.75 * s4 * R2,
+                     1.125 * s4 * R3, h * (4.0 * P3 - P2), h * (6.0 * P4 - 3.0 * P3 + 0.5 * P2)])
 
 
 class AdaptiveETD:
     """Integrate a split closed loop adaptively; evaluate any linear output on any grid.
+
+    Only one mode of each conjugate pair is carried (its partner is its conjugate), so every
+    array below is over the ``n_used`` modes kept.
 
     Parameters
     ----------
@@ -110,39 +118,62 @@ class AdaptiveETD:
         Relative tolerance on every signal and controller state (scaled by its running maximum).
     modal : ModalForm, optional
         Reuse a decomposition.
+    h_max : float, optional
+        Largest step [s].
+    kernel : StepKernel or None
+        The step as one compiled function (:mod:`flexmodal.engine.kernel`); None: numpy.
     """
 
-    def __init__(self, split, disturbance, rtol=DEFAULT_RTOL, modal=None, h_max=None):
+    def __init__(self, split, disturbance, rtol=DEFAULT_RTOL, modal=None, h_max=None, kernel=None):
         if not (isinstance(rtol, (int, float)) and math.isfinite(rtol) and 1e-13 <= rtol <= 1e-1):
             raise ValueError(f"rtol must be a number in [1e-13, 0.1], got {rtol!r}")
         self.split, self.dist, self.rtol = split, disturbance, float(rtol)
         self.mf = mf = modal or ModalForm(split)
-        self.lam, self.Bm = mf.lam, mf.Bm
-        self.Rw = mf.rows(split.R)  # readouts on the modal state
+        used, weight, self._partner = _conjugate_weights(mf.lam, mf.T)
+        self._used = np.flatnonzero(used)
+        u, wu = self._used, weight[used]
+        self.lam, self.Bm = mf.lam[u], mf.Bm[u]
+        self.n_used = len(u)
+        self._weight = wu
+
+        def rows(C):  # rows C of the original coordinates on the kept modes (weights included)
+            return (C @ mf.T[:, u]) * wu
+
+        self.rows = rows
         n_xi, i_xi = split.n_xi, split.i_xi
         sel = np.zeros((n_xi, mf.n))
         sel[:, i_xi:] = np.eye(n_xi)
         self.i_xi, self.n_xi = i_xi, n_xi
-        self.Txi = mf.rows(sel)  # controller states on the modal state
-        self._P = np.vstack([self.Rw, self.Txi])  # readouts and controller states in one product
-        self._q = self.Rw.shape[0]
-        self.Txi_inv = mf.Tinv[:, i_xi:]
-        self.signal_rows = mf.rows(split.Sz)  # every signal, for the dense output
+        self.Rw = rows(split.R)  # readouts on the modal state
+        self.Txi = rows(sel)  # controller states on the modal state
+        self.readout_rows = np.vstack([self.Rw, self.Txi])  # readouts and controller states in one product
+        self.n_reads = self.Rw.shape[0]
+        self.Txi_inv = mf.Tinv[u][:, i_xi:]
+        self.signal_rows = mf.rows(split.Sz)  # every signal (original modal columns, for dense)
         keep = [i for i, nm in enumerate(split.names) if nm not in UNMONITORED]
-        self.monitor = mf.rows(np.vstack([split.Sz[keep], sel]))  # the error is measured on these
-        self.steps, self.n_rejected, self.n_nu = [], 0, 0
+        self.monitor = rows(np.vstack([split.Sz[keep], sel]))  # the error is measured on these
+        self.n_rejected, self.n_nu = 0, 0
         self.h_max = h_max
-        self._used, self._weight = _conjugate_weights(self.lam, mf.T)
-        self._zero = self.lam == 0
-        bounds = split.cl.controller.state_bounds(split.cl.p)
-        self.bounds = bounds
+        self.bounds = split.cl.controller.state_bounds(split.cl.p)
+        self.kernel = kernel
+        self._tables = {}
+        self._abs = np.abs(self.lam)
 
     # ------------------------------------------------------------------------------------------
+    def table(self, h):
+        """:func:`step_table` for step h (cached)."""
+        tab = self._tables.get(h)
+        if tab is None:
+            if len(self._tables) > 512:
+                self._tables.clear()
+            tab = self._tables[h] = step_table(self.lam, h)
+        return tab
+
     def _nu(self, w, t):
         self.n_nu += 1
         d = np.asarray(self.dist(t), dtype=float)
-        u = (self._P @ w).real
-        return self.split.forcing_from(u, self._q, d, t)
+        u = (self.readout_rows @ w).real
+        return self.split.forcing_from(u, self.n_reads, d, t)
 
     def _project(self, w):
         if self.bounds is not None:
@@ -152,137 +183,133 @@ class AdaptiveETD:
                 w = w + self.Txi_inv @ (clipped - xi)
         return w
 
-    def _group(self, y):
+    def group(self, y):
         """Controller states share one scale (weights of one network are one vector)."""
         if self.n_xi:
             y = y.copy()
             y[-self.n_xi:] = y[-self.n_xi:].max()
         return y
 
+    def full(self, w) -> np.ndarray:
+        """All modal coordinates from the kept ones (partners conjugate)."""
+        out = np.empty(self.mf.n, dtype=complex)
+        out[self._used] = w
+        rest = np.setdiff1d(np.arange(self.mf.n), self._used)
+        out[rest] = np.conj(out[self._partner[rest]])
+        return out
+
     def state(self, w) -> np.ndarray:
-        """Closed-loop state z = Re(T w)."""
+        """Closed-loop state z = Re(T w) (w on all modal coordinates)."""
         return (self.mf.T @ w).real
 
     def _diverged(self, w, w_prev, t):
-        check_state(self.split.cl, self.state(w), t, self.state(w_prev))
+        check_state(self.split.cl, self.state(self.full(w)), t, self.state(self.full(w_prev)))
         raise SimulationDiverged(f"simulation diverged at t = {t:.6g} s: the adaptive step collapsed")
+
+    def attempt(self, w, nu0, t, h, tab, ymax):
+        """One ETDRK4 step of size h from (t, w) with nu0 = nu(w, t) (numpy): returns
+        (err, w1, (beta0, beta1, beta2), nu1, |monitor w1| grouped)."""
+        Bm = self.Bm
+        E, hP1, hP2, hP3, E2, Q1, R0, R1, R2, R3, K1, K2 = tab
+        Ew2 = E2 * w
+        a = Ew2 + Q1 * (Bm @ nu0)
+        nua = self._nu(a, t + 0.5 * h)
+        b = Ew2 + Q1 * (Bm @ nua)
+        nub = self._nu(b, t + 0.5 * h)
+        c = E2 * a + Q1 * (Bm @ (2.0 * nub - nu0))
+        nuc = self._nu(c, t + h)
+        c1 = -3.0 * nu0 + 2.0 * (nua + nub) - nuc
+        c2 = 2.0 * (nu0 - nua - nub + nuc)
+        beta = (Bm @ nu0, Bm @ c1, Bm @ c2)
+        w1 = E * w + hP1 * beta[0] + hP2 * beta[1] + hP3 * beta[2]
+        y1 = np.abs((self.monitor @ w1).real)
+        if not np.all(np.isfinite(w1)) or y1.max(initial=0.0) >= 1e12:
+            return math.inf, w1, beta, None, y1
+        w1 = self._project(w1)
+        nu1 = self._nu(w1, t + h)
+        # the forcing at 3/4 of the step (state from the dense output) against its quadratic:
+        # a cubic correction k s(s - 1/2)(s - 1), k = -64/3 (nu(3/4) - p(3/4))
+        wq = R0 * w + R1 * beta[0] + R2 * beta[1] + R3 * beta[2]
+        kap = (-64.0 / 3.0) * (self._nu(wq, t + 0.75 * h) - (nu0 + 0.75 * c1 + 0.5625 * c2))
+        est = (self.monitor @ (K1 * (Bm @ (nu1 - nuc)) + K2 * (Bm @ kap))).real
+        scale = self.rtol * np.maximum(np.maximum(ymax, y1), 1e-300)
+        err = float(np.max(np.abs(est) / scale)) if est.size else 0.0
+        return err, w1, beta, nu1, self.group(y1)
 
     def run(self, z0, t_final, h0=None, progress=None, fixed_h=None):
         """Integrate from z0 at t = 0 to t_final; keeps the dense-output data of every step.
         ``fixed_h`` switches the step control off (every step of that size is accepted: for
-        order checks).
+        order checks); otherwise steps are :func:`quantized`.
 
         Raises SimulationDiverged (naming the time and the signal) if a signal exceeds 1e12 or
         the step size collapses."""
-        lam, Bm = self.lam, self.Bm
-        w = self.mf.to_modal(np.asarray(z0, dtype=float))
+        w = self.mf.to_modal(np.asarray(z0, dtype=float))[self._used]
         t, T = 0.0, float(t_final)
         h = min(fixed_h or h0 or 1e-3, T)
         if self.h_max:
             h = min(h, self.h_max)
-        nu0 = self._nu(w, 0.0)
-        ymax = self._group(np.abs((self.monitor @ w).real))
-        steps = self.steps
+        kern = self.kernel
+        if kern is not None:
+            kern.start(self)
+        nu0 = self._nu(w, 0.0) if kern is None else kern.forcing(w, 0.0)
+        ymax = self.group(np.abs((self.monitor @ w).real))
+        t0s, hs, W, B = [], [], [], ([], [], [])
+        n_att = 0
         while t < T * (1 - 1e-14):
-            if len(steps) + self.n_rejected > _MAX_STEPS:
+            if n_att > _MAX_STEPS:
                 raise RuntimeError(f"more than {_MAX_STEPS} steps before t = {t:g} s")
-            h = min(h, T - t)
-            mf = self.mf
-            E, P1, P2, P3, P4 = phi_functions(h * lam, kmax=4, n_small=mf.n_small(h))
-            E2, Q1 = phi_functions(0.5 * h * lam, kmax=1, n_small=mf.n_small(0.5 * h))
-            Q1 = 0.5 * h * Q1
-            Ew2 = E2 * w
-            a = Ew2 + Q1 * (Bm @ nu0)
-            nua = self._nu(a, t + 0.5 * h)
-            b = Ew2 + Q1 * (Bm @ nua)
-            nub = self._nu(b, t + 0.5 * h)
-            c = E2 * a + Q1 * (Bm @ (2.0 * nub - nu0))
-            nuc = self._nu(c, t + h)
-            c1 = -3.0 * nu0 + 2.0 * (nua + nub) - nuc
-            c2 = 2.0 * (nu0 - nua - nub + nuc)
-            beta = (Bm @ nu0, Bm @ c1, Bm @ c2)
-            w1 = E * w + h * (P1 * beta[0] + P2 * beta[1] + 2.0 * P3 * beta[2])
-            if not np.all(np.isfinite(w1)) or np.abs(self.monitor @ w1).max(initial=0.0) >= 1e12:
-                self._diverged(w1, w, t + h)
-            w1 = self._project(w1)
-            nu1 = self._nu(w1, t + h)
-            # the forcing at 3/4 of the step (state from the dense output) against its quadratic:
-            # a cubic correction k s(s - 1/2)(s - 1), k = -64/3 (nu(3/4) - p(3/4))
-            R0, R1, R2, R3 = phi_functions(0.75 * h * lam, n_small=mf.n_small(0.75 * h))
-            s4 = 0.75 * h
-            wq = R0 * w + s4 * (R1 * beta[0] + 0.75 * R2 * beta[1] + 2.0 * 0.5625 * R3 * beta[2])
-            kap = (-64.0 / 3.0) * (self._nu(wq, t + s4) - (nu0 + 0.75 * c1 + 0.5625 * c2))
-            est_w = h * ((4.0 * P3 - P2) * (Bm @ (nu1 - nuc)) + (6.0 * P4 - 3.0 * P3 + 0.5 * P2) * (Bm @ kap))
-            est = (self.monitor @ est_w).real
-            y1 = np.abs((self.monitor @ w1).real)
-            scale = self.rtol * np.maximum(np.maximum(ymax, y1), 1e-300)
-            err = float(np.max(np.abs(est) / scale)) if est.size else 0.0
+            n_att += 1
+            hq = fixed_h or quantized(h)
+            if hq >= T - t:
+                hq = T - t
+            tab = self.table(hq)
+            if kern is None:
+                err, w1, beta, nu1, y1 = self.attempt(w, nu0, t, hq, tab, ymax)
+            else:
+                err, w1, beta, nu1, y1 = kern.attempt(w, nu0, t, hq, tab, ymax)
+            if not math.isfinite(err):
+                self._diverged(w1, w, t + hq)
             if fixed_h:
                 err = 0.0
             if err <= 1.0:
-                steps.append(_Step(t, h, w, beta))
-                t += h
+                t0s.append(t)
+                hs.append(hq)
+                W.append(w)
+                for j in range(3):
+                    B[j].append(beta[j])
+                t += hq
                 w, nu0 = w1, nu1
-                ymax = np.maximum(ymax, self._group(y1))
+                ymax = np.maximum(ymax, y1)
                 if progress is not None:
                     progress(t / T)
                 fac = 1.0 if fixed_h else _GROW if err == 0.0 else min(_GROW, _SAFETY * err ** -0.25)
             else:
                 self.n_rejected += 1
                 fac = max(_SHRINK, _SAFETY * err ** -0.25)
-                if h * fac < 1e-12 * max(T, 1.0):
-                    self._diverged(w1, w, t + h)
-            h *= fac
+                if hq * fac < 1e-12 * max(T, 1.0):
+                    self._diverged(w1, w, t + hq)
+            h = hq * fac
             if self.h_max:
                 h = min(h, self.h_max)
+        self.t0, self.h = np.array(t0s), np.array(hs)
+        self.W = np.array(W).reshape(len(t0s), self.n_used)
+        self.B = tuple(np.array(b).reshape(len(t0s), self.n_used) for b in B)
         self.w_final = w
         return self
 
     # ------------------------------------------------------------------------------------------
     def dense(self, C_modal, t_out):
         r"""Real outputs :math:`\mathrm{Re}(C_m w(t))` at the sorted times ``t_out`` (within the run),
-        shape (len(t_out), rows of C_m), from the steps' exact forcing polynomials."""
-        t_out = np.asarray(t_out, dtype=float)
-        out = np.empty((len(t_out), C_modal.shape[0]))
-        starts = np.array([s.t0 for s in self.steps])
-        k = np.clip(np.searchsorted(starts, t_out, side="left") - 1, 0, len(self.steps) - 1)
-        _, first_idx = np.unique(k, return_index=True)
-        ends = np.append(first_idx[1:], len(t_out))
-        for a, b in zip(first_idx, ends):
-            st = self.steps[k[a]]
-            out[a:b] = self._dense_step(st, C_modal, t_out[a:b] - st.t0)
-        return out
+        shape (len(t_out), rows of C_m), from the steps' exact forcing polynomials
+        (:func:`flexmodal.engine.etd_dense.dense_output`); ``C_m`` is on all modal coordinates."""
+        C = C_modal[:, self._used] * self._weight
+        return dense_output(self.lam, C, self.t0, self.h, self.W, *self.B, t_out)
 
-    def _dense_step(self, st, C, s):
-        lam, h, w = self.lam, st.h, st.w
-        b0, b1, b2 = st.beta
-        res = np.zeros((len(s), C.shape[0]), dtype=complex)
-        s = np.asarray(s, dtype=float)
-        s1 = s[:, None]
-        zero, wgt = self._zero, self._weight
-        if zero.any():  # lambda = 0 (controller states): the forcing polynomial integrated
-            g = w[zero] + s1 * b0[zero] + (s1**2 / (2 * h)) * b1[zero] + (s1**3 / (3 * h**2)) * b2[zero]
-            res += g @ C[:, zero].T
-        x = np.abs(h * lam)
-        slow = self._used & ~zero & (x < 1e-2)
-        if slow.any():  # |h lambda| < 1e-2: phi series
-            P0, P1, P2, P3 = phi_functions(np.outer(s, lam[slow]))
-            g = (P0 * w[slow] + s1 * P1 * b0[slow] + (s1**2 / h) * P2 * b1[slow]
-                 + 2.0 * (s1**3 / h**2) * P3 * b2[slow])
-            res += g @ (C[:, slow] * wgt[slow]).T
-        fast = self._used & (x >= 1e-2)
-        if fast.any():  # particular solution of the polynomial forcing plus a free exponential
-            lf = lam[fast]
-            a0, a1, a2 = b0[fast], b1[fast] / h, b2[fast] / h**2
-            q2 = -a2 / lf
-            q1 = -(a1 + 2.0 * a2 / lf) / lf
-            q0 = (q1 - a0) / lf
-            Cf = C[:, fast] * wgt[fast]
-            E, M = _exp_grid(s, lf), (Cf * (w[fast] - q0)).T
-            res += E.real @ M.real - E.imag @ M.imag  # the real part is all that is kept
-            res += (Cf @ q0)[None, :] + s1 * (Cf @ q1)[None, :] + s1**2 * (Cf @ q2)[None, :]
-        return res.real
+    @property
+    def steps(self) -> list:
+        """The accepted steps (t0, h, w on all modal coordinates)."""
+        return [_Step(t, h, self.full(w)) for t, h, w in zip(self.t0, self.h, self.W)]
 
     @property
     def n_steps(self) -> int:
-        return len(self.steps)
+        return len(self.t0)
