@@ -13,6 +13,7 @@ import math
 from dataclasses import dataclass
 from typing import Callable
 
+import casadi as ca
 import numpy as np
 
 from flexmodal.params import check_finite
@@ -29,6 +30,11 @@ class Disturbance:
     def describe(self) -> dict:
         return {"kind": type(self).__name__}
 
+    def symbolic(self, t):
+        """(p1, p2) as a casadi expression of the symbol t, or None if there is none (the
+        adaptive integrator then runs its numpy path, docs/simulation.md §3)."""
+        return None
+
 
 @dataclass(frozen=True)
 class Constant(Disturbance):
@@ -41,6 +47,9 @@ class Constant(Disturbance):
 
     def __call__(self, t):
         return np.array([self.p1, self.p2])
+
+    def symbolic(self, t):
+        return ca.vertcat(self.p1 + 0.0 * t, self.p2 + 0.0 * t)
 
     def describe(self):
         return {"kind": "constant", "p1": self.p1, "p2": self.p2}
@@ -57,6 +66,10 @@ class Sinusoidal(Disturbance):
     def __call__(self, t):
         d = self.a0 + self.a * (math.sin(math.pi * t) + math.sin(2 * math.pi * t) + math.sin(3 * math.pi * t))
         return np.array([self.signs[0] * d, self.signs[1] * d])
+
+    def symbolic(self, t):
+        d = self.a0 + self.a * (ca.sin(math.pi * t) + ca.sin(2 * math.pi * t) + ca.sin(3 * math.pi * t))
+        return ca.vertcat(self.signs[0] * d, self.signs[1] * d)
 
     def describe(self):
         return {"kind": "sinusoidal", "a0": self.a0, "a": self.a, "signs": list(self.signs)}

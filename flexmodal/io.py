@@ -5,15 +5,18 @@ from __future__ import annotations
 
 import csv
 import glob
+import io
 import json
 import math
 import os
 import tempfile
+import zipfile
+import zlib
 
 import numpy as np
 
 __all__ = ["atomic_write", "atomic_savefig", "file_mode", "to_jsonable", "from_jsonable_float", "write_json",
-           "write_text", "write_table", "check_out_dir", "remove_temporaries", "TEMP_PREFIX"]
+           "write_text", "write_table", "write_npz", "check_out_dir", "remove_temporaries", "TEMP_PREFIX"]
 
 #: Prefix of every temporary file of :func:`atomic_write` (``<prefix>XXXXXXXX<suffix>``).
 TEMP_PREFIX = ".flexmodal-"
@@ -76,6 +79,24 @@ def check_out_dir(path, name: str = "--out") -> str:
         if parent == probe:
             return path
         probe = parent
+
+
+def write_npz(fh, arrays: dict) -> None:
+    """Write ``arrays`` to the open binary file ``fh`` as an ``.npz`` archive (``numpy.load``
+    reads it): each array deflated (level 1) if its first 8 kB shrink below half (time grids,
+    constant signals), else stored (simulated signals hardly compress: 7.3 against 10.0 MB for a
+    paper run, at 20 times the time)."""
+    with zipfile.ZipFile(fh, "w", compression=zipfile.ZIP_STORED, allowZip64=True) as z:
+        for name, value in arrays.items():
+            a = np.asanyarray(value)
+            buf = io.BytesIO()
+            np.lib.format.write_array(buf, a, allow_pickle=False)
+            data = buf.getvalue()
+            sample = data[:8192]
+            packed = len(zlib.compress(sample, 1)) < 0.5 * len(sample)
+            info = zipfile.ZipInfo(name + ".npy", date_time=(1980, 1, 1, 0, 0, 0))
+            z.writestr(info, data, compress_type=zipfile.ZIP_DEFLATED if packed else zipfile.ZIP_STORED,
+                       compresslevel=1 if packed else None)
 
 
 def atomic_savefig(fig, path, dpi=110) -> str:

@@ -11,6 +11,10 @@ reference is any object with
   there), and ``settle_time`` → the time from which it equals ``final`` [s] (``0`` for a step,
   ``inf`` for an exponential filter).
 
+The three shapes here also have ``symbolic(t)``: the same triple as casadi expressions of a
+symbol ``t``, so that the adaptive integrator can evaluate the whole step in one compiled
+function (docs/simulation.md §3); a reference without it runs on the numpy path.
+
 Three shapes (eq. (C8a)–(C8c) of docs/controllers.md):
 
 .. math::
@@ -28,6 +32,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+import casadi as ca
 import numpy as np
 
 from flexmodal.params import check_count, check_finite, check_positive
@@ -59,6 +64,10 @@ class Step:
         z = np.zeros_like(t)
         return z + self.final, z, z.copy()
 
+    def symbolic(self, t):
+        """(theta_d, theta_d_t, theta_d_tt) as casadi expressions of t."""
+        return self.final + 0.0 * t, 0.0 * t, 0.0 * t
+
     def describe(self) -> str:
         return f"step to {self.final:g} rad"
 
@@ -86,6 +95,16 @@ class Quintic:
         th = self.final * s**3 * (10 - 15 * s + 6 * s**2)
         th_t = np.where(inside, self.final * 30 * s**2 * (1 - s) ** 2 / T, 0.0)
         th_tt = np.where(inside, self.final * 60 * s * (1 - s) * (1 - 2 * s) / T**2, 0.0)
+        return th, th_t, th_tt
+
+    def symbolic(self, t):
+        """(theta_d, theta_d_t, theta_d_tt) as casadi expressions of t."""
+        T = self.duration
+        s = ca.fmin(ca.fmax(t / T, 0.0), 1.0)
+        inside = ca.logic_and(t > 0, t < T)
+        th = self.final * s**3 * (10 - 15 * s + 6 * s**2)
+        th_t = ca.if_else(inside, self.final * 30 * s**2 * (1 - s) ** 2 / T, 0.0)
+        th_tt = ca.if_else(inside, self.final * 60 * s * (1 - s) * (1 - 2 * s) / T**2, 0.0)
         return th, th_t, th_tt
 
     def describe(self) -> str:
@@ -120,6 +139,18 @@ class Filtered:
         th_tt = self.final * e * x ** (n - 2) * ((n - 1) - x) / (math.factorial(n - 1) * T**2)
         pre = t < 0
         return np.where(pre, 0.0, th), np.where(pre, 0.0, th_t), np.where(pre, 0.0, th_tt)
+
+    def symbolic(self, t):
+        """(theta_d, theta_d_t, theta_d_tt) as casadi expressions of t."""
+        T, n = self.time_constant, self.order
+        x = ca.fmax(t, 0.0) / T
+        e = ca.exp(-x)
+        partial = sum(x**k / math.factorial(k) for k in range(n))
+        th = self.final * (1.0 - e * partial)
+        th_t = self.final * e * x ** (n - 1) / (math.factorial(n - 1) * T)
+        th_tt = self.final * e * x ** (n - 2) * ((n - 1) - x) / (math.factorial(n - 1) * T**2)
+        pre = t < 0
+        return ca.if_else(pre, 0.0, th), ca.if_else(pre, 0.0, th_t), ca.if_else(pre, 0.0, th_tt)
 
     def describe(self) -> str:
         return f"step to {self.final:g} rad through 1/({self.time_constant:g} s + 1)^{self.order}"

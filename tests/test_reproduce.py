@@ -7,6 +7,7 @@ import numpy as np
 import pytest
 
 import flexmodal as fm
+from flexmodal.reproduce.figures import envelope
 from flexmodal import reproduce as rp
 from flexmodal.controllers import BoundaryPDRBF
 
@@ -75,3 +76,19 @@ def test_bad_options_are_rejected():
         rp.run("/tmp/never", t_final=-1.0)
     with pytest.raises(ValueError, match="disturbance"):
         rp.run("/tmp/never", disturbance="gusty")
+
+
+def test_plotted_envelope_keeps_every_extreme():
+    rng = np.random.default_rng(0)
+    t = np.linspace(0.0, 20.0, 40001)
+    y = np.sin(7 * t) * np.exp(-0.1 * t) + 1e-3 * rng.normal(size=t.size)
+    y[12345] = 5.0  # an isolated spike
+    te, ye = envelope(t, y, 4000)
+    assert len(te) <= 4010 and np.all(np.diff(te) > 0)
+    assert ye.max() == y.max() == 5.0 and ye.min() == y.min()
+    # every bucket's extremes are drawn: the envelope's running max over any window matches
+    for a, b in ((0.0, 1.0), (6.1, 6.2), (19.0, 20.0)):
+        m, me = (t >= a) & (t <= b), (te >= a) & (te <= b)
+        assert abs(ye[me].max() - y[m].max()) < 0.02 and abs(ye[me].min() - y[m].min()) < 0.02
+    ts, ys = envelope(t[:100], y[:100], 4000)
+    assert np.array_equal(ts, t[:100]) and np.array_equal(ys, y[:100])

@@ -8,11 +8,14 @@ from __future__ import annotations
 
 import json
 
+import zipfile
+
 import numpy as np
 import pytest
 
 import flexmodal
 from flexmodal import PAPER, load_result, simulate
+from flexmodal.io import atomic_write, write_npz
 from flexmodal.controllers import (
     AdaptiveBoundary, BoundaryPD, BoundaryPDRBF, Controller, JointPD, RBFNN,
 )
@@ -146,3 +149,18 @@ def test_states_must_match_the_frames():
     t = np.linspace(0, 1, 11)
     with pytest.raises(ValueError, match="states must have shape"):
         flexmodal.Result(t, {"theta": t}, 0.5, {}, t[::2], np.zeros(2), np.zeros((6, 2)), states=np.zeros((5, 3)))
+
+
+def test_npz_writer_stores_signals_and_deflates_what_compresses(tmp_path):
+    """flexmodal.io.write_npz: numpy reads it back bit for bit; a constant array and a time grid
+    are deflated, a noisy signal is stored."""
+    rng = np.random.default_rng(1)
+    arrays = {"t": np.linspace(0, 20, 40001), "const": np.full(40001, 0.5), "noise": rng.normal(size=40001),
+              "meta": np.array('{"a": 1}'), "empty": np.zeros(0), "matrix": rng.normal(size=(30, 7))}
+    path = atomic_write(tmp_path / "a.npz", lambda fh: write_npz(fh, arrays), binary=True)
+    back = np.load(path)
+    for k, v in arrays.items():
+        assert back[k].dtype == v.dtype and np.array_equal(back[k], v)
+    kinds = {i.filename: i.compress_type for i in zipfile.ZipFile(path).infolist()}
+    assert kinds["t.npy"] == kinds["const.npy"] == zipfile.ZIP_DEFLATED
+    assert kinds["noise.npy"] == zipfile.ZIP_STORED

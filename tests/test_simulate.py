@@ -15,6 +15,7 @@ import pytest
 import scipy.linalg as sla
 
 import flexmodal as fm
+import flexmodal.engine.result
 from flexmodal import ClosedLoop, Result, SimulationDiverged, load_result, simulate
 from flexmodal.controllers import AdaptiveBoundary, BoundaryPD, BoundaryPDRBF, Controller, JointPD, RBFNN
 from flexmodal.disturbances import PRESETS, Constant, FromCallable, Sinusoidal, as_disturbance
@@ -559,11 +560,11 @@ def test_save_is_atomic(tmp_path, monkeypatch):
     path = r.save(tmp_path / "run.npz")
     before = open(path, "rb").read()
 
-    def broken(fh, **arrays):
+    def broken(fh, arrays):
         fh.write(b"partial")
         raise OSError("disk full")
 
-    monkeypatch.setattr(np, "savez_compressed", broken)
+    monkeypatch.setattr(flexmodal.engine.result, "write_npz", broken)
     with pytest.raises(OSError, match="disk full"):
         r.save(path)
     assert os.listdir(tmp_path) == ["run.npz"]  # no partial temporary file left

@@ -355,12 +355,22 @@ class ClosedLoop:
         tau enters every model like p1 and F like p2, so the engine applies it as a shift of the
         disturbance (:meth:`shifted`), which leaves every integrator and split unchanged."""
         th, th_t, _ = self.reference(np.asarray(t, dtype=float))
-        r = references(self.p, th - self.theta_d, th_t)
-        out = np.zeros((2,) + np.shape(th))
-        for i, nm in enumerate(self.names):
-            if nm in r:
-                out -= np.multiply.outer(self._G[:, i], r[nm])
-        return out
+        K = self.reference_shift_matrix()
+        return np.multiply.outer(K[:, 0], th - self.theta_d) + np.multiply.outer(K[:, 1], th_t)
+
+    def reference_shift_matrix(self) -> np.ndarray:
+        r""":math:`K` (2×2) with :math:`\Delta u = K\,(\theta_d - \theta_f, \dot\theta_d)`: the
+        reference shift is linear in the reference (:meth:`reference_shift`)."""
+        if getattr(self, "_kref", None) is not None:
+            return self._kref
+        K = np.zeros((2, 2))
+        for j, (dth, dth_t) in enumerate(((1.0, 0.0), (0.0, 1.0))):
+            r = references(self.p, dth, dth_t)
+            for i, nm in enumerate(self.names):
+                if nm in r:
+                    K[:, j] -= self._G[:, i] * r[nm]
+        self._kref = K
+        return K
 
     def shifted(self, disturbance):
         """``t -> disturbance(t) + reference_shift(t)`` (the disturbance itself for a set-point)."""

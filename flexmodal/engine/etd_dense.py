@@ -38,6 +38,7 @@ DEGREE = 12
 _FACT = np.array([math.factorial(m) for m in range(DEGREE + 1)], dtype=float)
 _BINOM = np.array([[math.comb(l, d) for l in range(DEGREE + 1)] for d in range(DEGREE + 1)], dtype=float)
 _CHUNK = 1 << 20
+_LONG = 1024  # longest piece (points)
 _LMD = np.clip(np.arange(DEGREE + 1)[None, :] - np.arange(DEGREE + 1)[:, None], 0, None)  # l - d
 _UPPER = (np.arange(DEGREE + 1)[None, :] >= np.arange(DEGREE + 1)[:, None])[None]  # l >= d  # complex entries per block of the per-segment coefficient arrays
 
@@ -105,58 +106,111 @@ def dense_output(lam, C, t0, h, W, B0, B1, B2, t_out):
     lf_safe = np.where(lf == 0, 1.0, lf)
     Cf, Cs = C[:, ns_min:], C[:, :ns_max].T
     lp = _powers(lam[:ns_max], DEGREE + 1)  # lambda^m, rows m
-    top = int(count.max()).bit_length()
-    PW = _powers(np.exp(delta * lam[ns_min:]), int(count.max())) if delta > 0 else np.ones((1, len(lf)), complex)
-    VM = _powers(np.arange(1 << (top - 1), dtype=float) * delta, DEGREE + 1).T
-    per = max(1, _CHUNK // max(1, n * max(rows, DEGREE + 1)))
-    for a in range(0, len(ks), per):
-        seg = slice(a, a + per)
+    # pieces of at most _LONG points: powers of e^{delta lambda} below _LONG, and of
+    # e^{_LONG delta lambda} for the offsets beyond (real and imaginary parts contiguous for BLAS)
+    long = min(_LONG, 1 << (int(count.max()).bit_length() - 1))
+    top = long.bit_length()
+    if delta > 0:
+        PW = _powers(np.exp(delta * lf), long)
+        PWhi = _powers(np.exp(long * delta * lf), int(count.max()) // long + 1)
+    else:
+        PW, PWhi = np.ones((1, len(lf)), complex), np.ones((1, len(lf)), complex)
+    PWr, PWi = np.ascontiguousarray(PW.real), np.ascontiguousarray(PW.imag)
+    Cfr, Cfi = np.ascontiguousarray(Cf.real.T), np.ascontiguousarray(Cf.imag.T)
+    VM = _powers(np.arange(long, dtype=float) * delta, DEGREE + 1).T
+    # few points a step and many rows (the frames, the full state): the modal state at each point
+    # and one product with C; otherwise the per-step coefficients of each row (module docstring)
+    pointwise = len(t_out) < 0.6 * rows * len(ks)
+    if pointwise:  # chunks of segments holding at most _CHUNK / n points (one segment at least)
+        csum = np.cumsum(count)
+        cuts = [0]
+        while cuts[-1] < len(ks):
+            j = int(np.searchsorted(csum, (csum[cuts[-1] - 1] if cuts[-1] else 0) + _CHUNK // n, side="right"))
+            cuts.append(max(j, cuts[-1] + 1))
+        chunks = [slice(a, b) for a, b in zip(cuts[:-1], cuts[1:])]
+    else:
+        per = max(1, _CHUNK // max(1, n * max(rows, DEGREE + 1)))
+        chunks = [slice(a, a + per) for a in range(0, len(ks), per)]
+    for seg in chunks:
         k, hk, nsl, f0 = ks[seg], h[ks[seg]][:, None], n_slow[seg], first[seg]
+        lo, hi = int(nsl.min()), int(nsl.max())  # this chunk's fast modes start at lo, slow end at hi
+        o = lo - ns_min
         s0 = t_out[f0] - t0[k]
         w, a0, a1, a2 = W[k], B0[k], B1[k] / hk, B2[k] / hk**2
         # fast modes: particular solution q and the free part (w - q0) e^{s0 lambda}
-        q2 = -a2[:, ns_min:] / lf_safe
-        q1 = (2.0 * q2 - a1[:, ns_min:]) / lf_safe
-        q0 = (q1 - a0[:, ns_min:]) / lf_safe
-        fast = np.arange(ns_min, n)[None, :] >= nsl[:, None]
-        free = np.where(fast, (w[:, ns_min:] - q0) * np.exp(s0[:, None] * lf), 0.0)
-        coef = np.zeros((len(k), DEGREE + 1, rows))  # polynomial in s (from the step's start)
-        for j, q in enumerate((q0, q1, q2)):
-            coef[:, j] = (np.where(fast, q, 0.0) @ Cf.T).real
-        if ns_max:  # slow modes: Taylor coefficients gamma_m
-            slow = np.arange(ns_max)[None, :] < nsl[:, None]
-            sw, c0, c1, c2 = (np.where(slow, x[:, :ns_max], 0.0) for x in (w, a0, a1, a2))
-            for m in range(DEGREE + 1):
-                g = lp[m] * sw
-                if m >= 1:
-                    g = g + lp[m - 1] * c0
-                if m >= 2:
-                    g = g + lp[m - 2] * c1
-                if m >= 3:
-                    g = g + 2.0 * lp[m - 3] * c2
-                coef[:, m] += (g @ Cs).real / _FACT[m]
+        lc, lcs = lf[o:], lf_safe[o:]
+        q2 = -a2[:, lo:] / lcs
+        q1 = (2.0 * q2 - a1[:, lo:]) / lcs
+        q0 = (q1 - a0[:, lo:]) / lcs
+        fast = np.arange(lo, n)[None, :] >= nsl[:, None]
+        free = np.where(fast, (w[:, lo:] - q0) * np.exp(s0[:, None] * lc), 0.0)
+        slow = np.arange(hi)[None, :] < nsl[:, None]
+        sw, c0, c1, c2 = (np.where(slow, x[:, :hi], 0.0) for x in (w, a0, a1, a2))
+        gam = []  # slow modes: Taylor coefficients gamma_m
+        for m in range(DEGREE + 1 if hi else 0):
+            g = lp[m, :hi] * sw
+            if m >= 1:
+                g = g + lp[m - 1, :hi] * c0
+            if m >= 2:
+                g = g + lp[m - 2, :hi] * c1
+            if m >= 3:
+                g = g + 2.0 * lp[m - 3, :hi] * c2
+            gam.append(g / _FACT[m])
+        if pointwise:
+            qf = [np.where(fast, q, 0.0) for q in (q0, q1, q2)]
+        else:
+            coef = np.zeros((len(k), DEGREE + 1, rows))  # polynomial in s (from the step's start)
+            for j, q in enumerate((q0, q1, q2)):
+                coef[:, j] = (np.where(fast, q, 0.0) @ Cf[:, o:].T).real
+            for m, g in enumerate(gam):
+                coef[:, m] += (g @ Cs[:hi]).real
         cnt = count[seg]
-        # each segment cut into pieces of 2^b points (the binary digits of its count): the
-        # pieces of one size are evaluated together, without padding
-        for b in range(top):
+        # each segment cut into pieces: as many of _LONG points as fit, then the binary digits of
+        # the rest; the pieces of one size are evaluated together, without padding
+        n_long = cnt // long
+        rest = cnt - n_long * long
+        groups = []
+        if n_long.any():
+            sel = np.repeat(np.arange(len(cnt)), n_long)
+            off = (np.arange(len(sel)) - np.repeat(np.cumsum(n_long) - n_long, n_long)) * long
+            groups.append((long, sel, off))
+        for b in range(top - 1, -1, -1):
             M = 1 << b
-            sel = np.flatnonzero((cnt >> b) & 1)
-            if not len(sel):
+            if M >= long:
                 continue
-            off = (cnt[sel] >> (b + 1)) << (b + 1)  # the higher pieces come first
+            sel = np.flatnonzero((rest >> b) & 1)
+            if len(sel):
+                groups.append((M, sel, n_long[sel] * long + ((rest[sel] >> (b + 1)) << (b + 1))))
+        nf = len(lc)
+        for M, sel, off in groups:
             start = f0[sel] + off
             S = len(sel)
+            fr = free[sel]
+            if delta > 0:  # the free part at the piece's start: e^{off delta lambda} from the tables
+                fr = fr * PW[off % long, o:] * PWhi[off // long, o:]
+            if pointwise:  # the modal state at every point of the pieces, then one product with C
+                sp = ((t_out[start] - t0[k[sel]])[None, :] + (np.arange(M) * delta)[:, None])[:, :, None]
+                V = PW[:M, None, o:] * fr[None] + (qf[0][sel] + sp * (qf[1][sel] + sp * qf[2][sel]))
+                V = V.reshape(M * S, nf)
+                Y = np.ascontiguousarray(V.real) @ Cfr[o:] - np.ascontiguousarray(V.imag) @ Cfi[o:]
+                if gam:
+                    vs = gam[-1][sel][None]
+                    for g in gam[-2::-1]:  # Horner in the time since the step's start
+                        vs = vs * sp + g[sel][None]
+                    Y += (vs.reshape(M * S, hi) @ Cs[:hi]).real
+                out[start[None, :] + np.arange(M)[:, None]] = Y.reshape(M, S, rows)
+                continue
             # the polynomial re-centred at the piece's start: c'_d = sum_l binom(l, d) s^(l-d) c_l
             spT = _powers(t_out[start] - t0[k[sel]], DEGREE + 1).T  # (S, DEGREE + 1)
             cpoly = np.matmul(np.where(_UPPER, _BINOM[None] * spT[:, _LMD], 0.0), coef[sel])
             Y = (VM[:M] @ cpoly.transpose(1, 0, 2).reshape(DEGREE + 1, S * rows)).reshape(M, S, rows)
-            fr = free[sel] * PW[off] if delta > 0 else free[sel]
-            Pf = PW[:M]
             if M >= rows:  # (powers) @ (free parts times C): the smaller elementwise product
-                X = (fr.T[:, :, None] * Cf.T[:, None, :]).reshape(len(lf), S * rows)
-                Y += (Pf.real @ X.real - Pf.imag @ X.imag).reshape(M, S, rows)
+                frr, fri = fr.real.T[:, :, None], fr.imag.T[:, :, None]
+                Xr = (frr * Cfr[o:, None, :] - fri * Cfi[o:, None, :]).reshape(nf, S * rows)
+                Xi = (frr * Cfi[o:, None, :] + fri * Cfr[o:, None, :]).reshape(nf, S * rows)
+                Y += (PWr[:M, o:] @ Xr - PWi[:M, o:] @ Xi).reshape(M, S, rows)
             else:  # (powers times free parts) @ C
-                G = (Pf[:, None, :] * fr[None, :, :]).reshape(M * S, len(lf))
-                Y += (G.real @ Cf.real.T - G.imag @ Cf.imag.T).reshape(M, S, rows)
+                G = (PW[:M, None, o:] * fr[None, :, :]).reshape(M * S, nf)
+                Y += (np.ascontiguousarray(G.real) @ Cfr[o:] - np.ascontiguousarray(G.imag) @ Cfi[o:]).reshape(M, S, rows)
             out[start[None, :] + np.arange(M)[:, None]] = Y
     return out

@@ -90,15 +90,17 @@ def _conjugate_weights(lam, T):
     return used, weight, partner
 
 
-def step_table(lam, h, n_small=None):
+def step_table(lam, h):
     """The step's coefficient arrays on the modes lam (complex, rows):
     E, h phi1, h phi2, 2h phi3 (at h lam); E2, (h/2) phi1 (at h lam / 2); R0, s R1, 0.75 s R2,
     1.125 s R3 (at s lam, s = 3h/4); h(4 phi3 - phi2), h(6 phi4 - 3 phi3 + phi2 / 2)."""
-    ns = (lambda x: int(np.searchsorted(np.abs(lam), 1.0 / x, side="left"))) if n_small is None else n_small
-    E, P1, P2, P3, P4 = phi_functions(h * lam, kmax=4, n_small=ns(h))
-    E2, Q1 = phi_functions(0.5 * h * lam, kmax=1, n_small=ns(0.5 * h))
+    m = len(lam)
+    x = np.concatenate([h * lam, 0.5 * h * lam, 0.75 * h * lam])
+    E, P1, P2, P3, P4 = (p.reshape(3, m) for p in phi_functions(x, kmax=4))  # one call for all three
     s4 = 0.75 * h
-    R0, R1, R2, R3 = phi_functions(s4 * lam, n_small=ns(s4))
+    E2, Q1 = E[1], P1[1]
+    R0, R1, R2, R3 = E[2], P1[2], P2[2], P3[2]
+    E, P1, P2, P3, P4 = E[0], P1[0], P2[0], P3[0], P4[0]
     return np.array([E, h * P1, h * P2, 2.0 * h * P3, E2, 0.5 * h * Q1, R0, s4 * R1, 0.75 * s4 * R2,
                      1.125 * s4 * R3, h * (4.0 * P3 - P2), h * (6.0 * P4 - 3.0 * P3 + 0.5 * P2)])
 

@@ -100,13 +100,21 @@ class ModalForm:
         key = np.lexsort((-lam_p.imag, np.abs(lam_p)))
         lam_p, Vb = lam_p[key], Vb[:, key]
         Vb = Vb / np.linalg.norm(Vb, axis=0)
-        cond = float(np.linalg.cond(Vb))
+        try:
+            Vb_inv = np.linalg.solve(Vb, np.eye(len(lam_p)))
+        except np.linalg.LinAlgError:  # exactly singular: defective
+            Vb_inv = np.full((len(lam_p),) * 2, np.inf)
+        # the 2-norm condition is at most ||V||_F ||V^-1||_F (= sqrt(n) ||V^-1||_F, unit columns);
+        # the SVD is needed only when that bound does not already pass
+        bound = math.sqrt(len(lam_p)) * float(np.linalg.norm(Vb_inv))
+        self._Vb, self._cond = Vb, None
+        cond = bound if np.isfinite(bound) and bound <= MAX_CONDITION else self.condition
         if not np.isfinite(cond) or cond > MAX_CONDITION:
             raise ValueError(f"the closed loop's linear part is (nearly) defective: eigenvector condition "
                              f"{cond:.3g} > {MAX_CONDITION:g}; use method='exact' or 'trbdf2'")
         Vp = scale[:, None] * Vb
-        Vp_inv = np.linalg.solve(Vb, np.diag(1.0 / scale))
-        self.n, self.condition = n, cond
+        Vp_inv = Vb_inv / scale[None, :]
+        self.n = n
         idle_idx = np.flatnonzero(idle)
         ni, na = len(idle_idx), len(act)
         # modal order: the idle states (lambda = 0) first, then the plant modes by |lambda|
@@ -121,6 +129,13 @@ class ModalForm:
         self.Bm = self.Tinv @ split.BN
         self.residual = float(np.abs(Ap @ Vp - Vp * lam_p).max() / max(np.abs(Ap).max(), 1e-300)
                               / max(np.abs(Vp).max(), 1e-300))
+
+    @property
+    def condition(self) -> float:
+        """2-norm condition number of the plant block's eigenvector matrix (balanced, unit columns)."""
+        if self._cond is None:
+            self._cond = float(np.linalg.cond(self._Vb))
+        return self._cond
 
     def n_small(self, h):
         """Number of leading modes with |h lambda| < 1."""

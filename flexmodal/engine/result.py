@@ -12,7 +12,7 @@ from typing import Mapping
 
 import numpy as np
 
-from flexmodal.io import atomic_write, to_jsonable
+from flexmodal.io import atomic_write, to_jsonable, write_npz
 from flexmodal.params import check_positions
 import matplotlib.pyplot as plt
 
@@ -277,9 +277,9 @@ class Result:
         arrays = {f"sig_{k}": np.asarray(v) for k, v in self.signals.items()}
         if self.states is not None:
             arrays["states"] = self.states
-        return atomic_write(path, lambda fh: np.savez_compressed(
-            fh, t=self.t, t_frames=self.t_frames, field_x=self.field_x, field_y=self.field_y,
-            meta=np.array(json.dumps(to_jsonable(meta))), **arrays), binary=True, suffix=".npz.tmp")
+        return atomic_write(path, lambda fh: write_npz(fh, dict(
+            t=self.t, t_frames=self.t_frames, field_x=self.field_x, field_y=self.field_y,
+            meta=np.array(json.dumps(to_jsonable(meta))), **arrays)), binary=True, suffix=".npz.tmp")
 
 
 _ARRAYS = ("t", "t_frames", "field_x", "field_y", "meta")

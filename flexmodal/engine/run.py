@@ -9,6 +9,7 @@ import numpy as np
 from flexmodal.engine.closed_loop import ClosedLoop
 from flexmodal.disturbances import Constant, as_disturbance
 from flexmodal.engine.etdrk4 import DEFAULT_RTOL, AdaptiveETD
+from flexmodal.engine.kernel import step_kernel
 from flexmodal.engine.integrate import FIXED_STEP, METHODS, Progress, SimulationDiverged, fixed_step_method, integrate
 from flexmodal.engine.lazy import LazySignals
 from flexmodal.engine.modal import ModalForm
@@ -160,13 +161,17 @@ def _run(cl, z0, t, dist, method, rtol, dt, n_field, progress):
         drive = cl.shifted(dist)
         if method == "etdrk4":
             rtol = DEFAULT_RTOL if rtol is None else rtol
-            ig = AdaptiveETD(modal[0], drive, rtol=rtol, modal=modal[1]).run(z0, t[-1], progress=bar.fraction)
+            kern = step_kernel(modal[0], dist)
+            ig = AdaptiveETD(modal[0], drive, rtol=rtol, modal=modal[1], kernel=kern).run(z0, t[-1],
+                                                                                      progress=bar.fraction)
         else:
             rtol = DEFAULT_RTOL_TRBDF2 if rtol is None else rtol
             ig = AdaptiveTRBDF2(modal[0], drive, rtol=rtol).run(z0, t, progress=bar.fraction)
         bar.done()
         sig, xi, frames, energy = _adaptive_signals(cl, ig, t, drive)
         stats = {"rtol": rtol, "steps": ig.n_steps, "rejected": ig.n_rejected}
+        if method == "etdrk4":
+            stats["step_kernel"] = "casadi" if ig.kernel is not None else "numpy"
         return _make_result(cl, t, sig, xi, frames, energy, dist, method, dt, n_field, stats)
     drive = cl.with_time(dist) if cl.moving and not cl.is_linear else cl.shifted(dist)
     Z = integrate(cl, z0, t, drive, method=method, progress=progress)

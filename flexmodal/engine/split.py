@@ -24,9 +24,10 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
+import casadi as ca
 import numpy as np
 
-from flexmodal.controllers.backend import NUMPY
+from flexmodal.controllers.backend import CASADI, NUMPY
 from flexmodal.controllers.base import Controller
 from flexmodal.engine.closed_loop import ClosedLoop
 from flexmodal.system import INPUTS
@@ -149,6 +150,28 @@ class AffineSplit:
         s = u[:q] + self.Rd @ d + self.Rc
         v = self.nu(s, u[q:], d, t)
         return v if self.J is None else v - self.J @ u
+
+    def forcing_symbolic(self, u, d, ref=None):
+        """:meth:`forcing_from` in casadi symbols: ``u`` = (R z, xi) (a vector), ``d`` the shifted
+        disturbance (2), ``ref`` the reference triple (theta_d, theta_d_t, theta_d_tt) of a moving
+        reference (None: the set-point)."""
+        q, nx = len(self.reads), self.n_xi
+        s = u[:q] + ca.mtimes(ca.DM(self.Rd), d) + ca.DM(self.Rc)
+        sig = {nm: s[i] for i, nm in enumerate(self.reads)}
+        th = self._th
+        if ref is not None:
+            th = ref[0]
+            sig.update(theta_d_t=ref[1], theta_d_tt=ref[2])
+        ctrl = self._ctrl
+        xi = [u[q + j] for j in range(nx)]
+        if nx:
+            tau_nl, F_nl, c_nl, xidot = ctrl.nl_all(xi, sig, th, self._p, CASADI)
+        else:
+            (tau_nl, F_nl, c_nl), xidot = ctrl.nl_output(xi, sig, th, self._p, CASADI), []
+        if self._rate:
+            F_nl = F_nl + (c_nl - self.c0) * sig["lxxx_L_t"]
+        out = ca.vertcat(tau_nl, F_nl, *([xidot] if nx else []), d[0], d[1], 1.0)
+        return out if self.J is None else out - ca.mtimes(ca.DM(self.J), u)
 
     def linearized(self, z, d) -> "AffineSplit":
         r"""The same closed loop with :math:`\partial\nu/\partial(s, \xi)` at (z, d) moved into the

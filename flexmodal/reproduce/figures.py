@@ -10,7 +10,7 @@ from flexmodal.io import atomic_savefig
 from flexmodal.engine.result import load_result
 from matplotlib.figure import Figure
 
-__all__ = ["write_figures"]
+__all__ = ["write_figures", "envelope", "MAX_LINE_POINTS"]
 
 #: one style per model kind, whatever runs succeeded (colours stay put across figures)
 _KIND_STYLE = {
@@ -34,6 +34,34 @@ def _label(s):
     return f"{s['model']} ({s['method']})"
 
 
+#: Points per plotted line at most: longer signals are drawn through their min/max envelope
+#: (every extreme kept; at 100 dpi a panel is ~500 pixels wide).
+MAX_LINE_POINTS = 4000
+
+
+def envelope(t, y, n_max=MAX_LINE_POINTS):
+    """(t, y) reduced to at most about ``n_max`` points: in each of ``n_max / 2`` consecutive
+    buckets its minimum and its maximum, in time order (the drawn line reaches every extreme)."""
+    t, y = np.asarray(t), np.asarray(y)
+    n = len(t)
+    if n <= n_max:
+        return t, y
+    k = int(np.ceil(n / (n_max // 2)))
+    m = n // k * k
+    yb = y[:m].reshape(-1, k)
+    i_lo, i_hi = yb.argmin(axis=1), yb.argmax(axis=1)
+    first, second = np.minimum(i_lo, i_hi), np.maximum(i_lo, i_hi)
+    base = np.arange(len(yb)) * k
+    idx = np.column_stack([base + first, base + second]).ravel()
+    idx = np.concatenate([[0], idx, np.arange(m, n), [n - 1]])
+    idx = np.unique(idx)
+    return t[idx], y[idx]
+
+
+def _plot(ax, t, y, **kw):
+    ax.plot(*envelope(t, y), **kw)
+
+
 def _save(fig, path):
     atomic_savefig(fig, path, dpi=100)
 
@@ -42,7 +70,7 @@ def _lines(fig_axes, runs, panels):
     for i, (s, r) in enumerate(runs):
         st = _style(i, _label(s))
         for ax, (sig, _) in zip(fig_axes, panels):
-            ax.plot(r.t, r[sig], label=_label(s), **st)
+            _plot(ax, r.t, r[sig], label=_label(s), **st)
     for ax, (_, yl) in zip(fig_axes, panels):
         ax.set_ylabel(yl)
         ax.grid(True, alpha=0.3)
@@ -87,10 +115,10 @@ def write_figures(out, summaries) -> list:
         r0 = runs[0][1]
         for ax, (sig, hat, yl) in zip(axes, [("p1", "p1_hat", "hub disturbance p1 [N·m]"),
                                              ("p2", "p2_hat", "tip disturbance p2 [N]")]):
-            ax.plot(r0.t, r0[sig], color="k", lw=2.5, label=f"{sig} (applied)")
+            _plot(ax, r0.t, r0[sig], color="k", lw=2.5, label=f"{sig} (applied)")
             for i, (s, r) in enumerate(runs):
                 if hat in r:
-                    ax.plot(r.t, r[hat], label=f"{hat} on {_label(s)}", **{**_style(i, _label(s)), "lw": 1.1})
+                    _plot(ax, r.t, r[hat], label=f"{hat} on {_label(s)}", **{**_style(i, _label(s)), "lw": 1.1})
             ax.set_ylabel(yl)
             ax.set_xlabel("t [s]")
             ax.grid(True, alpha=0.3)
@@ -104,7 +132,7 @@ def write_figures(out, summaries) -> list:
         shaped = [(s, r) for s, r in runs if np.isfinite(r.field_y).all()]
         for k, (s, r) in enumerate(shaped[:6]):
             ax = fig.add_subplot(2, 3, k + 1, projection="3d")
-            step = max(1, len(r.t_frames) // 160)
+            step = max(1, len(r.t_frames) // 100)
             T, X = np.meshgrid(r.t_frames[::step], r.field_x)
             Y = r.field_y[::step].T
             ax.plot_surface(X, T, Y, cmap="viridis", rstride=2, cstride=1, linewidth=0, antialiased=True)

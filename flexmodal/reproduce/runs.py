@@ -203,10 +203,24 @@ def run(out="results", grid="paper", disturbance="constant", t_final=20.0, quick
         f"models), t_final = {t_final:g} s, dt = 5e-4 s, reference {reference!r}, disturbance {disturbance!r}, "
         f"{workers} worker(s)")
     t0, started = time.perf_counter(), time.time()
-    order = sorted(range(len(jobs)), key=lambda i: jobs[i][1] != scenario(grid, quick)[0][0])  # slow runs first
+    # controller by controller, the slow runs first: a law's figures are drawn in this process
+    # while the workers run the next law (the figures of the last law come after the sweep)
+    n_models = len(scenario(grid, quick))
+    full = scenario(grid, quick)[0][0]
+    order = sorted(range(len(jobs)), key=lambda i: (i // n_models, 0 if jobs[i][1] == full else
+                                                    1 if jobs[i][2] == "explicit" else 2))
+    done: dict = {}
+    figs_by: dict = {}
+
+    def finished(k, i, s):
+        say(_progress_line(k, len(jobs), s, time.perf_counter() - t0))
+        ctrl = s["controller"]
+        done.setdefault(ctrl, []).append((i, s))
+        if len(done[ctrl]) == n_models and k < len(jobs):
+            figs_by[ctrl] = write_figures(out, [x for _, x in sorted(done[ctrl], key=lambda p: p[0])])
+
     try:
-        summaries = run_sweep(_run_one, jobs, workers=workers, order=order,
-                              on_result=lambda k, i, s: say(_progress_line(k, len(jobs), s, time.perf_counter() - t0)))
+        summaries = run_sweep(_run_one, jobs, workers=workers, order=order, on_result=finished)
     except (Interrupted, KeyboardInterrupt):
         # the workers are stopped; a worker killed mid-write may leave a temporary: remove it
         for d in (os.path.join(out, "runs"), out):
@@ -219,8 +233,10 @@ def run(out="results", grid="paper", disturbance="constant", t_final=20.0, quick
                                                     "reference": reference})
     write_text(os.path.join(out, "table2.md"), _table2_md(rows, faster))
     say("figures ...")
-
-    figs = write_figures(out, summaries)
+    for ctrl in CONTROLLERS:
+        if ctrl not in figs_by:
+            figs_by[ctrl] = write_figures(out, [s for s in summaries if s["controller"] == ctrl])
+    figs = [n for ctrl in CONTROLLERS for n in figs_by[ctrl]]
 
     write_report(out, summaries, rows, faster, figs, grid=grid, disturbance=disturbance, t_final=t_final, p=p,
                  reference=reference)

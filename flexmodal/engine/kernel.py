@@ -1,0 +1,183 @@
+r"""The ETDRK4 step as one compiled casadi function (docs/simulation.md §3, "Step kernel").
+
+:meth:`flexmodal.engine.etdrk4.AdaptiveETD.attempt` spends its time in Python: five evaluations
+of the law's nonlinear part, each a few dozen small numpy operations, and the reference and
+disturbance at each stage time. Here the same step, with the same formulas in the same order, is
+one casadi ``Function``: the modal arrays are constant matrices of an MX graph, the law (its
+casadi form, the one its linearizations use), the disturbance and the reference are one SX
+function of (readouts, t) called five times inside it. casadi's virtual machine evaluates it
+through a buffer bound to numpy memory (no copies, no C compiler), and the step-size control
+stays in Python.
+
+Complex modal vectors are passed as their interleaved real view (re, im, re, im, ...), so the
+integrator's complex arrays are the kernel's buffers.
+
+The kernel applies when the disturbance and the reference have a symbolic form
+(``symbolic(t)``: the built-in ones); :func:`step_kernel` returns None otherwise and the
+integrator keeps its numpy step.
+"""
+
+from __future__ import annotations
+
+import casadi as ca
+import numpy as np
+
+__all__ = ["StepKernel", "step_kernel"]
+
+
+def _time_inputs(cl, disturbance):
+    """(d(t), reference triple or None) as casadi expressions of a symbol t, or None."""
+    t = ca.SX.sym("t")
+    sym = getattr(disturbance, "symbolic", None)
+    d = sym(t) if sym is not None else None
+    if d is None:
+        return None
+    ref = None
+    if cl.moving:
+        rs = getattr(cl.reference, "symbolic", None)
+        if rs is None:
+            return None
+        ref = rs(t)
+        K = cl.reference_shift_matrix()
+        d = d + ca.mtimes(ca.DM(K), ca.vertcat(ref[0] - cl.theta_d, ref[1]))
+    return t, d, ref
+
+
+def step_kernel(split, disturbance):
+    """A :class:`StepKernel` for the split closed loop under ``disturbance``, or None when the
+    disturbance or the reference has no symbolic form."""
+    parts = _time_inputs(split.cl, disturbance)
+    if parts is None:
+        return None
+    t, d, ref = parts
+    q = len(split.reads) + split.n_xi
+    u = ca.SX.sym("u", q)
+    nu = ca.Function("nu", [u, t], [split.forcing_symbolic(u, d, ref)])
+    return StepKernel(nu)
+
+
+def _pair(x, n):
+    """(re, im) of an interleaved vector of n complex numbers."""
+    return x[0:2 * n:2], x[1:2 * n:2]
+
+
+def _cmul(a, b):
+    return a[0] * b[0] - a[1] * b[1], a[0] * b[1] + a[1] * b[0]
+
+
+def _cadd(*xs):
+    return sum(x[0] for x in xs), sum(x[1] for x in xs)
+
+
+def _interleave(z, n):
+    """Interleaved vector from (re, im) of length n."""
+    return ca.reshape(ca.horzcat(z[0], z[1]).T, 2 * n, 1)
+
+
+class StepKernel:
+    """:meth:`AdaptiveETD.attempt` as one casadi function.
+
+    Parameters
+    ----------
+    nu : casadi.Function
+        (readouts and controller states, t) -> the integrator's forcing
+        (:meth:`flexmodal.engine.split.AffineSplit.forcing_symbolic`).
+    """
+
+    name = "casadi"
+
+    def __init__(self, nu):
+        self.nu = nu
+
+    def start(self, ig):
+        """Build the step for integrator ``ig`` (its modes, forcing columns, readout and monitor
+        rows, projection and tolerance)."""
+        n, r = ig.n_used, ig.Bm.shape[1]
+        Bm, P, mon = ig.Bm, ig.readout_rows, ig.monitor
+        n_mon, n_xi = mon.shape[0], ig.n_xi
+        w_in, nu0, th = ca.MX.sym("w", 2 * n), ca.MX.sym("nu0", r), ca.MX.sym("th", 2)
+        tab_in, ymax = ca.MX.sym("tab", 24 * n), ca.MX.sym("ymax", n_mon)
+        t, h = th[0], th[1]
+        w = _pair(w_in, n)
+        tab = [_pair(tab_in[2 * n * j:2 * n * (j + 1)], n) for j in range(12)]
+        E, hP1, hP2, hP3, E2, Q1, R0, R1, R2, R3, K1, K2 = tab
+        Br, Bi = ca.DM(Bm.real), ca.DM(Bm.imag)
+        Pr, Pi = ca.DM(P.real), ca.DM(P.imag)
+        Mr, Mi = ca.DM(mon.real), ca.DM(mon.imag)
+
+        def B(v):
+            return ca.mtimes(Br, v), ca.mtimes(Bi, v)
+
+        def f(z, tt):
+            return self.nu(ca.mtimes(Pr, z[0]) - ca.mtimes(Pi, z[1]), tt)
+
+        def re_mon(z):
+            return ca.mtimes(Mr, z[0]) - ca.mtimes(Mi, z[1])
+
+        Ew2 = _cmul(E2, w)
+        a = _cadd(Ew2, _cmul(Q1, B(nu0)))
+        nua = f(a, t + 0.5 * h)
+        b = _cadd(Ew2, _cmul(Q1, B(nua)))
+        nub = f(b, t + 0.5 * h)
+        c = _cadd(_cmul(E2, a), _cmul(Q1, B(2.0 * nub - nu0)))
+        nuc = f(c, t + h)
+        c1 = -3.0 * nu0 + 2.0 * (nua + nub) - nuc
+        c2 = 2.0 * (nu0 - nua - nub + nuc)
+        b0, b1, b2 = B(nu0), B(c1), B(c2)
+        w1 = _cadd(_cmul(E, w), _cmul(hP1, b0), _cmul(hP2, b1), _cmul(hP3, b2))
+        y1 = ca.fabs(re_mon(w1))
+        if ig.bounds is not None:
+            X = ig.Txi
+            xi = ca.mtimes(ca.DM(X.real), w1[0]) - ca.mtimes(ca.DM(X.imag), w1[1])
+            dx = ca.fmin(ca.fmax(xi, ca.DM(ig.bounds[0])), ca.DM(ig.bounds[1])) - xi
+            Ti = ig.Txi_inv
+            w1 = (w1[0] + ca.mtimes(ca.DM(Ti.real), dx), w1[1] + ca.mtimes(ca.DM(Ti.imag), dx))
+        nu1 = f(w1, t + h)
+        wq = _cadd(_cmul(R0, w), _cmul(R1, b0), _cmul(R2, b1), _cmul(R3, b2))
+        kap = (-64.0 / 3.0) * (f(wq, t + 0.75 * h) - (nu0 + 0.75 * c1 + 0.5625 * c2))
+        est = re_mon(_cadd(_cmul(K1, B(nu1 - nuc)), _cmul(K2, B(kap))))
+        scale = ig.rtol * ca.fmax(ca.fmax(ymax, y1), 1e-300)
+        err = ca.mmax(ca.fabs(est) / scale) if n_mon else ca.DM(0.0)
+        if n_xi:
+            y1 = ca.vertcat(y1[:n_mon - n_xi], ca.repmat(ca.mmax(y1[n_mon - n_xi:]), n_xi, 1))
+        beta = ca.vertcat(*[_interleave(x, n) for x in (b0, b1, b2)])
+        self.fn = ca.Function("etdrk4_step", [w_in, nu0, th, tab_in, ymax],
+                              [_interleave(w1, n), beta, nu1, err, y1])
+        self._buf, self._eval = self.fn.buffer()
+        self._n, self._r, self._n_mon = n, r, n_mon
+        # fixed buffers: inputs (state, forcing, times, table, scale) and outputs; the integrator's
+        # arrays are copied in and out (a few hundred numbers), so only the table is rebound
+        self._w, self._nu0 = np.zeros(n, dtype=complex), np.zeros(r)
+        self._th, self._ymax, self._err = np.zeros(2), np.zeros(n_mon), np.zeros(1)
+        self._w1, self._beta = np.zeros(n, dtype=complex), np.zeros((3, n), dtype=complex)
+        self._nu1, self._y1 = np.zeros(r), np.zeros(n_mon)
+        buf = self._buf
+        for i, a in enumerate((self._w.view(np.float64), self._nu0, self._th, None, self._ymax)):
+            if a is not None:
+                buf.set_arg(i, memoryview(a))
+        for i, a in enumerate((self._w1.view(np.float64), self._beta.view(np.float64).reshape(-1), self._nu1,
+                               self._err, self._y1)):
+            buf.set_res(i, memoryview(a))
+        self._tab = None
+        self._P = P
+
+    def forcing(self, w, t):
+        """The forcing at modal state w (complex, kept modes) and time t (numpy)."""
+        u = (self._P @ w).real
+        return np.ascontiguousarray(np.asarray(self.nu(u, t), dtype=float).ravel())
+
+    def attempt(self, w, nu0, t, h, tab, ymax):
+        """Same contract as :meth:`AdaptiveETD.attempt` (w, tab complex; ymax real)."""
+        self._w[:] = w
+        self._nu0[:] = nu0
+        self._ymax[:] = ymax
+        self._th[0], self._th[1] = t, h
+        if tab is not self._tab:
+            self._tab = tab
+            self._buf.set_arg(3, memoryview(tab.view(np.float64).reshape(-1)))
+        self._eval()
+        err = float(self._err[0])
+        w1, y1 = self._w1.copy(), self._y1.copy()
+        if not (err == err) or y1.max(initial=0.0) >= 1e12 or not np.isfinite(w1).all():
+            err = float("inf")
+        return err, w1, self._beta.copy(), self._nu1.copy(), y1

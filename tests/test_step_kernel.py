@@ -1,0 +1,96 @@
+"""The compiled ETDRK4 step (flexmodal.engine.kernel, docs/simulation.md §3): the same step as
+the numpy one to round-off on every law, reference and disturbance kind; the symbolic time inputs
+equal the numeric ones; the numpy path runs where no symbolic form exists."""
+
+import casadi as ca
+import numpy as np
+import pytest
+from hypothesis import given, settings, strategies as st
+
+import flexmodal as fm
+from flexmodal import ClosedLoop, SimulationDiverged, simulate
+from flexmodal.controllers import AdaptiveBoundary, BoundaryPD, BoundaryPDRBF, JointPD, RBFNN
+from flexmodal.disturbances import FromCallable, as_disturbance
+from flexmodal.engine.etdrk4 import AdaptiveETD
+from flexmodal.engine.kernel import step_kernel
+from flexmodal.engine.run import modal_split
+
+P = fm.PAPER
+REFS = {"step": 0.5, "quintic": fm.reference.quintic(0.5, 1.0), "filtered": fm.reference.filtered(0.5, 0.2, 3)}
+CASES = [("fd:10", BoundaryPDRBF(), "quintic", "sinusoidal"), ("fd:20", RBFNN(), "step", "constant"),
+         ("fem:6", BoundaryPD(), "filtered", "sinusoidal"), ("galerkin:4", JointPD(), "quintic", "constant"),
+         ("amm:3", BoundaryPDRBF(), "filtered", "constant"), ("fd:10", AdaptiveBoundary(), "step", "sinusoidal")]
+
+
+def _pair(spec, law, ref, dist, t_final=1.5):
+    cl = ClosedLoop(fm.build_model(spec, P), law, REFS[ref])
+    d = as_disturbance(dist)
+    split, mf = modal_split(cl)
+    kern = step_kernel(split, d)
+    assert kern is not None
+    runs = [AdaptiveETD(split, cl.shifted(d), modal=mf, kernel=k).run(cl.initial_state(), t_final)
+            for k in (None, kern)]
+    return runs
+
+
+@pytest.mark.parametrize("spec,law,ref,dist", CASES, ids=[f"{c[0]}-{type(c[1]).__name__}-{c[2]}" for c in CASES])
+def test_kernel_step_equals_the_numpy_step(spec, law, ref, dist):
+    a, b = _pair(spec, law, ref, dist)
+    assert a.n_steps == b.n_steps and a.n_rejected == b.n_rejected
+    np.testing.assert_allclose(b.t0, a.t0, rtol=0, atol=1e-13)
+    t = np.linspace(0.0, 1.5, 601)
+    ya, yb = a.dense(a.signal_rows, t), b.dense(b.signal_rows, t)
+    scale = np.maximum(np.abs(ya).max(axis=0), 1e-12)
+    assert (np.abs(ya - yb).max(axis=0) / scale).max() < 1e-9
+
+
+def test_projection_in_the_kernel():
+    """AdaptiveBoundary's m_hat is held at its lower bound by both paths alike (etdrk4 forced)."""
+    model = fm.fd_model(P, 10)
+    r = simulate(model, AdaptiveBoundary(), 0.3, dt=1e-3, disturbance="sinusoidal", method="etdrk4")
+    assert r.meta["step_kernel"] == "casadi" and r["m_hat"].min() >= 0.01 - 1e-15
+
+
+@settings(max_examples=30, deadline=None)
+@given(st.floats(-0.5, 3.0), st.sampled_from(sorted(REFS)), st.sampled_from(["constant", "sinusoidal"]))
+def test_symbolic_time_inputs_equal_the_numeric_ones(t, ref, dist):
+    ts = ca.SX.sym("t")
+    r = fm.reference.as_reference(REFS[ref])
+    f = ca.Function("r", [ts], [ca.vertcat(*r.symbolic(ts))])
+    np.testing.assert_allclose(np.array(f(t)).ravel(), np.array(r(t), dtype=float), rtol=1e-13, atol=1e-15)
+    d = as_disturbance(dist)
+    g = ca.Function("d", [ts], [d.symbolic(ts)])
+    np.testing.assert_allclose(np.array(g(t)).ravel(), d(t), rtol=1e-13, atol=1e-15)
+
+
+class _Ref:
+    """A user reference without a symbolic form."""
+    final = 0.5
+
+    def __call__(self, t):
+        return fm.reference.quintic(0.5, 1.0)(t)
+
+
+def test_numpy_path_where_there_is_no_symbolic_form():
+    model = fm.fd_model(P, 10)
+    kw = dict(dt=1e-3, theta_d=fm.reference.quintic(0.5, 1.0))
+    ref = simulate(model, BoundaryPDRBF(), 0.5, disturbance="constant", **kw)
+    assert ref.meta["step_kernel"] == "casadi"
+    a = simulate(model, BoundaryPDRBF(), 0.5, disturbance=FromCallable(lambda t: (0.5, -0.5)), **kw)
+    b = simulate(model, BoundaryPDRBF(), 0.5, disturbance="constant", dt=1e-3, theta_d=_Ref())
+    for r in (a, b):
+        assert r.meta["step_kernel"] == "numpy"
+        assert np.abs(r["theta"] - ref["theta"]).max() < 1e-12
+
+
+def test_divergence_through_the_kernel():
+    """The unstable element-shear FE closed loop (tests/test_integrate_adaptive.py) diverges on
+    the compiled step as on the numpy one."""
+    cl = ClosedLoop(fm.fem_model(P, 8, tip_shear="element"), BoundaryPD(), 0.5)
+    d = as_disturbance("constant")
+    split, mf = modal_split(cl)
+    kern = step_kernel(split, d)
+    assert kern is not None
+    for k in (None, kern):
+        with pytest.raises(SimulationDiverged, match=r"diverged at t = "):
+            AdaptiveETD(split, cl.shifted(d), modal=mf, kernel=k).run(cl.initial_state(), 1.0)
