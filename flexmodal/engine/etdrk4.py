@@ -305,7 +305,14 @@ class AdaptiveETD:
         shape (len(t_out), rows of C_m), from the steps' exact forcing polynomials
         (:func:`flexmodal.engine.etd_dense.dense_output`); ``C_m`` is on all modal coordinates."""
         C = C_modal[:, self._used] * self._weight
-        return dense_output(self.lam, C, self.t0, self.h, self.W, *self.B, t_out)
+        out = np.zeros((len(np.atleast_1d(t_out)), C.shape[0]))
+        nz = np.abs(C) > 0
+        rows, cols = np.flatnonzero(nz.any(axis=1)), np.flatnonzero(nz.any(axis=0))
+        if len(rows) and len(cols):  # only the modes the rows read (the controller states read 10 of 114)
+            Cs = C[np.ix_(rows, cols)]
+            out[:, rows] = dense_output(self.lam[cols], Cs, self.t0, self.h, self.W[:, cols],
+                                        *(b[:, cols] for b in self.B), t_out)
+        return out
 
     @property
     def steps(self) -> list:

@@ -127,8 +127,14 @@ class ModalForm:
         self.T[np.ix_(act, ni + np.arange(na))] = Vp
         self.Tinv[np.ix_(ni + np.arange(na), act)] = Vp_inv
         self.Bm = self.Tinv @ split.BN
-        self.residual = float(np.abs(Ap @ Vp - Vp * lam_p).max() / max(np.abs(Ap).max(), 1e-300)
-                              / max(np.abs(Vp).max(), 1e-300))
+        self._check = (Ap, Vp, lam_p)
+
+    @property
+    def residual(self) -> float:
+        """max|A_p V - V Lambda| relative to max|A_p| max|V| (computed on first use)."""
+        Ap, Vp, lam_p = self._check
+        return float(np.abs(Ap @ Vp - Vp * lam_p).max() / max(np.abs(Ap).max(), 1e-300)
+                     / max(np.abs(Vp).max(), 1e-300))
 
     @property
     def condition(self) -> float:
