@@ -28,6 +28,11 @@ def test_quick_mode_writes_every_file(quick_run):
         for k in (3, 4, 5, 6, 7):
             assert (quick_run / f"fig{k}_{ctrl}.png").stat().st_size > 10_000
     assert not list(quick_run.rglob("*.tmp*"))
+    # the workers' markers and figure locks (flexmodal.reproduce.runs) are gone
+    assert not list(quick_run.rglob(".flexmodal-*"))
+    report = (quick_run / "report.md").read_text()
+    for ctrl in rp.CONTROLLERS:  # every law's figures are linked, whichever process drew them
+        assert f"(fig5_{ctrl}.png)" in report
 
 
 def test_quick_mode_has_finite_metrics_for_all_three_controllers(quick_run):

@@ -8,11 +8,12 @@ import pytest
 from hypothesis import given, settings, strategies as st
 
 import flexmodal as fm
+import flexmodal.engine.integrate
 from flexmodal import ClosedLoop, SimulationDiverged, simulate
 from flexmodal.controllers import AdaptiveBoundary, BoundaryPD, BoundaryPDRBF, JointPD, RBFNN
 from flexmodal.disturbances import FromCallable, as_disturbance
 from flexmodal.engine.etdrk4 import AdaptiveETD
-from flexmodal.engine.kernel import step_kernel
+from flexmodal.engine.kernel import compiled_rhs, step_kernel
 from flexmodal.engine.run import modal_split
 
 P = fm.PAPER
@@ -94,3 +95,30 @@ def test_divergence_through_the_kernel():
     for k in (None, kern):
         with pytest.raises(SimulationDiverged, match=r"diverged at t = "):
             AdaptiveETD(split, cl.shifted(d), modal=mf, kernel=k).run(cl.initial_state(), 1.0)
+
+
+@pytest.mark.parametrize("law", [BoundaryPDRBF(), RBFNN(), AdaptiveBoundary(), BoundaryPD()],
+                         ids=lambda c: type(c).__name__)
+@pytest.mark.parametrize("ref", ["step", "quintic"])
+def test_compiled_rhs_equals_the_numpy_rhs(law, ref):
+    """The explicit leapfrog's compiled right-hand side (flexmodal.engine.kernel.compiled_rhs) is
+    ClosedLoop.rhs to round-off at random states, disturbances and times."""
+    cl = ClosedLoop(fm.fd_model(P, 10), law, REFS[ref])
+    n_d = 3 if cl.moving else 2
+    f = compiled_rhs(cl, n_d)
+    rng = np.random.default_rng(5)
+    for _ in range(20):
+        z = cl.initial_state() + 0.1 * rng.normal(size=cl.n_z)
+        d = np.r_[rng.normal(size=2), rng.uniform(0.0, 1.5)][:n_d]
+        ref_f = cl.rhs(z, d)
+        np.testing.assert_allclose(f(z, d), ref_f, rtol=1e-12, atol=1e-12 * np.abs(ref_f).max())
+
+
+def test_leapfrog_with_and_without_the_compiled_rhs(monkeypatch):
+    model = fm.fd_model(P, 10)
+    kw = dict(dt=5e-4, theta_d=fm.reference.quintic(0.5, 1.0), disturbance="sinusoidal", method="explicit")
+    a = simulate(model, BoundaryPDRBF(), 0.5, **kw)
+    monkeypatch.setattr(flexmodal.engine.integrate, "compiled_rhs", lambda cl, n: None)
+    b = simulate(model, BoundaryPDRBF(), 0.5, **kw)
+    for nm in ("theta", "yL", "F", "W1_2"):
+        assert np.abs(a[nm] - b[nm]).max() <= 1e-10 * max(1.0, np.abs(b[nm]).max())  # round-off, F amplifies it

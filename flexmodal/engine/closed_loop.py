@@ -220,8 +220,9 @@ class ClosedLoop:
         xi = [z[self.i_xi + j] for j in range(self.n_xi)]
         p1, p2 = d[0], d[1]
         rates = {}
-        if self.moving and xp is NUMPY and len(d) > 2:  # d = (p1, p2, t) from with_time()
-            th, th_t, th_tt = self.reference(d[2])
+        n_d = d.shape[0] if hasattr(d, "shape") else len(d)
+        if self.moving and n_d > 2:  # d = (p1, p2, t) from with_time()
+            th, th_t, th_tt = self.reference(d[2]) if xp is NUMPY else self.reference.symbolic(d[2])
             rates = {"theta_d_t": th_t, "theta_d_tt": th_tt}
         pp = xp.stack([p1, p2])
         rows = self.nl_rows

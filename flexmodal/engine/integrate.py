@@ -33,7 +33,10 @@ import time
 import numpy as np
 import scipy.linalg as sla
 
-__all__ = ["METHODS", "FIXED_STEP", "SimulationDiverged", "integrate", "explicit_step_limit", "check_state", "fixed_step_method",
+from flexmodal.disturbances import Constant
+from flexmodal.engine.kernel import compiled_rhs
+
+__all__ = ["METHODS", "FIXED_STEP", "SimulationDiverged", "integrate", "on_grid", "explicit_step_limit", "check_state", "fixed_step_method",
            "Progress"]
 
 METHODS = ("auto", "etdrk4", "trbdf2a", "exact", "etd2", "trbdf2", "trapezoidal", "explicit")
@@ -115,6 +118,16 @@ def fixed_step_method(cl) -> str:
     return "etd2"
 
 
+def on_grid(dist, t):
+    """Disturbance on the grid, shape (2, n_t) (3 with the time row of ClosedLoop.with_time):
+    vectorized for the closed loop's drive and a constant, pointwise otherwise."""
+    if hasattr(dist, "on_grid"):
+        return dist.on_grid(t, on_grid)
+    if isinstance(dist, Constant):
+        return np.repeat(np.asarray(dist(0.0), dtype=float)[:, None], len(t), axis=1)
+    return np.array([dist(tk) for tk in t]).T
+
+
 def integrate(cl, z0, t, disturbance, method="auto", progress=False, newton_tol=1e-9, max_newton=10):
     """Integrate the closed loop ``cl`` on the uniform grid ``t`` with a fixed-step method (the
     grid's step); returns the states (n_t, n_z). ``"auto"`` here chooses among the fixed-step
@@ -125,7 +138,7 @@ def integrate(cl, z0, t, disturbance, method="auto", progress=False, newton_tol=
     nt = len(t)
     Z = np.empty((nt, len(z0)))
     Z[0] = z0
-    D = np.array([disturbance(tk) for tk in t]).reshape(nt, -1)  # (p1, p2[, t]): ClosedLoop.with_time
+    D = np.ascontiguousarray(on_grid(disturbance, np.asarray(t, dtype=float)).T)  # (p1, p2[, t]): ClosedLoop.with_time
     bar = Progress(nt - 1, progress, f"{cl.fo.name} {type(cl.controller).__name__}")
     if method == "explicit":
         _leapfrog(cl, Z, D, t, h, bar)
@@ -321,9 +334,10 @@ def _leapfrog(cl, Z, D, t, h, bar):
                          f"{limit:.4g} s of model {cl.fo.name!r}; use dt <= {limit:.4g} s or method='trbdf2'")
     n = model.n_dof
     q_prev = Z[0, :n].copy()
+    rhs = compiled_rhs(cl, D.shape[1]) or cl.rhs  # the same right-hand side, compiled where it can be
     for k in range(len(t) - 1):
         z = Z[k].copy()
-        f = cl.rhs(z, D[k])
+        f = rhs(z, D[k])
         z_new = z + h * f  # Euler for the extra states
         q = z[:n]
         q_next = 2 * q - q_prev + h * h * f[n:2 * n] if k > 0 else q + h * z[n:2 * n] + 0.5 * h * h * f[n:2 * n]

@@ -22,7 +22,9 @@ from __future__ import annotations
 import casadi as ca
 import numpy as np
 
-__all__ = ["StepKernel", "step_kernel"]
+from flexmodal.controllers.backend import CASADI
+
+__all__ = ["StepKernel", "step_kernel", "CompiledRHS", "compiled_rhs"]
 
 
 def _time_inputs(cl, disturbance):
@@ -181,3 +183,33 @@ class StepKernel:
         if not (err == err) or y1.max(initial=0.0) >= 1e12 or not np.isfinite(w1).all():
             err = float("inf")
         return err, w1, self._beta.copy(), self._nu1.copy(), y1
+
+
+def compiled_rhs(cl, n_d):
+    """:class:`CompiledRHS` of the closed loop ``cl`` for disturbance vectors of length ``n_d`` (2, or
+    3 with the time of a moving reference), or None when that reference has no symbolic form."""
+    if n_d > 2 and not hasattr(cl.reference, "symbolic"):
+        return None
+    return CompiledRHS(cl, n_d)
+
+
+class CompiledRHS:
+    """``ClosedLoop.rhs(z, d)`` as one casadi function (the same ``evaluate``, casadi symbols)
+    called through a buffer: the right-hand side of the explicit leapfrog, which evaluates it once a
+    step (40 000 times in a 20 s paper run)."""
+
+    def __init__(self, cl, n_d):
+        z, d = ca.MX.sym("z", cl.n_z), ca.MX.sym("d", n_d)
+        f = cl.evaluate(z, [d[i] for i in range(n_d)], CASADI, signals=False)[0]
+        self.fn = ca.Function("rhs", [z, d], [f])
+        self._z, self._d, self._f = np.zeros(cl.n_z), np.zeros(n_d), np.zeros(cl.n_z)
+        self._buf, self._eval = self.fn.buffer()
+        self._buf.set_arg(0, memoryview(self._z))
+        self._buf.set_arg(1, memoryview(self._d))
+        self._buf.set_res(0, memoryview(self._f))
+
+    def __call__(self, z, d) -> np.ndarray:
+        self._z[:] = z
+        self._d[:] = d
+        self._eval()
+        return self._f.copy()

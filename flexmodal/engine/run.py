@@ -7,10 +7,11 @@ import math
 import numpy as np
 
 from flexmodal.engine.closed_loop import ClosedLoop
-from flexmodal.disturbances import Constant, as_disturbance
+from flexmodal.disturbances import as_disturbance
 from flexmodal.engine.etdrk4 import DEFAULT_RTOL, AdaptiveETD
 from flexmodal.engine.kernel import step_kernel
-from flexmodal.engine.integrate import FIXED_STEP, METHODS, Progress, SimulationDiverged, fixed_step_method, integrate
+from flexmodal.engine.integrate import (FIXED_STEP, METHODS, Progress, SimulationDiverged, fixed_step_method, integrate,
+                                        on_grid)
 from flexmodal.engine.lazy import LazySignals
 from flexmodal.engine.modal import ModalForm
 from flexmodal.engine.provenance import versions
@@ -175,7 +176,7 @@ def _run(cl, z0, t, dist, method, rtol, dt, n_field, progress):
         return _make_result(cl, t, sig, xi, frames, energy, dist, method, dt, n_field, stats)
     drive = cl.with_time(dist) if cl.moving and not cl.is_linear else cl.shifted(dist)
     Z = integrate(cl, z0, t, drive, method=method, progress=progress)
-    D = _on_grid(drive, t)
+    D = on_grid(drive, t)
     _, sig = cl.evaluate(Z.T, D)
     fo = cl.fo
     X = Z[:, : cl.n]
@@ -183,15 +184,6 @@ def _run(cl, z0, t, dist, method, rtol, dt, n_field, progress):
     if fo.energy_matrix is not None:
         energy = 0.5 * np.sum((X @ fo.energy_matrix) * X, axis=1)
     return _make_result(cl, t, sig, Z[:, cl.i_xi:], X[_frame_index(t)], energy, dist, method, dt, n_field)
-
-
-def _on_grid(dist, t):
-    """Disturbance on the grid, shape (2, n_t) (3 with the time row of ClosedLoop.with_time)."""
-    if hasattr(dist, "on_grid"):
-        return dist.on_grid(t, _on_grid)
-    if isinstance(dist, Constant):
-        return np.repeat(np.asarray(dist(0.0), dtype=float)[:, None], len(t), axis=1)
-    return np.array([dist(tk) for tk in t]).T
 
 
 def _frame_index(t):
@@ -203,7 +195,7 @@ def _adaptive_signals(cl, ig, t, dist):
     """Signals on the output grid from the adaptive run's dense output: signals = S_z z + S_nu nu,
     with nu from the law at every output time; frames and (lazily) the energy from the state."""
     split = ig.split
-    D = _on_grid(dist, t)
+    D = on_grid(dist, t)
     Y = ig.dense(np.vstack([ig.signal_rows, ig.mf.rows(_selector(split))]), t)
     ns = len(split.names)
     xi = Y[:, ns:]

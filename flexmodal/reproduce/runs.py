@@ -3,13 +3,14 @@ reduced models, side by side with the paper (docs/reproduction.md)."""
 
 from __future__ import annotations
 
+import json
 import math
 import os
 import sys
 import time
 
 
-from flexmodal.io import check_out_dir, remove_temporaries, write_json, write_text
+from flexmodal.io import TEMP_PREFIX, atomic_write, check_out_dir, remove_temporaries, to_jsonable, write_json, write_text
 from flexmodal.reference import parse_reference
 from flexmodal.params import PAPER, Manipulator, check_bool, check_choice, check_count, check_manipulator
 from flexmodal.controllers import RBFNN, AdaptiveBoundary, BoundaryPDRBF
@@ -62,21 +63,48 @@ def scenario(grid="paper", quick=False):
 
 
 def _run_one(job):
-    """Worker: one (controller, model) simulation, saved to disk; returns its summary."""
+    """Worker: one (controller, model) simulation, saved to disk; returns its summary. The worker
+    that finishes a law's last run also draws that law's figures (:func:`_figures_when_complete`)."""
 
-    ctrl_name, spec, method, t_final, disturbance, params, path, reference = job
+    ctrl_name, spec, method, t_final, disturbance, params, path, reference, out, siblings = job
     t0 = time.perf_counter()
     model = build_model(spec, Manipulator(**params))
     try:
         res = simulate(model, _controller(ctrl_name), t_final, dt=_DT, theta_d=parse_reference(reference, 0.5), disturbance=disturbance,
                        method=method)
     except Exception as exc:  # a diverging or refused run is a result to report, not a crash
-        return {"controller": ctrl_name, "spec": spec, "model": model.name, "method": method, "error": str(exc),
-                "wall_time": time.perf_counter() - t0}
-    res.save(path)
-    m = res.metrics()
-    return {"controller": ctrl_name, "spec": spec, "model": model.name, "method": res.meta["method"], "path": path,
-            "metrics": m, "wall_time": time.perf_counter() - t0, "folded": res.meta["folded_tip_rate"]}
+        s = {"controller": ctrl_name, "spec": spec, "model": model.name, "method": method, "error": str(exc),
+             "wall_time": time.perf_counter() - t0}
+    else:
+        res.save(path)
+        s = {"controller": ctrl_name, "spec": spec, "model": model.name, "method": res.meta["method"], "path": path,
+             "metrics": res.metrics(), "wall_time": time.perf_counter() - t0, "folded": res.meta["folded_tip_rate"]}
+    figs = _figures_when_complete(out, ctrl_name, path, siblings, s)
+    return s if figs is None else {**s, "figures": figs}
+
+
+def _marker(path, kind):
+    d, name = os.path.split(path)
+    return os.path.join(d, f"{TEMP_PREFIX}{kind}-{name}.json")
+
+
+def _figures_when_complete(out, ctrl, path, siblings, summary):
+    """Leave this run's summary next to its result; if every run of the law has left one, the first
+    worker to claim the law (an exclusive lock file) draws its figures and returns their names.
+    Markers and locks are temporaries of the output folder, removed at the end of the run."""
+    atomic_write(_marker(path, "done"), lambda fh: json.dump(to_jsonable(summary), fh))
+    if not all(os.path.exists(_marker(p, "done")) for p in siblings):
+        return None
+    try:
+        os.close(os.open(_marker(os.path.join(os.path.dirname(path), ctrl), "figures"),
+                         os.O_CREAT | os.O_EXCL | os.O_WRONLY))
+    except FileExistsError:
+        return None
+    done = []
+    for p in siblings:
+        with open(_marker(p, "done")) as fh:
+            done.append(json.load(fh))
+    return write_figures(out, done)
 
 
 def _rel(a, b):
@@ -195,37 +223,31 @@ def run(out="results", grid="paper", disturbance="constant", t_final=20.0, quick
     os.makedirs(os.path.join(out, "runs"), exist_ok=True)
     jobs = []
     for ctrl in CONTROLLERS:
-        for spec, method, _ in scenario(grid, quick):
-            path = os.path.join(out, "runs", f"{ctrl}__{spec.replace(':', '-').replace('/', '-')}.npz")
-            jobs.append((ctrl, spec, method, float(t_final), disturbance, p.to_dict(), path, reference))
+        paths = tuple(os.path.join(out, "runs", f"{ctrl}__{spec.replace(':', '-').replace('/', '-')}.npz")
+                      for spec, _, _ in scenario(grid, quick))
+        for (spec, method, _), path in zip(scenario(grid, quick), paths):
+            jobs.append((ctrl, spec, method, float(t_final), disturbance, p.to_dict(), path, reference, out, paths))
     say = (lambda msg: print(msg, file=sys.stderr, flush=True)) if progress else (lambda msg: None)
     say(f"flexmodal reproduce: {len(jobs)} runs ({len(CONTROLLERS)} controllers × {len(jobs) // len(CONTROLLERS)} "
         f"models), t_final = {t_final:g} s, dt = 5e-4 s, reference {reference!r}, disturbance {disturbance!r}, "
         f"{workers} worker(s)")
     t0, started = time.perf_counter(), time.time()
-    # controller by controller, the slow runs first: a law's figures are drawn in this process
-    # while the workers run the next law (the figures of the last law come after the sweep)
+    # law by law, the slow runs first: the worker that ends a law's runs draws its figures while
+    # the other runs the next law's (_figures_when_complete)
     n_models = len(scenario(grid, quick))
     full = scenario(grid, quick)[0][0]
     order = sorted(range(len(jobs)), key=lambda i: (i // n_models, 0 if jobs[i][1] == full else
                                                     1 if jobs[i][2] == "explicit" else 2))
-    done: dict = {}
-    figs_by: dict = {}
-
-    def finished(k, i, s):
-        say(_progress_line(k, len(jobs), s, time.perf_counter() - t0))
-        ctrl = s["controller"]
-        done.setdefault(ctrl, []).append((i, s))
-        if len(done[ctrl]) == n_models and k < len(jobs):
-            figs_by[ctrl] = write_figures(out, [x for _, x in sorted(done[ctrl], key=lambda p: p[0])])
-
     try:
-        summaries = run_sweep(_run_one, jobs, workers=workers, order=order, on_result=finished)
+        summaries = run_sweep(_run_one, jobs, workers=workers, order=order,
+                              on_result=lambda k, i, s: say(_progress_line(k, len(jobs), s, time.perf_counter() - t0)))
     except (Interrupted, KeyboardInterrupt):
         # the workers are stopped; a worker killed mid-write may leave a temporary: remove it
         for d in (os.path.join(out, "runs"), out):
             remove_temporaries(d, since=started)
         raise
+    remove_temporaries(os.path.join(out, "runs"), since=started)  # the runs' markers and locks
+    figs_by = {s["controller"]: s.pop("figures") for s in summaries if "figures" in s}
     rows = table2_rows(summaries)
     faster = faster_check([r for r in rows if r.get("response_time") is not None])
     write_json(os.path.join(out, "table2.json"), {"rows": rows, "faster_claim": faster, "paper": PAPER_TABLE2,
@@ -233,7 +255,7 @@ def run(out="results", grid="paper", disturbance="constant", t_final=20.0, quick
                                                     "reference": reference})
     write_text(os.path.join(out, "table2.md"), _table2_md(rows, faster))
     say("figures ...")
-    for ctrl in CONTROLLERS:
+    for ctrl in CONTROLLERS:  # a law whose figures no worker drew (one worker, or a lost race)
         if ctrl not in figs_by:
             figs_by[ctrl] = write_figures(out, [s for s in summaries if s["controller"] == ctrl])
     figs = [n for ctrl in CONTROLLERS for n in figs_by[ctrl]]
