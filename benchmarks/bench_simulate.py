@@ -254,20 +254,24 @@ def model_table(model, T, quick, rtols, leap=None):
     n1 = int(round(span / DT)) + 1
     chk2 = [float(np.abs(e2[nm][::8] - ref[nm][:n1]).max()) for nm in SIGNALS]
     # explicit leapfrog at its closed-loop limit, extrapolated
+    what = "extrapolated"
     if leap is not None:
         leap_wall = leap
     else:
         h_lim = explicit_limit(model)
         every = int(math.ceil(DT / (0.95 * h_lim)))
         h = DT / every
-        span_e = 0.05
-        n_e = int(round(span_e / h))
+        # at least 0.05 s and 40 000 steps (or the whole run): the fixed cost of a run (the closed
+        # loop, the compiled right-hand side) must not be extrapolated with the steps
+        n_all = int(round(T / h))
+        n_e = min(n_all, max(int(round(0.05 / h)), 40_000))
         w_e, _ = timed(lambda: fm.simulate(model, law(), n_e * h, dt=h, theta_d=TH_D, disturbance=DIST,
                                            method="explicit"))
-        leap_wall = w_e * (T / h) / n_e
+        leap_wall = w_e * n_all / n_e
+        what = "the whole run" if n_e == n_all else "extrapolated"
         print(f"    {name}: simulate(method='explicit') closed-loop limit {h_lim:.4g} s, run at {h:.4g} s; "
-              f"timed {n_e} steps: {w_e:.2f} s, EXTRAPOLATED to {T:g} s: {leap_wall:.0f} s")
-    rows.append((f"explicit leapfrog at 0.95 x its limit [extrapolated]", leap_wall, *([float("nan")] * 3)))
+              f"timed {n_e} steps: {w_e:.2f} s, {what}: {leap_wall:.0f} s")
+    rows.append((f"explicit leapfrog at 0.95 x its limit [{what}]", leap_wall, *([float("nan")] * 3)))
     print(f"\n{name}, {T:g} s, reference etdrk4 rtol 1e-10 ({ref_r.meta['steps']} steps); reference vs "
           f"Radau rtol 1e-6: theta {chk[0]:.1e}, y(L) {chk[1]:.1e}, F {chk[2]:.1e}; vs ETD2 at dt/8 over "
           f"{span:g} s: {chk2[0]:.1e}, {chk2[1]:.1e}, {chk2[2]:.1e}; max|F_ref| = {np.abs(ref['F']).max():.3f} N")

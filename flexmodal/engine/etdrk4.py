@@ -26,10 +26,13 @@ when :math:`\|\varepsilon\| > 1` and resized by :math:`0.9\,\|\varepsilon\|^{-1/
 [0.2, 4]). The linear part, stiff or not, is exact at any step, so the step follows the
 nonlinearity only (a few hundred steps for the paper's 20 s run).
 
-Dense output: inside a step the same forcing polynomial is integrated exactly to any time,
-mode by mode: :math:`\varphi`-series for the slow modes (:math:`|h\lambda| < 1`), the
-polynomial particular solution plus a free exponential for the others. The output grid is
-therefore independent of the step: ``dt`` only says where the signals are reported.
+Step sizes are quantized (:func:`quantized`) so that the phi-tables of a size are computed once
+(:func:`step_table`, cached). The step itself runs in numpy (:meth:`AdaptiveETD.attempt`) or as
+one compiled casadi function (:mod:`flexmodal.engine.kernel`), with the same formulas.
+
+Dense output (:mod:`flexmodal.engine.etd_dense`): inside a step the same forcing polynomial is
+integrated exactly to any time, mode by mode. The output grid is therefore independent of the
+step: ``dt`` only says where the signals are reported.
 """
 
 from __future__ import annotations
