@@ -9,6 +9,7 @@ from hypothesis import given, settings, strategies as st
 
 import flexmodal as fm
 import flexmodal.engine.integrate
+import flexmodal.engine.kernel
 from flexmodal import ClosedLoop, SimulationDiverged, simulate
 from flexmodal.controllers import AdaptiveBoundary, BoundaryPD, BoundaryPDRBF, JointPD, RBFNN
 from flexmodal.disturbances import FromCallable, as_disturbance
@@ -122,3 +123,14 @@ def test_leapfrog_with_and_without_the_compiled_rhs(monkeypatch):
     b = simulate(model, BoundaryPDRBF(), 0.5, **kw)
     for nm in ("theta", "yL", "F", "W1_2"):
         assert np.abs(a[nm] - b[nm]).max() <= 1e-10 * max(1.0, np.abs(b[nm]).max())  # round-off, F amplifies it
+
+
+def test_without_casadi_buffers_the_numpy_paths_run(monkeypatch):
+    """An old casadi without Function.buffer: no kernel, no compiled right-hand side, same runs."""
+    model = fm.fd_model(P, 10)
+    a = simulate(model, BoundaryPDRBF(), 0.3, dt=1e-3, disturbance="constant")
+    monkeypatch.setattr(flexmodal.engine.kernel, "_HAS_BUFFER", False)
+    b = simulate(model, BoundaryPDRBF(), 0.3, dt=1e-3, disturbance="constant")
+    assert (a.meta["step_kernel"], b.meta["step_kernel"]) == ("casadi", "numpy")
+    assert np.abs(a["theta"] - b["theta"]).max() < 1e-12
+    assert compiled_rhs(ClosedLoop(model, BoundaryPDRBF(), 0.5), 2) is None

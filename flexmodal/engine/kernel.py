@@ -26,6 +26,9 @@ from flexmodal.controllers.backend import CASADI
 
 __all__ = ["StepKernel", "step_kernel", "CompiledRHS", "compiled_rhs"]
 
+#: casadi's zero-copy evaluation (``Function.buffer``); without it (an old casadi) the numpy paths run.
+_HAS_BUFFER = hasattr(ca.Function, "buffer")
+
 
 def _time_inputs(cl, disturbance):
     """(d(t), reference triple or None) as casadi expressions of a symbol t, or None."""
@@ -48,6 +51,8 @@ def _time_inputs(cl, disturbance):
 def step_kernel(split, disturbance):
     """A :class:`StepKernel` for the split closed loop under ``disturbance``, or None when the
     disturbance or the reference has no symbolic form."""
+    if not _HAS_BUFFER:
+        return None
     parts = _time_inputs(split.cl, disturbance)
     if parts is None:
         return None
@@ -188,7 +193,7 @@ class StepKernel:
 def compiled_rhs(cl, n_d):
     """:class:`CompiledRHS` of the closed loop ``cl`` for disturbance vectors of length ``n_d`` (2, or
     3 with the time of a moving reference), or None when that reference has no symbolic form."""
-    if n_d > 2 and not hasattr(cl.reference, "symbolic"):
+    if not _HAS_BUFFER or (n_d > 2 and not hasattr(cl.reference, "symbolic")):
         return None
     return CompiledRHS(cl, n_d)
 
