@@ -12,8 +12,9 @@ reference is any object with
   ``inf`` for an exponential filter).
 
 The three shapes here also have ``symbolic(t)``: the same triple as casadi expressions of a
-symbol ``t``, so that the adaptive integrator can evaluate the whole step in one compiled
-function (docs/simulation.md §3); a reference without it runs on the numpy path.
+symbol ``t`` (the same formulas, on the casadi backend of :mod:`flexmodal.controllers.backend`),
+so that the adaptive integrator can evaluate the whole step in one compiled function
+(docs/simulation.md §3); a reference without it runs on the numpy path.
 
 Three shapes (eq. (C8a)–(C8c) of docs/controllers.md):
 
@@ -32,9 +33,9 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-import casadi as ca
 import numpy as np
 
+from flexmodal.controllers.backend import CASADI, NUMPY
 from flexmodal.params import check_count, check_finite, check_positive
 
 __all__ = ["Step", "Quintic", "Filtered", "step", "quintic", "filtered", "as_reference", "parse_reference",
@@ -89,22 +90,19 @@ class Quintic:
         return self.duration
 
     def __call__(self, t):
-        T = self.duration
-        s = np.clip(_t(t) / T, 0.0, 1.0)
-        inside = (_t(t) > 0) & (_t(t) < T)
-        th = self.final * s**3 * (10 - 15 * s + 6 * s**2)
-        th_t = np.where(inside, self.final * 30 * s**2 * (1 - s) ** 2 / T, 0.0)
-        th_tt = np.where(inside, self.final * 60 * s * (1 - s) * (1 - 2 * s) / T**2, 0.0)
-        return th, th_t, th_tt
+        return self._shape(_t(t), NUMPY)
 
     def symbolic(self, t):
         """(theta_d, theta_d_t, theta_d_tt) as casadi expressions of t."""
+        return self._shape(t, CASADI)
+
+    def _shape(self, t, xp):
         T = self.duration
-        s = ca.fmin(ca.fmax(t / T, 0.0), 1.0)
-        inside = ca.logic_and(t > 0, t < T)
+        s = xp.clip(t / T, 0.0, 1.0)
+        inside = xp.logical_and(t > 0, t < T)
         th = self.final * s**3 * (10 - 15 * s + 6 * s**2)
-        th_t = ca.if_else(inside, self.final * 30 * s**2 * (1 - s) ** 2 / T, 0.0)
-        th_tt = ca.if_else(inside, self.final * 60 * s * (1 - s) * (1 - 2 * s) / T**2, 0.0)
+        th_t = xp.where(inside, self.final * 30 * s**2 * (1 - s) ** 2 / T, 0.0)
+        th_tt = xp.where(inside, self.final * 60 * s * (1 - s) * (1 - 2 * s) / T**2, 0.0)
         return th, th_t, th_tt
 
     def describe(self) -> str:
@@ -128,29 +126,23 @@ class Filtered:
     settle_time = math.inf
 
     def __call__(self, t):
-        t = _t(t)
+        return self._shape(_t(t), NUMPY)
+
+    def symbolic(self, t):
+        """(theta_d, theta_d_t, theta_d_tt) as casadi expressions of t."""
+        return self._shape(t, CASADI)
+
+    def _shape(self, t, xp):
         T, n = self.time_constant, self.order
-        x = np.maximum(t, 0.0) / T
-        e = np.exp(-x)
+        x = xp.maximum(t, 0.0) / T
+        e = xp.exp(-x)
         partial = sum(x**k / math.factorial(k) for k in range(n))
         th = self.final * (1.0 - e * partial)
         # d/dt of 1 - e^{-x} sum_{k<n} x^k/k! is e^{-x} x^{n-1} / ((n-1)! T)
         th_t = self.final * e * x ** (n - 1) / (math.factorial(n - 1) * T)
         th_tt = self.final * e * x ** (n - 2) * ((n - 1) - x) / (math.factorial(n - 1) * T**2)
         pre = t < 0
-        return np.where(pre, 0.0, th), np.where(pre, 0.0, th_t), np.where(pre, 0.0, th_tt)
-
-    def symbolic(self, t):
-        """(theta_d, theta_d_t, theta_d_tt) as casadi expressions of t."""
-        T, n = self.time_constant, self.order
-        x = ca.fmax(t, 0.0) / T
-        e = ca.exp(-x)
-        partial = sum(x**k / math.factorial(k) for k in range(n))
-        th = self.final * (1.0 - e * partial)
-        th_t = self.final * e * x ** (n - 1) / (math.factorial(n - 1) * T)
-        th_tt = self.final * e * x ** (n - 2) * ((n - 1) - x) / (math.factorial(n - 1) * T**2)
-        pre = t < 0
-        return ca.if_else(pre, 0.0, th), ca.if_else(pre, 0.0, th_t), ca.if_else(pre, 0.0, th_tt)
+        return xp.where(pre, 0.0, th), xp.where(pre, 0.0, th_t), xp.where(pre, 0.0, th_tt)
 
     def describe(self) -> str:
         return f"step to {self.final:g} rad through 1/({self.time_constant:g} s + 1)^{self.order}"

@@ -41,6 +41,13 @@ class _Numpy(Backend):
     def where(cond, a, b):
         return np.where(cond, a, b)
 
+    maximum = staticmethod(np.maximum)
+    logical_and = staticmethod(np.logical_and)
+
+    @staticmethod
+    def clip(x, lo, hi):
+        return np.clip(x, lo, hi)
+
     @staticmethod
     def matvec(A, x):
         return A @ x
@@ -99,6 +106,9 @@ class _Casadi(Backend):
             "sumsq": ca.sumsqr,
             "dot": ca.dot,
             "where": ca.if_else,
+            "maximum": ca.fmax,
+            "logical_and": ca.logic_and,
+            "clip": lambda x, lo, hi: ca.fmin(ca.fmax(x, lo), hi),
             "matvec": lambda A, x: ca.mtimes(ca.DM(A), x),
             "column": lambda v, like: ca.DM(np.asarray(v, dtype=float)),
             "rbf": _casadi_rbf,

@@ -153,6 +153,7 @@ class ClosedLoop:
             self.n_z = self.n + self.n_xi
         self.i_xi = self.n_z - self.n_xi
         self._jac = None
+        self._kref = None  # reference_shift_matrix(), on first use
 
     # ------------------------------------------------------------------------------------------
     def initial_state(self, x0=None) -> np.ndarray:
@@ -324,13 +325,22 @@ class ClosedLoop:
         return A, BN, nu
 
     # ------------------------------------------------------------------------------------------
+    def _casadi_rhs(self, n_d):
+        """Symbols z, d and the right-hand side f(z, d) in casadi; d = (p1, p2), or (p1, p2, t) under
+        a moving reference (its time)."""
+        z, d = ca.MX.sym("z", self.n_z), ca.MX.sym("d", n_d)
+        return z, d, self.evaluate(z, [d[i] for i in range(n_d)], CASADI, signals=False)[0]
+
+    def rhs_function(self, n_d=2):
+        """casadi Function f(z, d) of the right-hand side, d of length ``n_d`` (see
+        :meth:`_casadi_rhs`); the explicit leapfrog evaluates it (flexmodal.engine.kernel)."""
+        z, d, f = self._casadi_rhs(n_d)
+        return ca.Function("f", [z, d], [f])
+
     def casadi_functions(self):
         """casadi Functions f(z, d) and J(z, d) = df/dz of the same closed loop."""
         if self._jac is None:
-
-            z = ca.MX.sym("z", self.n_z)
-            d = ca.MX.sym("d", 2)
-            f = self.evaluate(z, d, CASADI)[0]
+            z, d, f = self._casadi_rhs(2)
             self._jac = (ca.Function("f", [z, d], [f]), ca.Function("J", [z, d], [ca.jacobian(f, z)]))
         return self._jac
 
@@ -362,7 +372,7 @@ class ClosedLoop:
     def reference_shift_matrix(self) -> np.ndarray:
         r""":math:`K` (2×2) with :math:`\Delta u = K\,(\theta_d - \theta_f, \dot\theta_d)`: the
         reference shift is linear in the reference (:meth:`reference_shift`)."""
-        if getattr(self, "_kref", None) is not None:
+        if self._kref is not None:
             return self._kref
         K = np.zeros((2, 2))
         for j, (dth, dth_t) in enumerate(((1.0, 0.0), (0.0, 1.0))):

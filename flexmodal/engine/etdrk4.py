@@ -146,8 +146,7 @@ class AdaptiveETD:
 
         self.rows = rows
         n_xi, i_xi = split.n_xi, split.i_xi
-        sel = np.zeros((n_xi, mf.n))
-        sel[:, i_xi:] = np.eye(n_xi)
+        sel = split.xi_selector
         self.i_xi, self.n_xi = i_xi, n_xi
         self.Rw = rows(split.R)  # readouts on the modal state
         self.Txi = rows(sel)  # controller states on the modal state
@@ -162,7 +161,6 @@ class AdaptiveETD:
         self.bounds = split.cl.controller.state_bounds(split.cl.p)
         self.kernel = kernel
         self._tables = {}
-        self._abs = np.abs(self.lam)
 
     # ------------------------------------------------------------------------------------------
     def table(self, h):

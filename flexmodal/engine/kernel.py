@@ -22,8 +22,6 @@ from __future__ import annotations
 import casadi as ca
 import numpy as np
 
-from flexmodal.controllers.backend import CASADI
-
 __all__ = ["StepKernel", "step_kernel", "CompiledRHS", "compiled_rhs"]
 
 #: casadi's zero-copy evaluation (``Function.buffer``); without it (an old casadi) the numpy paths run.
@@ -204,9 +202,7 @@ class CompiledRHS:
     step (40 000 times in a 20 s paper run)."""
 
     def __init__(self, cl, n_d):
-        z, d = ca.MX.sym("z", cl.n_z), ca.MX.sym("d", n_d)
-        f = cl.evaluate(z, [d[i] for i in range(n_d)], CASADI, signals=False)[0]
-        self.fn = ca.Function("rhs", [z, d], [f])
+        self.fn = cl.rhs_function(n_d)
         self._z, self._d, self._f = np.zeros(cl.n_z), np.zeros(n_d), np.zeros(cl.n_z)
         self._buf, self._eval = self.fn.buffer()
         self._buf.set_arg(0, memoryview(self._z))

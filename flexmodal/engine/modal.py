@@ -119,7 +119,6 @@ class ModalForm:
         ni, na = len(idle_idx), len(act)
         # modal order: the idle states (lambda = 0) first, then the plant modes by |lambda|
         self.lam = np.concatenate([np.zeros(ni), lam_p])
-        self.abs_lam = np.abs(self.lam)  # ascending
         self.T = np.zeros((n, n), dtype=complex)
         self.Tinv = np.zeros((n, n), dtype=complex)
         self.T[idle_idx, np.arange(ni)] = 1.0
@@ -142,10 +141,6 @@ class ModalForm:
         if self._cond is None:
             self._cond = float(np.linalg.cond(self._Vb))
         return self._cond
-
-    def n_small(self, h):
-        """Number of leading modes with |h lambda| < 1."""
-        return int(np.searchsorted(self.abs_lam, 1.0 / h, side="left"))
 
     def to_modal(self, z):
         return self.Tinv @ z

@@ -196,7 +196,7 @@ def _adaptive_signals(cl, ig, t, dist):
     with nu from the law at every output time; frames and (lazily) the energy from the state."""
     split = ig.split
     D = on_grid(dist, t)
-    Y = ig.dense(np.vstack([ig.signal_rows, ig.mf.rows(_selector(split))]), t)
+    Y = ig.dense(np.vstack([ig.signal_rows, ig.mf.rows(split.xi_selector)]), t)
     ns = len(split.names)
     xi = Y[:, ns:]
     if ig.bounds is not None:
@@ -220,12 +220,6 @@ def _adaptive_signals(cl, ig, t, dist):
         return out
 
     return sig, xi, frames, (energy if Q is not None else None)
-
-
-def _selector(split):
-    sel = np.zeros((split.n_xi, split.A.shape[0]))
-    sel[:, split.i_xi:] = np.eye(split.n_xi)
-    return sel
 
 
 def _make_result(cl, t, sig, xi_states, frames, energy, dist, method, dt, n_field, stats=None):

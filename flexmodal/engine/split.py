@@ -118,6 +118,13 @@ class AffineSplit:
         self._rate = ctrl.nonlinear_tip_rate
         self.r = self.BN.shape[1]
 
+    @property
+    def xi_selector(self) -> np.ndarray:
+        """Rows reading the controller states off the closed-loop state, shape (n_xi, n_z)."""
+        sel = np.zeros((self.n_xi, self.A.shape[0]))
+        sel[:, self.i_xi:] = np.eye(self.n_xi)
+        return sel
+
     def nu(self, s, xi, d, t=None):
         r"""Nonlinear inputs :math:`\nu` from the readouts ``s`` (values of ``reads``), the
         controller states ``xi`` and the disturbance ``d`` at time(s) ``t``; batched if ``s`` has

@@ -86,12 +86,8 @@ class AdaptiveTRBDF2:
         n = split.A.shape[0]
         self.n, self.i_xi, self.n_xi = n, split.i_xi, split.n_xi
         self.A, self.BN = split.A, split.BN
-        P = np.zeros((split.R.shape[0] + split.n_xi, n))
-        P[:split.R.shape[0]] = split.R
-        P[split.R.shape[0]:, split.i_xi:] = np.eye(split.n_xi)
-        self.P, self.q = P, split.R.shape[0]
-        sel = np.zeros((split.n_xi, n))
-        sel[:, split.i_xi:] = np.eye(split.n_xi)
+        sel = split.xi_selector
+        self.P, self.q = np.vstack([split.R, sel]), split.R.shape[0]
         keep = [i for i, nm in enumerate(split.names) if nm not in UNMONITORED]
         self.monitor = np.vstack([split.Sz[keep], sel])
         self.bounds = cl.controller.state_bounds(cl.p)
