@@ -37,7 +37,9 @@ def test_frequencies_converge_at_fourth_order(hub):
 def test_forty_elements_match_exact(hub):
     w = fem_model(PAPER, 40).natural_frequencies(5, hub)
     np.testing.assert_allclose(w, exact_frequencies(PAPER, 5, hub), rtol=2e-5)
-    assert np.all(w >= exact_frequencies(PAPER, 5, hub) * (1 - 1e-9))  # consistent mass: from above
+    # consistent mass: from above, to within the eigensolver's round-off floor (mode 1 sits on it:
+    # +8.5e-10 on one machine, -1.2e-9 on another; docs/model.md §5.3)
+    assert np.all(w >= exact_frequencies(PAPER, 5, hub) * (1 - ROUNDOFF_FLOOR))
 
 
 def test_limit_clamped_free_beam():

@@ -140,9 +140,10 @@ def test_frequency_response_against_fem_and_a_hand_solution():
     w = np.logspace(0, 1.6, 25)  # 1 ... 40 rad/s
     names = [n for n in PDE.output_names if n != "lxxx_L_t"]
     H = frequency_response(PDE, w, ["tau", "F"], names)
-    # measured: fem:40 1.0e-6 (lxx_0, discretization), fem:80 2.7e-7, fem:160 2.0e-6 -- the FE
-    # side's round-off grows with refinement; the hand solution below checks the PDE to 1e-9
-    for n_el, tol in ((40, 3e-6), (80, 1e-6), (160, 5e-6)):
+    # measured: fem:40 1.0e-6 / 8.3e-7 (lxx_0, discretization), fem:80 2.7e-7 / 1.4e-6, fem:160
+    # 2.0e-6 / 8.7e-6 on two machines (Intel, AMD) -- the FE side's round-off grows with refinement
+    # and with the LAPACK build; the hand solution below checks the PDE to 1e-9
+    for n_el, tol in ((40, 3e-6), (80, 4e-6), (160, 3e-5)):
         Hf = frequency_response(fm.fem_model(P, n_el), w, ["tau", "F"], names)
         rel = np.abs(H - Hf) / np.abs(H).max(axis=2, keepdims=True)  # channel-wise (zeros inside)
         assert rel.max() < tol, (n_el, rel.max())
@@ -179,9 +180,11 @@ def test_linearization_matches_the_closed_loop_engine(law):
 
 
 def _richardson(law, k=7):
-    """The k lowest FE closed-loop eigenvalues on fem:20/40/80, extrapolated (order from the data)."""
+    """The k lowest FE closed-loop eigenvalues on fem:10/20/40, extrapolated (order from the data).
+    Not fem:80: its round-off (1e-7 on -63.41 with the tip-rate term on one machine's LAPACK, 1e-8 on
+    another) is of the size of its discretization error there, which spoils the measured order."""
     ref = PDE.closed_loop_poles(law, n=k)
-    lev = [_match(ref, closed_loop_poles(fm.fem_model(P, n), law)) for n in (20, 40, 80)]
+    lev = [_match(ref, closed_loop_poles(fm.fem_model(P, n), law)) for n in (10, 20, 40)]
     e1, e2 = lev[0] - lev[1], lev[1] - lev[2]
     order = np.log2(np.abs(e1) / np.abs(e2))
     return ref, lev[2] - e2 / (2 ** np.clip(order, 1, 6)[...] - 1), lev, order
@@ -197,8 +200,8 @@ def test_boundary_pd_poles_against_extrapolated_fem(tip_rate):
     assert clean.sum() >= 5
     assert np.all(errx[clean] <= np.maximum(0.3 * err[2, clean], 2e-8))  # extrapolation closes in
     # the two slowest (real) poles: FE round-off grows with refinement (docs/model.md §5.3), the
-    # coarsest mesh already agrees to 1.5e-9
-    assert np.all(np.minimum(err.min(axis=0), errx) < 2e-8)
+    # coarsest mesh already agrees to 1.5e-9; extrapolated from fem:10/20/40 the others reach 2.5e-8
+    assert np.all(np.minimum(err.min(axis=0), errx) < 5e-8)
 
 
 def _hand_det(s, kp=60.0, kd=30.0, k=20.0, c=None):
