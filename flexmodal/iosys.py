@@ -22,12 +22,14 @@ separate law system, and ``controller.to_iosystem`` raises ``ValueError`` saying
 from __future__ import annotations
 
 import numpy as np
-import control
 
+from flexmodal.deferred import deferred
 from flexmodal.controllers.base import Controller
 from flexmodal.controllers.projection import projected_rate
 from flexmodal.engine.closed_loop import ClosedLoop
 from flexmodal.system import INPUTS
+
+control = deferred("control")  # python-control: imported on first use (flexmodal.deferred)
 
 __all__ = ["to_iosystem", "closed_loop_state_names"]
 

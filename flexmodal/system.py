@@ -28,9 +28,11 @@ import scipy.linalg as sla
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
+from flexmodal.deferred import deferred
 from flexmodal.params import Manipulator, check_count, check_hub, check_names, check_positions
 from flexmodal.pymor_models import lti_model, second_order_model
-import control
+
+control = deferred("control")  # python-control: imported on first use (flexmodal.deferred)
 
 __all__ = [
     "INPUTS",

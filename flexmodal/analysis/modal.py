@@ -27,15 +27,17 @@ from typing import Mapping, Sequence
 import numpy as np
 from scipy.optimize import brentq
 
+from flexmodal.deferred import deferred
 from flexmodal.pde.exact import exact_frequencies
 from flexmodal.pde.transcendental import pde_model
 from flexmodal.specs import build_model
 from flexmodal.params import Manipulator, check_count
 from flexmodal.lti import frequency_response as lti_frequency_response, sort_complex, transmission_zeros
 from flexmodal.system import INPUTS, SecondOrderSystem
-import control
 from matplotlib.figure import Figure
 from matplotlib.ticker import MultipleLocator
+
+control = deferred("control")  # python-control: imported on first use (flexmodal.deferred)
 
 __all__ = ["frequency_table", "FrequencyTable", "poles_zeros", "transmission_zeros", "frequency_response",
            "bode_compare", "eigen_plot", "convergence_study", "ConvergenceStudy", "convergence_plot",

@@ -21,10 +21,12 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from flexmodal.deferred import deferred
 from flexmodal.params import Manipulator, check_bool, check_positive
 from flexmodal.controllers.backend import NUMPY
 from flexmodal.controllers.projection import projected_rate
-import control
+
+control = deferred("control")  # python-control: imported on first use (flexmodal.deferred)
 
 __all__ = ["Controller", "references", "reference_rates", "REFERENCE_RATE_SIGNALS"]
 

@@ -18,10 +18,12 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from flexmodal.deferred import deferred
 from flexmodal.params import Manipulator, check_model, check_names, check_positive
 from flexmodal.controllers.backend import NUMPY
 from flexmodal.controllers.base import Controller
-import control
+
+control = deferred("control")  # python-control: imported on first use (flexmodal.deferred)
 
 __all__ = ["ObserverLQR", "design_lqg"]
 

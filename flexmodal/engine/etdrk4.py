@@ -309,10 +309,13 @@ class AdaptiveETD:
         out = np.zeros((len(np.atleast_1d(t_out)), C.shape[0]))
         nz = np.abs(C) > 0
         rows, cols = np.flatnonzero(nz.any(axis=1)), np.flatnonzero(nz.any(axis=0))
-        if len(rows) and len(cols):  # only the modes the rows read (the controller states read 10 of 114)
-            Cs = C[np.ix_(rows, cols)]
-            out[:, rows] = dense_output(self.lam[cols], Cs, self.t0, self.h, self.W[:, cols],
-                                        *(b[:, cols] for b in self.B), t_out)
+        if not (len(rows) and len(cols)):
+            return out
+        if len(cols) == self.n_used:  # every mode: the step arrays as they are (no copies)
+            parts = (self.lam, self.W, *self.B)
+        else:  # only the modes the rows read (the controller states of a plain split read 10 of 114)
+            parts = (self.lam[cols], self.W[:, cols], *(b[:, cols] for b in self.B))
+        out[:, rows] = dense_output(parts[0], C[np.ix_(rows, cols)], self.t0, self.h, *parts[1:], t_out)
         return out
 
     @property

@@ -106,7 +106,8 @@ class ModalForm:
             Vb_inv = np.full((len(lam_p),) * 2, np.inf)
         # the 2-norm condition is at most ||V||_F ||V^-1||_F (= sqrt(n) ||V^-1||_F, unit columns);
         # the SVD is needed only when that bound does not already pass
-        bound = math.sqrt(len(lam_p)) * float(np.linalg.norm(Vb_inv))
+        with np.errstate(over="ignore"):  # an overflowing norm is a failed bound (inf)
+            bound = math.sqrt(len(lam_p)) * float(np.linalg.norm(Vb_inv))
         self._Vb, self._cond = Vb, None
         cond = bound if np.isfinite(bound) and bound <= MAX_CONDITION else self.condition
         if not np.isfinite(cond) or cond > MAX_CONDITION:

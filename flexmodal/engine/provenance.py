@@ -5,11 +5,11 @@ from __future__ import annotations
 
 import ctypes
 import glob
+import importlib.metadata
 import os
 import platform
 
 import casadi
-import control
 import numpy as np
 import scipy
 
@@ -39,5 +39,5 @@ def blas_info() -> dict:
 def versions() -> dict:
     """Versions of flexmodal, its dependencies, Python and the BLAS in use."""
     return {"flexmodal": __version__, "numpy": np.__version__, "scipy": scipy.__version__,
-            "control": control.__version__, "casadi": casadi.__version__, "python": platform.python_version(),
+            "control": importlib.metadata.version("control"), "casadi": casadi.__version__, "python": platform.python_version(),
             "blas": blas_info()}

@@ -12,9 +12,11 @@ from typing import Mapping
 
 import numpy as np
 
+from flexmodal.deferred import deferred
 from flexmodal.io import atomic_write, to_jsonable, write_npz
 from flexmodal.params import check_positions
-import matplotlib.pyplot as plt
+
+plt = deferred("matplotlib.pyplot")  # for Result.plot only: imported on first use (flexmodal.deferred)
 
 __all__ = ["Result", "ControllerRecord", "load_result", "settling_time", "SETTLING_BAND"]
 
