@@ -256,7 +256,14 @@ class AdaptiveETD:
             kern.start(self)
         nu0 = self._nu(w, 0.0) if kern is None else kern.forcing(w, 0.0)
         ymax = self.group(np.abs((self.monitor @ w).real))
-        t0s, hs, W, B = [], [], [], ([], [], [])
+        # storage of the steps: start states W[k] (W[k + 1] is the attempt's result) and forcing
+        # coefficients B[k]; the kernel reads and writes these rows in place
+        cap, n = 256, self.n_used
+        Wst, Bst = np.empty((cap + 1, n), dtype=complex), np.empty((cap, 3, n), dtype=complex)
+        Wst[0] = w
+        t0s, hs, k = [], [], 0
+        if kern is not None:
+            kern.bind(Wst[0], Wst[1], Bst[0])
         n_att = 0
         while t < T * (1 - 1e-14):
             if n_att > _MAX_STEPS:
@@ -267,22 +274,26 @@ class AdaptiveETD:
                 hq = T - t
             tab = self.table(hq)
             if kern is None:
-                err, w1, beta, nu1, y1 = self.attempt(w, nu0, t, hq, tab, ymax)
+                err, Wst[k + 1], Bst[k], nu1, y1 = self.attempt(Wst[k], nu0, t, hq, tab, ymax)
             else:
-                err, w1, beta, nu1, y1 = kern.attempt(w, nu0, t, hq, tab, ymax)
+                err, nu1, y1 = kern.attempt(nu0, t, hq, tab, ymax)
             if not math.isfinite(err):
-                self._diverged(w1, w, t + hq)
+                self._diverged(Wst[k + 1], Wst[k], t + hq)
             if fixed_h:
                 err = 0.0
             if err <= 1.0:
                 t0s.append(t)
                 hs.append(hq)
-                W.append(w)
-                for j in range(3):
-                    B[j].append(beta[j])
                 t += hq
-                w, nu0 = w1, nu1
+                k += 1
+                nu0 = nu1
                 ymax = np.maximum(ymax, y1)
+                if k == cap:  # full: twice the room
+                    Wst = np.concatenate([Wst, np.empty((cap, n), dtype=complex)])
+                    Bst = np.concatenate([Bst, np.empty((cap, 3, n), dtype=complex)])
+                    cap *= 2
+                if kern is not None:
+                    kern.bind(Wst[k], Wst[k + 1], Bst[k])
                 if progress is not None:
                     progress(t / T)
                 fac = 1.0 if fixed_h else _GROW if err == 0.0 else min(_GROW, _SAFETY * err ** -0.25)
@@ -290,13 +301,14 @@ class AdaptiveETD:
                 self.n_rejected += 1
                 fac = max(_SHRINK, _SAFETY * err ** -0.25)
                 if hq * fac < 1e-12 * max(T, 1.0):
-                    self._diverged(w1, w, t + hq)
+                    self._diverged(Wst[k + 1], Wst[k], t + hq)
             h = hq * fac
             if self.h_max:
                 h = min(h, self.h_max)
         self.t0, self.h = np.array(t0s), np.array(hs)
-        self.W = np.array(W).reshape(len(t0s), self.n_used)
-        self.B = tuple(np.array(b).reshape(len(t0s), self.n_used) for b in B)
+        self.W = Wst[:k]
+        self.B = (Bst[:k, 0], Bst[:k, 1], Bst[:k, 2])
+        w = Wst[k].copy()
         self.w_final = w
         return self
 

@@ -106,9 +106,9 @@ class StepKernel:
         w = _pair(w_in, n)
         tab = [_pair(tab_in[2 * n * j:2 * n * (j + 1)], n) for j in range(12)]
         E, hP1, hP2, hP3, E2, Q1, R0, R1, R2, R3, K1, K2 = tab
-        Br, Bi = ca.DM(Bm.real), ca.DM(Bm.imag)
-        Pr, Pi = ca.DM(P.real), ca.DM(P.imag)
-        Mr, Mi = ca.DM(mon.real), ca.DM(mon.imag)
+        # constant matrices as MX nodes made once: a DM in each product would be a node of its own,
+        # copied into the work vector at every evaluation
+        Br, Bi, Pr, Pi, Mr, Mi = (ca.MX(ca.DM(x)) for x in (Bm.real, Bm.imag, P.real, P.imag, mon.real, mon.imag))
 
         def B(v):
             return ca.mtimes(Br, v), ca.mtimes(Bi, v)
@@ -119,16 +119,16 @@ class StepKernel:
         def re_mon(z):
             return ca.mtimes(Mr, z[0]) - ca.mtimes(Mi, z[1])
 
-        Ew2 = _cmul(E2, w)
-        a = _cadd(Ew2, _cmul(Q1, B(nu0)))
-        nua = f(a, t + 0.5 * h)
+        Ew2, b0, t_half = _cmul(E2, w), B(nu0), t + 0.5 * h  # each used twice, built once
+        a = _cadd(Ew2, _cmul(Q1, b0))
+        nua = f(a, t_half)
         b = _cadd(Ew2, _cmul(Q1, B(nua)))
-        nub = f(b, t + 0.5 * h)
+        nub = f(b, t_half)
         c = _cadd(_cmul(E2, a), _cmul(Q1, B(2.0 * nub - nu0)))
         nuc = f(c, t + h)
         c1 = -3.0 * nu0 + 2.0 * (nua + nub) - nuc
         c2 = 2.0 * (nu0 - nua - nub + nuc)
-        b0, b1, b2 = B(nu0), B(c1), B(c2)
+        b1, b2 = B(c1), B(c2)
         w1 = _cadd(_cmul(E, w), _cmul(hP1, b0), _cmul(hP2, b1), _cmul(hP3, b2))
         y1 = ca.fabs(re_mon(w1))
         if ig.bounds is not None:
@@ -142,7 +142,11 @@ class StepKernel:
         kap = (-64.0 / 3.0) * (f(wq, t + 0.75 * h) - (nu0 + 0.75 * c1 + 0.5625 * c2))
         est = re_mon(_cadd(_cmul(K1, B(nu1 - nuc)), _cmul(K2, B(kap))))
         scale = ig.rtol * ca.fmax(ca.fmax(ymax, y1), 1e-300)
-        err = ca.mmax(ca.fabs(est) / scale) if n_mon else ca.DM(0.0)
+        err = ca.mmax(ca.fabs(est) / scale) if n_mon else ca.MX(0.0)
+        # a diverging step reports err = inf: a signal at 1e12 or more, or a non-finite state (NaN and
+        # inf carry through the sum into err)
+        finite = 0.0 * (ca.sum1(w1[0]) + ca.sum1(w1[1]))
+        err = ca.if_else(ca.mmax(y1) < 1e12, err + finite, ca.inf) if n_mon else err + finite
         if n_xi:
             y1 = ca.vertcat(y1[:n_mon - n_xi], ca.repmat(ca.mmax(y1[n_mon - n_xi:]), n_xi, 1))
         beta = ca.vertcat(*[_interleave(x, n) for x in (b0, b1, b2)])
@@ -150,42 +154,43 @@ class StepKernel:
                               [_interleave(w1, n), beta, nu1, err, y1])
         self._buf, self._eval = self.fn.buffer()
         self._n, self._r, self._n_mon = n, r, n_mon
-        # fixed buffers: inputs (state, forcing, times, table, scale) and outputs; the integrator's
-        # arrays are copied in and out (a few hundred numbers), so only the table is rebound
-        self._w, self._nu0 = np.zeros(n, dtype=complex), np.zeros(r)
-        self._th, self._ymax, self._err = np.zeros(2), np.zeros(n_mon), np.zeros(1)
-        self._w1, self._beta = np.zeros(n, dtype=complex), np.zeros((3, n), dtype=complex)
+        # inputs: the step's start state and outputs w1, beta are the integrator's own storage rows
+        # (:meth:`bind`); forcing, times, table and scale are the kernel's buffers
+        self._nu0, self._th, self._ymax, self._err = np.zeros(r), np.zeros(2), np.zeros(n_mon), np.zeros(1)
         self._nu1, self._y1 = np.zeros(r), np.zeros(n_mon)
         buf = self._buf
-        for i, a in enumerate((self._w.view(np.float64), self._nu0, self._th, None, self._ymax)):
-            if a is not None:
-                buf.set_arg(i, memoryview(a))
-        for i, a in enumerate((self._w1.view(np.float64), self._beta.view(np.float64).reshape(-1), self._nu1,
-                               self._err, self._y1)):
+        for i, a in ((1, self._nu0), (2, self._th), (4, self._ymax)):
+            buf.set_arg(i, memoryview(a))
+        for i, a in ((2, self._nu1), (3, self._err), (4, self._y1)):
             buf.set_res(i, memoryview(a))
         self._tab = None
         self._P = P
+
+    def bind(self, w, w1, beta):
+        """Step from ``w`` into ``w1`` and ``beta`` (3 x n): complex C-contiguous arrays of the
+        integrator, read and written in place by every :meth:`attempt` until the next bind."""
+        self._buf.set_arg(0, memoryview(w.view(np.float64)))
+        self._buf.set_res(0, memoryview(w1.view(np.float64)))
+        self._buf.set_res(1, memoryview(beta.view(np.float64).reshape(-1)))
 
     def forcing(self, w, t):
         """The forcing at modal state w (complex, kept modes) and time t (numpy)."""
         u = (self._P @ w).real
         return np.ascontiguousarray(np.asarray(self.nu(u, t), dtype=float).ravel())
 
-    def attempt(self, w, nu0, t, h, tab, ymax):
-        """Same contract as :meth:`AdaptiveETD.attempt` (w, tab complex; ymax real)."""
-        self._w[:] = w
+    def attempt(self, nu0, t, h, tab, ymax):
+        """:meth:`AdaptiveETD.attempt` from the bound state: writes w1 and beta into the bound
+        arrays and returns (err, nu1, |monitor w1| grouped); err is inf for a diverging step."""
         self._nu0[:] = nu0
         self._ymax[:] = ymax
-        self._th[0], self._th[1] = t, h
+        th = self._th
+        th[0], th[1] = t, h
         if tab is not self._tab:
             self._tab = tab
             self._buf.set_arg(3, memoryview(tab.view(np.float64).reshape(-1)))
         self._eval()
         err = float(self._err[0])
-        w1, y1 = self._w1.copy(), self._y1.copy()
-        if not (err == err) or y1.max(initial=0.0) >= 1e12 or not np.isfinite(w1).all():
-            err = float("inf")
-        return err, w1, self._beta.copy(), self._nu1.copy(), y1
+        return (err if err == err else float("inf")), self._nu1.copy(), self._y1.copy()
 
 
 def compiled_rhs(cl, n_d):
