@@ -203,7 +203,8 @@ def _adaptive_signals(cl, ig, t, dist):
         xi = np.clip(xi, ig.bounds[0], ig.bounds[1])
     rows = [split.names.index(r) for r in split.reads]
     reads = Y[:, rows].T + split.Rd @ D + split.Rc[:, None]
-    nu = split.nu(reads, xi.T, D, t)
+    # the signals read the law's outputs, not its state rates (zero columns of S_nu): those are skipped
+    nu = split.nu(reads, xi.T, D, t, outputs_only=not np.any(split.Snu[:, 2:2 + split.n_xi]))
     S = Y[:, :ns] + (split.Snu @ nu).T
     sig = {nm: S[:, i] for i, nm in enumerate(split.names)}
     idx = _frame_index(t)

@@ -125,16 +125,17 @@ class AffineSplit:
         sel[:, self.i_xi:] = np.eye(self.n_xi)
         return sel
 
-    def nu(self, s, xi, d, t=None):
+    def nu(self, s, xi, d, t=None, outputs_only=False):
         r"""Nonlinear inputs :math:`\nu` from the readouts ``s`` (values of ``reads``), the
         controller states ``xi`` and the disturbance ``d`` at time(s) ``t``; batched if ``s`` has
         columns. A moving reference enters here, through t (its linear-part term is already in
-        the shifted disturbance ``d``, :meth:`ClosedLoop.shifted`)."""
+        the shifted disturbance ``d``, :meth:`ClosedLoop.shifted`). ``outputs_only``: the
+        controller-state rates are left at zero (the signals :math:`S_\nu\nu` do not read them)."""
         sig = self.cl.reference_signals(t)
         th = sig.pop("theta_d", self._th)
         sig.update(zip(self.reads, s))
         ctrl, nx = self._ctrl, self.n_xi
-        if nx:
+        if nx and not outputs_only:
             tau_nl, F_nl, c_nl, xidot = ctrl.nl_all(xi, sig, th, self._p, NUMPY)
         else:
             (tau_nl, F_nl, c_nl), xidot = ctrl.nl_output(xi, sig, th, self._p, NUMPY), 0.0
