@@ -19,9 +19,10 @@ over the sparse M^-1 K in (theta, l) coordinates (diagonal mass; checked against
 ``simulate(method="explicit")``), on the others ``simulate(method="explicit")`` itself.
 
 Every time is a run's wall time (``time.perf_counter``) in this process after a warm-up,
-including the closed-loop build (split, eigendecomposition, casadi Jacobian); the default method
-is the best of 3. Single-threaded BLAS is forced. The ratios printed at the end are the issue's
-targets: >= 10x faster than Radau(rtol = 1e-4), >= 1000x faster than the leapfrog.
+including the closed-loop build (split, eigendecomposition, casadi Jacobian). The default method
+and Radau at rtol 1e-4 (the ratio's pair) are each the best of 3 runs taken in turn, the FD
+leapfrog loop the best of 2, the other rows one run. Single-threaded BLAS is forced. The ratios
+printed at the end are the issue's targets: >= 10x faster than Radau(rtol = 1e-4), >= 1000x faster than the leapfrog.
 ``--quick`` runs 2 s instead of 20 s and skips the slow fixed-step methods. ``--adaptive-law``
 prints only the AdaptiveBoundary table (fixed-step ``trbdf2`` against the adaptive ``trbdf2a``).
 """
@@ -225,7 +226,12 @@ def model_table(model, T, quick, rtols, leap=None):
     _, ref_r = timed(lambda: sim(model, T, rtol=1e-10))
     ref = {nm: ref_r[nm] for nm in SIGNALS}
     rows = []
-    walls = [timed(lambda: sim(model, T)) for _ in range(3)]
+    # the default and the Radau run it is compared with, timed in turn three times (the machine's
+    # speed drifts over a run of this script): each the best of its three
+    walls, radau4 = [], []
+    for _ in range(3):
+        walls.append(timed(lambda: sim(model, T)))
+        radau4.append(timed(lambda: radau(model, T, 1e-4)))
     wall, r = min(walls, key=lambda x: x[0])
     rows.append((f"simulate auto -> {r.meta['method']} (rtol {r.meta.get('rtol', '-')}, {r.meta.get('steps', '-')} steps)",
                  wall, *errors(r, ref)))
@@ -242,7 +248,7 @@ def model_table(model, T, quick, rtols, leap=None):
     rows.append(("simulate exact: linear laws only (ValueError for BoundaryPDRBF)", float("nan"), *([float("nan")] * 3)))
     radau_walls = {}
     for rt in (1e-3, 1e-4, 1e-5, 1e-6):
-        w, (sig, sol) = timed(lambda: radau(model, T, rt))
+        w, (sig, sol) = min(radau4, key=lambda x: x[0]) if rt == 1e-4 else timed(lambda: radau(model, T, rt))
         radau_walls[rt] = w
         rows.append((f"scipy Radau rtol {rt:g} (nfev {sol.nfev}, nlu {sol.nlu})", w, *errors(sig, ref)))
         if rt == 1e-6:
@@ -293,7 +299,7 @@ def fd_leapfrog(fd, T, args, ref_theta):
     n_chk = 20 * every
     chk = fm.simulate(fd, law(), n_chk * h, dt=h, theta_d=TH_D, disturbance=DIST, method="explicit")
     d_chk = np.abs(lf.run(h, n_chk, every) - chk["theta"][::every]).max()
-    wall_lf, th_lf = timed(lambda: lf.run(h, n_steps, every))
+    wall_lf, th_lf = min((timed(lambda: lf.run(h, n_steps, every)) for _ in range(2)), key=lambda x: x[0])
     full_steps = int(round(T / h))
     wall_full = wall_lf * full_steps / n_steps
     err_lf = np.abs(th_lf - ref_theta[: n_blocks + 1]).max()
