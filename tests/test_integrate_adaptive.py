@@ -11,7 +11,7 @@ from scipy.integrate import quad, solve_ivp
 
 import flexmodal as fm
 from flexmodal import ClosedLoop, SimulationDiverged, load_result, simulate
-from flexmodal.controllers import AdaptiveBoundary, BoundaryPD, BoundaryPDRBF, Controller, JointPD, RBFNN
+from flexmodal.controllers import RBF_CENTRES, AdaptiveBoundary, BoundaryPD, BoundaryPDRBF, Controller, JointPD, RBFNN
 from flexmodal.disturbances import as_disturbance
 from flexmodal.engine.etd_dense import dense_output
 from flexmodal.engine.etdrk4 import AdaptiveETD
@@ -260,3 +260,19 @@ def test_dense_output_against_quadrature():
         got = dense_output(lam, C, t0, h, W, B0, B1, B2, t_out)
         ref = np.array([exact(t) for t in t_out])
         assert np.abs(got - ref).max() <= 1e-9 * np.abs(ref).max(), np.abs(got - ref).max()
+
+
+def test_rbf_estimates_are_computed_on_first_use_from_the_weights(tmp_path):
+    """p1_hat, p2_hat are lazy signals: W1' phi and W2' phi with phi the Gaussian features of
+    (e, e_t, theta_d, 0, 0) written out here (docs/controllers.md (C2))."""
+    law = BoundaryPDRBF()
+    r = simulate(fm.fd_model(P, 10), law, 0.3, dt=1e-3, disturbance="constant")
+    assert "'p1_hat' (lazy)" in repr(r.signals)  # not computed by the run
+    e, et = r["theta"] - 0.5, r["theta_t"]
+    x = np.vstack([e, et, np.full_like(e, 0.5), 0 * e, 0 * e])
+    phi = np.exp(-((x[:, None, :] - RBF_CENTRES[:, :, None]) ** 2).sum(axis=0) / (2 * law.width ** 2))
+    W = np.vstack([r[nm] for nm in law.state_names])  # W1 (5), then W2 (5)
+    np.testing.assert_allclose(r["p1_hat"], (W[:5] * phi).sum(axis=0), rtol=1e-12, atol=1e-15)
+    np.testing.assert_allclose(r["p2_hat"], (W[5:] * phi).sum(axis=0), rtol=1e-12, atol=1e-15)
+    back = load_result(r.save(tmp_path / "r"))
+    np.testing.assert_array_equal(back["p2_hat"], r["p2_hat"])

@@ -237,13 +237,22 @@ def _make_result(cl, t, sig, xi_states, frames, energy, dist, method, dt, n_fiel
             signals[u_name] = signals[u_name] + du[k]
             signals[p_name] = signals[p_name] - du[k]
         signals["theta_d"] = np.asarray(th, dtype=float)
-    if hasattr(ctrl, "estimates"):
+    lazy = {}
+    if hasattr(ctrl, "estimates"):  # the law's estimates p1_hat, p2_hat: computed on first use
         xi = [signals[nm] for nm in ctrl.state_names]
-        p1h, p2h = ctrl.estimates(xi, {**ref, **{nm: signals[nm] for nm in ctrl.nl_reads()}}, th)
-        signals["p1_hat"], signals["p2_hat"] = np.asarray(p1h), np.asarray(p2h)
+        reads = {**ref, **{nm: signals[nm] for nm in ctrl.nl_reads()}}
+        memo = []
+
+        def estimate(i):
+            def value():
+                if not memo:
+                    memo.extend(np.asarray(v, dtype=float) for v in ctrl.estimates(xi, reads, th))
+                return memo[i]
+            return value
+
+        lazy["p1_hat"], lazy["p2_hat"] = estimate(0), estimate(1)
     signals["e"] = signals["theta"] - th
     signals["u_alpha"] = signals["lL_t"] - signals["lxxx_L"]
-    lazy = {}
     if callable(energy):
         lazy["energy"] = energy
     elif energy is not None:
