@@ -276,3 +276,21 @@ def test_rbf_estimates_are_computed_on_first_use_from_the_weights(tmp_path):
     np.testing.assert_allclose(r["p2_hat"], (W[5:] * phi).sum(axis=0), rtol=1e-12, atol=1e-15)
     back = load_result(r.save(tmp_path / "r"))
     np.testing.assert_array_equal(back["p2_hat"], r["p2_hat"])
+
+
+def test_frames_are_computed_on_first_use_and_agree_with_the_signals():
+    """Result.states and field_y of an etdrk4 run are deferred (evaluated on first access, or
+    when the result is pickled or saved); the frames' theta and y(L) (the field at x = L) agree
+    with the signals at the frame times, which come from a separate evaluation of other rows."""
+    import pickle
+
+    r = simulate(fm.fd_model(P, 10), BoundaryPDRBF(), 0.4, dt=1e-3, disturbance="constant")
+    assert r.__dict__["_pending"].keys() == {"states", "field_y"}
+    i = r.frame_indices
+    np.testing.assert_allclose(r.states[:, 0], r["theta"][i], rtol=0, atol=1e-12)  # q0 = theta
+    np.testing.assert_allclose(r.field_y[:, -1], r["yL"][i], rtol=0, atol=1e-12)
+    r2 = simulate(fm.fd_model(P, 10), BoundaryPDRBF(), 0.4, dt=1e-3, disturbance="constant")
+    back = pickle.loads(pickle.dumps(r2))
+    np.testing.assert_array_equal(back.states, r.states)
+    with pytest.raises(ValueError, match="states must have shape"):
+        type(r)(r.t, dict(r.signals), 0.5, r.meta, r.t_frames, r.field_x, r.field_y, r.states[:-1])

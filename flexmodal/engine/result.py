@@ -119,6 +119,8 @@ class Result:
     states : numpy.ndarray or None
         The plant's state at the frame times, shape (len(t_frames), n_states) (for a mechanical
         model x = (q, qdot)); None for a file written before results kept it.
+        ``states`` and ``field_y`` may be given as callables without arguments: they are then
+        evaluated on first access (a simulation's frames, from its dense output).
     state_names : tuple of str
         Names of the plant states (the model's ``state_names``).
     model : FirstOrderSystem or None
@@ -143,14 +145,46 @@ class Result:
     def __post_init__(self):
         if self.controller is None and isinstance(self.meta.get("controller"), Mapping):
             self.controller = ControllerRecord.from_dict(self.meta["controller"])
-        if self.states is not None:
-            self.states = np.asarray(self.states, dtype=float)
-            if self.states.ndim != 2 or self.states.shape[0] != len(self.t_frames):
-                raise ValueError(f"states must have shape (len(t_frames) = {len(self.t_frames)}, n_states), "
-                                 f"got {self.states.shape}")
-        if self.model is not None and self.states is not None and self.model.n_states != self.states.shape[1]:
-            raise ValueError(f"model {self.model.name!r} has {self.model.n_states} states, the run "
-                             f"{self.states.shape[1]}")
+        if not callable(self._deferred.get("states")):
+            self._check_states()
+
+    def _check_states(self):
+        states = self.__dict__.get("_states")
+        if states is None:
+            return
+        if states.ndim != 2 or states.shape[0] != len(self.t_frames):
+            raise ValueError(f"states must have shape (len(t_frames) = {len(self.t_frames)}, n_states), "
+                             f"got {states.shape}")
+        if self.model is not None and self.model.n_states != states.shape[1]:
+            raise ValueError(f"model {self.model.name!r} has {self.model.n_states} states, the run {states.shape[1]}")
+
+    @property
+    def _deferred(self) -> dict:
+        return self.__dict__.setdefault("_pending", {})
+
+    def _resolve(self, name):
+        pending = self._deferred
+        if name in pending:
+            value = pending.pop(name)()
+            self.__dict__["_" + name] = None if value is None else np.asarray(value, dtype=float)
+            if name == "states":
+                self._check_states()
+        return self.__dict__.get("_" + name)
+
+    def __getstate__(self):  # pickled (a worker's result): the deferred arrays evaluated first
+        for name in list(self._deferred):
+            self._resolve(name)
+        return self.__dict__
+
+    def _defer(self, name, value):
+        if isinstance(value, property):  # the dataclass default of an omitted argument
+            value = None
+        self._deferred.pop(name, None)
+        if callable(value):
+            self._deferred[name] = value
+            self.__dict__["_" + name] = None
+        else:
+            self.__dict__["_" + name] = None if value is None else np.asarray(value, dtype=float)
 
     def __getitem__(self, name: str) -> np.ndarray:
         try:
@@ -286,6 +320,12 @@ class Result:
 
 _ARRAYS = ("t", "t_frames", "field_x", "field_y", "meta")
 
+
+
+# ``states`` and ``field_y`` are dataclass fields backed by properties, so that either may be a
+# callable evaluated on first access (Result's docstring)
+Result.states = property(lambda self: self._resolve("states"), lambda self, v: self._defer("states", v))
+Result.field_y = property(lambda self: self._resolve("field_y"), lambda self, v: self._defer("field_y", v))
 
 def load_result(path, model=None) -> Result:
     """Read a result written by :meth:`Result.save`.

@@ -193,7 +193,8 @@ def _frame_index(t):
 
 def _adaptive_signals(cl, ig, t, dist):
     """Signals on the output grid from the adaptive run's dense output: signals = S_z z + S_nu nu,
-    with nu from the law at every output time; frames and (lazily) the energy from the state."""
+    with nu from the law at every output time; the frames and the energy from the state, both
+    on first use."""
     split = ig.split
     D = on_grid(dist, t)
     Y = ig.dense(np.vstack([ig.signal_rows, ig.mf.rows(split.xi_selector)]), t)
@@ -210,7 +211,10 @@ def _adaptive_signals(cl, ig, t, dist):
     idx = _frame_index(t)
     n = cl.n
     Tx = ig.mf.T[:n]
-    frames = ig.dense(Tx, t[idx])
+
+    def frames():  # the plant states at the frame times, on first use (Result.states)
+        return ig.dense(Tx, t[idx])
+
     Q = cl.fo.energy_matrix
 
     def energy():
@@ -260,10 +264,12 @@ def _make_result(cl, t, sig, xi_states, frames, energy, dist, method, dt, n_fiel
     signals = LazySignals(signals, lazy)
     idx = _frame_index(t)
     xg = np.linspace(0.0, fo.p.L, n_field)
-    if fo.has_field:
-        field_y = fo.field(frames.T, xg).T
-    else:
+    if not fo.has_field:
         field_y = np.full((len(idx), n_field), np.nan)
+    elif callable(frames):  # deferred with the frames (Result.field_y)
+        field_y = lambda: fo.field(res.states.T, xg).T  # noqa: E731
+    else:
+        field_y = fo.field(frames.T, xg).T
     meta = {
         "parameters": fo.p.to_dict(),
         "model": {"name": fo.name, "description": fo.description, "n_states": fo.n_states},
@@ -277,5 +283,6 @@ def _make_result(cl, t, sig, xi_states, frames, energy, dist, method, dt, n_fiel
     }
     if stats:
         meta.update(stats)
-    return Result(t, signals, cl.theta_d, meta, t[idx], xg, field_y, frames, tuple(fo.state_names), fo,
-                  ControllerRecord.of(ctrl, fo.p))
+    res = Result(t, signals, cl.theta_d, meta, t[idx], xg, field_y, frames, tuple(fo.state_names), fo,
+                 ControllerRecord.of(ctrl, fo.p))
+    return res
