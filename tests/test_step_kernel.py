@@ -134,3 +134,17 @@ def test_without_casadi_buffers_the_numpy_paths_run(monkeypatch):
     assert (a.meta["step_kernel"], b.meta["step_kernel"]) == ("casadi", "numpy")
     assert np.abs(a["theta"] - b["theta"]).max() < 1e-12
     assert compiled_rhs(ClosedLoop(model, BoundaryPDRBF(), 0.5), 2) is None
+
+
+def test_bind_keeps_its_arrays_and_refuses_others():
+    """The kernel's buffer holds only addresses: bind keeps the arrays alive (temporaries would be
+    freed under it) and refuses non-contiguous or real ones."""
+    a, b = _pair("fd:6", BoundaryPDRBF(), "step", "constant", t_final=0.05)
+    kern, n = b.kernel, b.n_used
+    kern.bind(np.array(b.W[1]), np.empty(n, complex), np.empty((3, n), complex))  # temporaries, held
+    err, nu1, y1 = kern.attempt(np.zeros(len(b.Bm[0])), 0.0, 1e-3, b.table(1e-3), np.ones(b.monitor.shape[0]))
+    assert np.isfinite(err) and np.isfinite(nu1).all()
+    with pytest.raises(ValueError, match="C-contiguous complex"):
+        kern.bind(b.W[1], np.empty(2 * n, complex)[::2], np.empty((3, n), complex))
+    with pytest.raises(ValueError, match="C-contiguous complex"):
+        kern.bind(b.W[1], np.empty(n), np.empty((3, n), complex))

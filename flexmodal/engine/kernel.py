@@ -163,12 +163,17 @@ class StepKernel:
             buf.set_arg(i, memoryview(a))
         for i, a in ((2, self._nu1), (3, self._err), (4, self._y1)):
             buf.set_res(i, memoryview(a))
-        self._tab = None
+        self._tab, self._bound = None, None
         self._P = P
 
     def bind(self, w, w1, beta):
         """Step from ``w`` into ``w1`` and ``beta`` (3 x n): complex C-contiguous arrays of the
-        integrator, read and written in place by every :meth:`attempt` until the next bind."""
+        integrator, read and written in place by every :meth:`attempt` until the next bind (the
+        kernel holds them meanwhile: the buffer keeps only their addresses)."""
+        for a in (w, w1, beta):
+            if a.dtype != complex or not a.flags.c_contiguous:
+                raise ValueError("the kernel's state arrays must be C-contiguous complex arrays")
+        self._bound = (w, w1, beta)
         self._buf.set_arg(0, memoryview(w.view(np.float64)))
         self._buf.set_res(0, memoryview(w1.view(np.float64)))
         self._buf.set_res(1, memoryview(beta.view(np.float64).reshape(-1)))
