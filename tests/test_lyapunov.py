@@ -450,3 +450,15 @@ def test_package_exports_and_module_of_each_name():
             obj = getattr(lyap, name)
             if callable(obj):
                 assert obj.__module__ == f"flexmodal.lyapunov.{module}", name
+
+
+def test_a_condition_on_its_boundary_fails_alike_in_both_functions():
+    """eps1 = alpha (3/2 - 2 delta1 L^2) is exactly 0 at delta1 L^2 = 3/4 for every alpha: the
+    rounding of 2*(0.75/L^2)*L^2 no longer decides its sign (found by the property test above with
+    L = 2.5, Im = m = 0)."""
+    p = Manipulator(EI=1.0, rho=1.0, L=2.5, Im=0.0, m=0.0)
+    fa = feasible_alpha(p, 1.0, 1.0, 1.0, "corrected", 0.75 / p.L**2, 0.25)
+    assert fa.per_condition["eps1"] == ()
+    for u in (0.05, 0.1875, 0.5, 0.9):
+        r = conditions(p, 1.0, 1.0, 1.0, u * fa.alpha_max, "corrected", 0.75 / p.L**2, 0.25)
+        assert r.eps1 == 0.0 and "eps1" in r.failing_names and not r.feasible

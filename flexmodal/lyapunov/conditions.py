@@ -193,8 +193,25 @@ def variant_terms(var: Variant, p: Manipulator, x: Mapping) -> dict:
 # shared evaluation (floats or numpy arrays)
 # --------------------------------------------------------------------------------------------
 def total(terms) -> object:
-    """Sum of the values of a condition's terms."""
+    """Sum of the values of a condition's terms (numbers, arrays or casadi symbols)."""
     return sum(t.value for t in terms)
+
+
+#: A numeric sum of terms within this fraction of the sum of their magnitudes is a cancellation
+#: to round-off: the condition sits on its boundary and its value is taken as exactly 0.
+CANCELLATION = 1e-13
+
+
+def numeric_total(terms):
+    """:func:`total` for numeric terms, a cancellation to round-off (:data:`CANCELLATION`) being 0:
+    a condition on its boundary, such as eps1 = alpha*(3/2 - 2*delta1*L^2) at delta1*L^2 = 3/4,
+    then fails alike for every alpha instead of by the sign of a rounding error."""
+    vals = [t.value for t in terms]
+    s = sum(vals)
+    mag = sum(np.abs(v) for v in vals)
+    if np.ndim(s) == 0:
+        return 0.0 if abs(s) <= CANCELLATION * mag else s
+    return np.where(np.abs(s) <= CANCELLATION * mag, 0.0, s)
 
 
 def eta1_of(p: Manipulator, alpha):
@@ -220,7 +237,7 @@ def _rates(ev: Mapping, p: Manipulator, kp) -> dict:
 
 def evaluate(terms: Mapping, p: Manipulator, x: Mapping) -> dict:
     """All quantities of eq. (19)-(34) from the variant's terms; broadcasts over numpy arrays."""
-    ev = {name: total(terms[name]) for name in ("eps1", "eps2", "eps3", "eps4", "eta2")}
+    ev = {name: numeric_total(terms[name]) for name in ("eps1", "eps2", "eps3", "eps4", "eta2")}
     ev["alpha1"] = reduce(np.maximum, (t.value for t in terms["alpha1"]))
     ev["eta1"] = eta1 = eta1_of(p, x["alpha"])
     ev["gap"] = gap = ev["eta2"] - eta1
