@@ -170,9 +170,8 @@ class StepKernel:
         """Step from ``w`` into ``w1`` and ``beta`` (3 x n): complex C-contiguous arrays of the
         integrator, read and written in place by every :meth:`attempt` until the next bind (the
         kernel holds them meanwhile: the buffer keeps only their addresses)."""
-        for a in (w, w1, beta):
-            if a.dtype != complex or not a.flags.c_contiguous:
-                raise ValueError("the kernel's state arrays must be C-contiguous complex arrays")
+        if not all(a.dtype.char == "D" and a.flags.c_contiguous for a in (w, w1, beta)):
+            raise ValueError("the kernel's state arrays must be C-contiguous complex arrays")
         self._bound = (w, w1, beta)
         self._buf.set_arg(0, memoryview(w.view(np.float64)))
         self._buf.set_res(0, memoryview(w1.view(np.float64)))

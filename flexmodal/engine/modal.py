@@ -27,36 +27,28 @@ _N_SERIES = 18  # Taylor terms of phi_k for |x| < 1: 1/18! = 1.6e-16
 _COEF = np.array([[1.0 / math.factorial(j + k) for k in range(5)] for j in range(_N_SERIES)])
 
 
-def phi_functions(x, kmax=3, n_small=None):
-    r""":math:`[\varphi_0(x), \dots, \varphi_{k_{max}}(x)]` elementwise (``kmax`` <= 4),
-    :math:`\varphi_0 = e^x`, :math:`\varphi_{k+1}(x) = (\varphi_k(x) - 1/k!)/x`,
+def phi_functions(x, kmax=3):
+    r""":math:`[\varphi_0(x), \dots, \varphi_{k_{max}}(x)]` elementwise (``kmax`` <= 4, x of any
+    shape), :math:`\varphi_0 = e^x`, :math:`\varphi_{k+1}(x) = (\varphi_k(x) - 1/k!)/x`,
     :math:`\varphi_k(0) = 1/k!`.
 
     The recurrence is used for :math:`|x| \ge 1`, the Taylor series
-    :math:`\varphi_k(x) = \sum_j x^j/(j+k)!` below (no cancellation anywhere). ``n_small``: the
-    entries with :math:`|x| < 1` are the first ``n_small`` ones (x sorted by modulus), which
-    saves the search.
+    :math:`\varphi_k(x) = \sum_j x^j/(j+k)!` below (no cancellation anywhere).
     """
     x = np.asarray(x, dtype=complex)
-    if n_small is None:
-        xf = x.ravel()
-        order = np.argsort(np.abs(xf), kind="stable")
-        ns = int(np.searchsorted(np.abs(xf)[order], 1.0, side="left"))
-        back = np.argsort(order, kind="stable")
-        return [o[back].reshape(x.shape) for o in phi_functions(xf[order], kmax, ns)]
+    small = np.abs(x) < 1.0
+    xl = np.where(small, 1.0, x)  # the recurrence's divisor (its small entries are overwritten below)
     out = [np.exp(x)]
-    xl = x[n_small:]
     for k in range(kmax):
-        o = np.empty_like(x)
-        o[n_small:] = (out[-1][n_small:] - 1.0 / math.factorial(k)) / xl
-        out.append(o)
-    if n_small:
-        powers = np.empty((n_small, _N_SERIES), dtype=complex)
+        out.append((out[-1] - 1.0 / math.factorial(k)) / xl)
+    if small.any():
+        xs = x[small]
+        powers = np.empty((len(xs), _N_SERIES), dtype=complex)
         powers[:, 0] = 1.0
-        powers[:, 1:] = x[:n_small, None]
+        powers[:, 1:] = xs[:, None]
         series = np.cumprod(powers, axis=1) @ _COEF[:, :kmax + 1]
         for k in range(kmax + 1):
-            out[k][:n_small] = series[:, k]
+            out[k][small] = series[:, k]
     return out
 
 
@@ -101,7 +93,7 @@ class ModalForm:
         lam_p, Vb = lam_p[key], Vb[:, key]
         Vb = Vb / np.linalg.norm(Vb, axis=0)
         try:
-            Vb_inv = np.linalg.solve(Vb, np.eye(len(lam_p)))
+            Vb_inv = np.linalg.inv(Vb)  # getri: two thirds of a solve with the identity
         except np.linalg.LinAlgError:  # exactly singular: defective
             Vb_inv = np.full((len(lam_p),) * 2, np.inf)
         # the 2-norm condition is at most ||V||_F ||V^-1||_F (= sqrt(n) ||V^-1||_F, unit columns);
