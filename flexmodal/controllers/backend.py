@@ -94,42 +94,44 @@ class _Numpy(Backend):
         return v if np.ndim(like) == 1 else v[:, None]
 
 
+def _casadi_rbf(x_list, centres, width):
+    """Gaussian features exp(-|x - c_j|^2 / (2 width^2)) as casadi expressions, built with a few
+    matrix operations (one Python-level casadi call costs ~20 us; one per scalar was 90 calls)."""
+    C = ca.DM(np.asarray(centres, dtype=float))
+    X = ca.repmat(ca.vertcat(*x_list), 1, C.shape[1])
+    phi = ca.exp(ca.sum1((X - C) ** 2) / (-2.0 * width**2))
+    return [phi[j] for j in range(C.shape[1])]
+
+
+_CASADI_TABLE = {
+    "exp": ca.exp,
+    "tanh": ca.tanh,
+    "stack": lambda items: ca.vertcat(*items),
+    "sumsq": ca.sumsqr,
+    "dot": ca.dot,
+    "where": ca.if_else,
+    "maximum": ca.fmax,
+    "logical_and": ca.logic_and,
+    "clip": lambda x, lo, hi: ca.fmin(ca.fmax(x, lo), hi),
+    "matvec": lambda A, x: ca.mtimes(ca.DM(A), x),
+    "column": lambda v, like: ca.DM(np.asarray(v, dtype=float)),
+    "rbf": _casadi_rbf,
+    "dotrow": lambda c, x: ca.mtimes(ca.DM(np.asarray(c, dtype=float)[None, :]), x),
+    "concat": lambda parts, like: ca.vertcat(*parts),
+    "vec": lambda items: ca.vertcat(*items),
+    "wsum": lambda w, phi: sum(w[j] * phi[j] for j in range(len(phi))),
+    "join": lambda parts: ca.vertcat(*parts),
+}
+
+
 class _Casadi(Backend):
     name = "casadi"
 
-    def __getattr__(self, item):  # lazy import: casadi only when used
-
-        table = {
-            "exp": ca.exp,
-            "tanh": ca.tanh,
-            "stack": lambda items: ca.vertcat(*items),
-            "sumsq": ca.sumsqr,
-            "dot": ca.dot,
-            "where": ca.if_else,
-            "maximum": ca.fmax,
-            "logical_and": ca.logic_and,
-            "clip": lambda x, lo, hi: ca.fmin(ca.fmax(x, lo), hi),
-            "matvec": lambda A, x: ca.mtimes(ca.DM(A), x),
-            "column": lambda v, like: ca.DM(np.asarray(v, dtype=float)),
-            "rbf": _casadi_rbf,
-            "dotrow": lambda c, x: ca.mtimes(ca.DM(np.asarray(c, dtype=float)[None, :]), x),
-            "concat": lambda parts, like: ca.vertcat(*parts),
-            "vec": lambda items: ca.vertcat(*items),
-            "wsum": lambda w, phi: sum(w[j] * phi[j] for j in range(len(phi))),
-            "join": lambda parts: ca.vertcat(*parts),
-        }
-        if item in table:
-            return table[item]
-        raise AttributeError(item)
-
-
-def _casadi_rbf(x_list, centres, width):
-
-    out = []
-    for j in range(centres.shape[1]):
-        d2 = sum((x_list[i] - centres[i, j]) ** 2 for i in range(len(x_list)))
-        out.append(ca.exp(-d2 / (2.0 * width**2)))
-    return out
+    def __getattr__(self, item):
+        try:
+            return _CASADI_TABLE[item]
+        except KeyError:
+            raise AttributeError(item) from None
 
 
 NUMPY = _Numpy()

@@ -66,12 +66,31 @@ def _pair(x, n):
     return x[0:2 * n:2], x[1:2 * n:2]
 
 
+# elementwise MX operations through MX.binary: the operators' Python dispatch costs ~25 us a node,
+# MX.binary ~2 us, and the step's graph has some 150 of them (its build 7 -> 4 ms)
+def _add(a, b):
+    return ca.MX.binary(ca.OP_ADD, a, b)
+
+
+def _sub(a, b):
+    return ca.MX.binary(ca.OP_SUB, a, b)
+
+
+def _mul(a, b):
+    return ca.MX.binary(ca.OP_MUL, a, b)
+
+
 def _cmul(a, b):
-    return a[0] * b[0] - a[1] * b[1], a[0] * b[1] + a[1] * b[0]
+    """Product of two complex vectors given as (re, im)."""
+    return _sub(_mul(a[0], b[0]), _mul(a[1], b[1])), _add(_mul(a[0], b[1]), _mul(a[1], b[0]))
 
 
 def _cadd(*xs):
-    return sum(x[0] for x in xs), sum(x[1] for x in xs)
+    """Sum of complex vectors given as (re, im)."""
+    re, im = xs[0]
+    for x in xs[1:]:
+        re, im = _add(re, x[0]), _add(im, x[1])
+    return re, im
 
 
 def _interleave(z, n):
@@ -114,10 +133,10 @@ class StepKernel:
             return ca.mtimes(Br, v), ca.mtimes(Bi, v)
 
         def f(z, tt):
-            return self.nu(ca.mtimes(Pr, z[0]) - ca.mtimes(Pi, z[1]), tt)
+            return self.nu(_sub(ca.mtimes(Pr, z[0]), ca.mtimes(Pi, z[1])), tt)
 
         def re_mon(z):
-            return ca.mtimes(Mr, z[0]) - ca.mtimes(Mi, z[1])
+            return _sub(ca.mtimes(Mr, z[0]), ca.mtimes(Mi, z[1]))
 
         Ew2, b0, t_half = _cmul(E2, w), B(nu0), t + 0.5 * h  # each used twice, built once
         a = _cadd(Ew2, _cmul(Q1, b0))
