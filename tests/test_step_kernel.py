@@ -136,15 +136,19 @@ def test_without_casadi_buffers_the_numpy_paths_run(monkeypatch):
     assert compiled_rhs(ClosedLoop(model, BoundaryPDRBF(), 0.5), 2) is None
 
 
-def test_bind_keeps_its_arrays_and_refuses_others():
-    """The kernel's buffer holds only addresses: bind keeps the arrays alive (temporaries would be
-    freed under it) and refuses non-contiguous or real ones."""
+def test_accept_copies_the_step_out_and_steps_on_from_it():
+    """The kernel keeps its state in its own buffers: accept() copies the new state and beta out
+    and the next attempt starts from that state, as after load() of it."""
     a, b = _pair("fd:6", BoundaryPDRBF(), "step", "constant", t_final=0.05)
-    kern, n = b.kernel, b.n_used
-    kern.bind(np.array(b.W[1]), np.empty(n, complex), np.empty((3, n), complex))  # temporaries, held
-    err, nu1, y1 = kern.attempt(np.zeros(len(b.Bm[0])), 0.0, 1e-3, b.table(1e-3), np.ones(b.monitor.shape[0]))
-    assert np.isfinite(err) and np.isfinite(nu1).all()
-    with pytest.raises(ValueError, match="C-contiguous complex"):
-        kern.bind(b.W[1], np.empty(2 * n, complex)[::2], np.empty((3, n), complex))
-    with pytest.raises(ValueError, match="C-contiguous complex"):
-        kern.bind(b.W[1], np.empty(n), np.empty((3, n), complex))
+    kern, n, h = b.kernel, b.n_used, 1e-3
+    nu0, ymax, tab = np.zeros(len(b.Bm[0])) + 0.01, np.ones(b.monitor.shape[0]), b.table(h)
+    kern.load(b.W[1])
+    err, nu1, _ = kern.attempt(nu0, 0.0, h, tab, ymax)
+    w_out, beta_out = np.empty(n, complex), np.empty((3, n), complex)
+    kern.accept(w_out, beta_out)
+    np.testing.assert_array_equal(w_out, kern.w1)
+    second = kern.attempt(nu1, h, h, tab, ymax)[0], kern.w1.copy()
+    kern.load(w_out)
+    again = kern.attempt(nu1, h, h, tab, ymax)[0], kern.w1.copy()
+    assert np.isfinite(err) and second[0] == again[0]
+    np.testing.assert_array_equal(second[1], again[1])

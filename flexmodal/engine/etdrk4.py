@@ -257,13 +257,13 @@ class AdaptiveETD:
         nu0 = self._nu(w, 0.0) if kern is None else kern.forcing(w, 0.0)
         ymax = self.group(np.abs((self.monitor @ w).real))
         # storage of the steps: start states W[k] (W[k + 1] is the attempt's result) and forcing
-        # coefficients B[k]; the kernel reads and writes these rows in place
+        # coefficients B[k]
         cap, n = 256, self.n_used
         Wst, Bst = np.empty((cap + 1, n), dtype=complex), np.empty((cap, 3, n), dtype=complex)
         Wst[0] = w
         t0s, hs, k = [], [], 0
         if kern is not None:
-            kern.bind(Wst[0], Wst[1], Bst[0])
+            kern.load(w)
         n_att = 0
         while t < T * (1 - 1e-14):
             if n_att > _MAX_STEPS:
@@ -277,11 +277,15 @@ class AdaptiveETD:
                 err, Wst[k + 1], Bst[k], nu1, y1 = self.attempt(Wst[k], nu0, t, hq, tab, ymax)
             else:
                 err, nu1, y1 = kern.attempt(nu0, t, hq, tab, ymax)
+                if not math.isfinite(err) or err > 1.0:
+                    Wst[k + 1] = kern.w1  # for the divergence report
             if not math.isfinite(err):
                 self._diverged(Wst[k + 1], Wst[k], t + hq)
             if fixed_h:
                 err = 0.0
             if err <= 1.0:
+                if kern is not None:
+                    kern.accept(Wst[k + 1], Bst[k])
                 t0s.append(t)
                 hs.append(hq)
                 t += hq
@@ -292,8 +296,6 @@ class AdaptiveETD:
                     Wst = np.concatenate([Wst, np.empty((cap, n), dtype=complex)])
                     Bst = np.concatenate([Bst, np.empty((cap, 3, n), dtype=complex)])
                     cap *= 2
-                if kern is not None:
-                    kern.bind(Wst[k], Wst[k + 1], Bst[k])
                 if progress is not None:
                     progress(t / T)
                 fac = 1.0 if fixed_h else _GROW if err == 0.0 else min(_GROW, _SAFETY * err ** -0.25)

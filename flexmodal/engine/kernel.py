@@ -173,28 +173,35 @@ class StepKernel:
                               [_interleave(w1, n), beta, nu1, err, y1])
         self._buf, self._eval = self.fn.buffer()
         self._n, self._r, self._n_mon = n, r, n_mon
-        # inputs: the step's start state and outputs w1, beta are the integrator's own storage rows
-        # (:meth:`bind`); forcing, times, table and scale are the kernel's buffers
+        # the kernel's own buffers, bound once: the state w, the forcing, times, table and scale in;
+        # w1, beta, nu1, err, y1 out (complex vectors as their interleaved real view)
+        self._w, self._w1, self._beta = np.zeros(n, complex), np.zeros(n, complex), np.zeros((3, n), complex)
         self._nu0, self._th, self._ymax, self._err = np.zeros(r), np.zeros(2), np.zeros(n_mon), np.zeros(1)
         self._nu1, self._y1 = np.zeros(r), np.zeros(n_mon)
         buf = self._buf
-        for i, a in ((1, self._nu0), (2, self._th), (4, self._ymax)):
+        for i, a in ((0, self._w.view(np.float64)), (1, self._nu0), (2, self._th), (4, self._ymax)):
             buf.set_arg(i, memoryview(a))
-        for i, a in ((2, self._nu1), (3, self._err), (4, self._y1)):
+        for i, a in ((0, self._w1.view(np.float64)), (1, self._beta.view(np.float64).reshape(-1)),
+                     (2, self._nu1), (3, self._err), (4, self._y1)):
             buf.set_res(i, memoryview(a))
-        self._tab, self._bound = None, None
+        self._tab = None
         self._P = P
 
-    def bind(self, w, w1, beta):
-        """Step from ``w`` into ``w1`` and ``beta`` (3 x n): complex C-contiguous arrays of the
-        integrator, read and written in place by every :meth:`attempt` until the next bind (the
-        kernel holds them meanwhile: the buffer keeps only their addresses)."""
-        if not all(a.dtype.char == "D" and a.flags.c_contiguous for a in (w, w1, beta)):
-            raise ValueError("the kernel's state arrays must be C-contiguous complex arrays")
-        self._bound = (w, w1, beta)
-        self._buf.set_arg(0, memoryview(w.view(np.float64)))
-        self._buf.set_res(0, memoryview(w1.view(np.float64)))
-        self._buf.set_res(1, memoryview(beta.view(np.float64).reshape(-1)))
+    def load(self, w):
+        """Set the state the next attempts step from (complex, kept modes)."""
+        self._w[:] = w
+
+    @property
+    def w1(self) -> np.ndarray:
+        """The last attempt's new state (a view of the kernel's buffer)."""
+        return self._w1
+
+    def accept(self, w1_out, beta_out):
+        """Keep the last attempt: its state and forcing coefficients copied out, and its state the
+        one the next attempts step from."""
+        w1_out[:] = self._w1
+        beta_out[:] = self._beta
+        self._w[:] = self._w1
 
     def forcing(self, w, t):
         """The forcing at modal state w (complex, kept modes) and time t (numpy)."""
@@ -202,8 +209,9 @@ class StepKernel:
         return np.ascontiguousarray(np.asarray(self.nu(u, t), dtype=float).ravel())
 
     def attempt(self, nu0, t, h, tab, ymax):
-        """:meth:`AdaptiveETD.attempt` from the bound state: writes w1 and beta into the bound
-        arrays and returns (err, nu1, |monitor w1| grouped); err is inf for a diverging step."""
+        """:meth:`AdaptiveETD.attempt` from the loaded state: the new state and beta stay in the
+        kernel (:attr:`w1`, :meth:`accept`); returns (err, nu1, |monitor w1| grouped), err = inf for
+        a diverging step."""
         self._nu0[:] = nu0
         self._ymax[:] = ymax
         th = self._th
