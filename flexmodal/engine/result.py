@@ -320,12 +320,11 @@ class Result:
 
 _ARRAYS = ("t", "t_frames", "field_x", "field_y", "meta")
 
-
-
 # ``states`` and ``field_y`` are dataclass fields backed by properties, so that either may be a
 # callable evaluated on first access (Result's docstring)
 Result.states = property(lambda self: self._resolve("states"), lambda self, v: self._defer("states", v))
 Result.field_y = property(lambda self: self._resolve("field_y"), lambda self, v: self._defer("field_y", v))
+
 
 def load_result(path, model=None) -> Result:
     """Read a result written by :meth:`Result.save`.

@@ -266,8 +266,8 @@ def _make_result(cl, t, sig, xi_states, frames, energy, dist, method, dt, n_fiel
     xg = np.linspace(0.0, fo.p.L, n_field)
     if not fo.has_field:
         field_y = np.full((len(idx), n_field), np.nan)
-    elif callable(frames):  # deferred with the frames (Result.field_y)
-        field_y = lambda: fo.field(res.states.T, xg).T  # noqa: E731
+    elif callable(frames):  # deferred with the frames: evaluated from the result's own states
+        field_y = lambda: fo.field(res.states.T, xg).T  # noqa: E731  (res: the Result made below)
     else:
         field_y = fo.field(frames.T, xg).T
     meta = {
