@@ -310,8 +310,7 @@ class AdaptiveETD:
         self.t0, self.h = np.array(t0s), np.array(hs)
         self.W = Wst[:k]
         self.B = (Bst[:k, 0], Bst[:k, 1], Bst[:k, 2])
-        w = Wst[k].copy()
-        self.w_final = w
+        self.w_final = Wst[k].copy()
         return self
 
     # ------------------------------------------------------------------------------------------

@@ -39,5 +39,5 @@ def blas_info() -> dict:
 def versions() -> dict:
     """Versions of flexmodal, its dependencies, Python and the BLAS in use."""
     return {"flexmodal": __version__, "numpy": np.__version__, "scipy": scipy.__version__,
-            "control": importlib.metadata.version("control"), "casadi": casadi.__version__, "python": platform.python_version(),
-            "blas": blas_info()}
+            "control": importlib.metadata.version("control"), "casadi": casadi.__version__,
+            "python": platform.python_version(), "blas": blas_info()}

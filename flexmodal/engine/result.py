@@ -177,8 +177,6 @@ class Result:
         return self.__dict__
 
     def _defer(self, name, value):
-        if isinstance(value, property):  # the dataclass default of an omitted argument
-            value = None
         self._deferred.pop(name, None)
         if callable(value):
             self._deferred[name] = value

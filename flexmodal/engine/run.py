@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import functools
 import math
 
 import numpy as np
@@ -204,8 +205,7 @@ def _adaptive_signals(cl, ig, t, dist):
         xi = np.clip(xi, ig.bounds[0], ig.bounds[1])
     rows = [split.names.index(r) for r in split.reads]
     reads = Y[:, rows].T + split.Rd @ D + split.Rc[:, None]
-    # the signals read the law's outputs, not its state rates (zero columns of S_nu): those are skipped
-    nu = split.nu(reads, xi.T, D, t, outputs_only=not np.any(split.Snu[:, 2:2 + split.n_xi]))
+    nu = split.nu(reads, xi.T, D, t, outputs_only=not split.signals_read_rates)
     S = Y[:, :ns] + (split.Snu @ nu).T
     sig = {nm: S[:, i] for i, nm in enumerate(split.names)}
     idx = _frame_index(t)
@@ -245,16 +245,8 @@ def _make_result(cl, t, sig, xi_states, frames, energy, dist, method, dt, n_fiel
     if hasattr(ctrl, "estimates"):  # the law's estimates p1_hat, p2_hat: computed on first use
         xi = [signals[nm] for nm in ctrl.state_names]
         reads = {**ref, **{nm: signals[nm] for nm in ctrl.nl_reads()}}
-        memo = []
-
-        def estimate(i):
-            def value():
-                if not memo:
-                    memo.extend(np.asarray(v, dtype=float) for v in ctrl.estimates(xi, reads, th))
-                return memo[i]
-            return value
-
-        lazy["p1_hat"], lazy["p2_hat"] = estimate(0), estimate(1)
+        both = functools.cache(lambda: [np.asarray(v, dtype=float) for v in ctrl.estimates(xi, reads, th)])
+        lazy["p1_hat"], lazy["p2_hat"] = (lambda: both()[0]), (lambda: both()[1])
     signals["e"] = signals["theta"] - th
     signals["u_alpha"] = signals["lL_t"] - signals["lxxx_L"]
     if callable(energy):

@@ -119,6 +119,12 @@ class AffineSplit:
         self.r = self.BN.shape[1]
 
     @property
+    def signals_read_rates(self) -> bool:
+        """Whether a signal reads the controller-state rates in nu (a nonzero column of S_nu);
+        if not, the signals need only the law's outputs (:meth:`nu` with ``outputs_only``)."""
+        return bool(np.any(self.Snu[:, 2:2 + self.n_xi]))
+
+    @property
     def xi_selector(self) -> np.ndarray:
         """Rows reading the controller states off the closed-loop state, shape (n_xi, n_z)."""
         sel = np.zeros((self.n_xi, self.A.shape[0]))
