@@ -34,8 +34,10 @@ inequalities with delta1 [1/m^2] and delta2 [-], E2 dropped, alpha1 recomputed.
 
 Modules:
 
-- :mod:`~flexmodal.lyapunov.conditions` — the coefficient algebra, :class:`ConditionReport`,
-  :func:`conditions`, :func:`compare_table` (docs/lyapunov.md §2–§3);
+- :mod:`~flexmodal.lyapunov.algebra` — the coefficient algebra of both variants (docs/lyapunov.md
+  §2–§3);
+- :mod:`~flexmodal.lyapunov.conditions` — :class:`ConditionReport`, :func:`conditions`,
+  :func:`compare_table` (§2–§3);
 - :mod:`~flexmodal.lyapunov.alpha` — :func:`feasible_alpha` (§4);
 - :mod:`~flexmodal.lyapunov.optimize` — the casadi program :func:`best_decay` (§4, eq. (L8));
 - :mod:`~flexmodal.lyapunov.functional` — :func:`functional` and :func:`energy_balance` along a
@@ -45,9 +47,8 @@ Modules:
 """
 
 from flexmodal.lyapunov.alpha import FeasibleAlpha, feasible_alpha
-from flexmodal.lyapunov.conditions import (
-    ALPHA1_MARGIN, CHECKS, FREE, VARIANTS, ConditionReport, compare_table, conditions,
-)
+from flexmodal.lyapunov.algebra import ALPHA1_MARGIN, CHECKS, FREE, VARIANTS
+from flexmodal.lyapunov.conditions import ConditionReport, compare_table, conditions
 from flexmodal.lyapunov.functional import EnergyBalance, Functional, energy_balance, functional
 from flexmodal.lyapunov.optimize import DecayOptimum, best_decay, default_bounds
 from flexmodal.lyapunov.region import region_plot

@@ -17,9 +17,10 @@ from scipy.optimize import brentq
 
 from flexmodal.io import to_jsonable
 from flexmodal.params import Manipulator
-from flexmodal.lyapunov.conditions import (
-    CHECKS, alpha_max_of, check_params, conditions, evaluate, get_variant, margins, scalar_inputs, variant_terms,
+from flexmodal.lyapunov.algebra import (
+    CHECKS, alpha_max_of, check_params, evaluate, get_variant, margins, scalar_inputs, variant_terms,
 )
+from flexmodal.lyapunov.conditions import conditions
 
 __all__ = ["FeasibleAlpha", "feasible_alpha"]
 

@@ -1,18 +1,7 @@
 r"""The Lyapunov conditions ε1–ε5 of the boundary PD law, as printed and corrected
-(docs/lyapunov.md §2–§3): the coefficient algebra, :class:`ConditionReport`, :func:`conditions`
-and :func:`compare_table`.
-
-Each variant is a function returning the additive terms of eps1–eps4, eta2 and the alpha1 entries;
-the terms are plain arithmetic, so the same function (:func:`variant_terms`) feeds the float report,
-the numpy grid of :mod:`flexmodal.lyapunov.region` and the casadi program of
-:mod:`flexmodal.lyapunov.optimize`, all through :func:`evaluate` (eq. (19)–(34); docs/lyapunov.md
-eq. (L4)–(L7)). All numbers are SI; the inequalities mix units (E5), so the certificate is a
-statement about SI numbers.
-
-The helpers without an underscore (:class:`Variant`, :func:`get_variant`, :func:`scalar_inputs`,
-:func:`variant_terms`, :func:`evaluate`, :func:`margins`, :func:`alpha_max_of`, ...) are the
-algebra the other modules of :mod:`flexmodal.lyapunov` share; they are not part of the package's
-``__all__``.
+(docs/lyapunov.md §2–§3): :class:`ConditionReport`, :func:`conditions` and
+:func:`compare_table`, with the description of each failing condition. The coefficient algebra
+they evaluate is :mod:`flexmodal.lyapunov.algebra`.
 """
 
 from __future__ import annotations
@@ -20,255 +9,17 @@ from __future__ import annotations
 import dataclasses
 import json
 from dataclasses import dataclass
-from functools import reduce
-from typing import Callable, Mapping
+from typing import Mapping
 
 import numpy as np
 
 from flexmodal.io import from_jsonable_float, to_jsonable
-from flexmodal.params import Manipulator, check_positive
+from flexmodal.params import Manipulator
+from flexmodal.lyapunov.algebra import (
+    CHECKS, Term, Variant, check_params, checks, evaluate, get_variant, rates, scalar_inputs, variant_terms,
+)
 
-__all__ = [
-    "VARIANTS", "CHECKS", "FREE", "ALPHA1_MARGIN", "GAINS", "ConditionReport", "conditions", "compare_table",
-    "Variant", "get_variant", "check_params", "scalar_inputs", "variant_terms", "total", "eta1_of", "evaluate",
-    "margins", "alpha_max_of",
-]
-
-#: Names of the two coefficient sets.
-VARIANTS = ("paper", "corrected")
-#: The conditions, in the order they are checked and reported.
-CHECKS = ("alpha1<1", "eps1", "eps2", "eps3", "eps4", "eta2>eta1", "eps5")
-#: Quantities :func:`best_decay` may optimize.
-FREE = ("alpha", "delta1", "delta2", "kp", "kd", "k")
-#: alpha1 < 1 is an open condition; optimizers and grids stop at alpha1 <= 1 - ALPHA1_MARGIN.
-ALPHA1_MARGIN = 1e-3
-#: The gains of the boundary law tau = -kp e - kd e_t, F = -k u_alpha + m l_xxxt(L) (eq. (C1)).
-GAINS = ("kp", "kd", "k")
-
-
-# --------------------------------------------------------------------------------------------
-# coefficient functions of the two variants
-# --------------------------------------------------------------------------------------------
-@dataclass(frozen=True)
-class _Term:
-    """One additive term of a condition: printable label, value, where it comes from."""
-
-    label: str
-    value: object  # float, ndarray or casadi expression
-    note: str = ""
-
-
-_TIP_YOUNG = "Young bound of the tip cross term"
-_HUB_YOUNG = "Young bound of the hub cross term alpha*kd*e*e_t"
-_E2 = "printed without a derivation, E2"
-
-
-def _paper_terms(p: Manipulator, kp, kd, k, a, d1, d2) -> dict:
-    """Terms of paper eq. (19), (32), (34) as printed (docs/lyapunov.md §2); ``d1, d2`` are unused."""
-    EI, rho, L, Im = p.EI, p.rho, p.L, p.Im
-    T = _Term
-    return {
-        "eps1": (T("3/2*alpha", 1.5 * a, "from (Walpha1)_t, eq. (27)"),
-                 T("-2*alpha*L^2", -2 * a * L**2, _TIP_YOUNG),
-                 T("-2*alpha*L^3/EI", -2 * a * L**3 / EI, _E2)),
-        "eps2": (T("alpha/2", 0.5 * a, "from (Walpha2)_t, eq. (28)"),),
-        "eps3": (T("kd", kd, "hub damping"),
-                 T("-alpha*Im", -a * Im, "from (Walpha3)_t, eq. (29)"),
-                 T("-alpha*kd", -a * kd, _HUB_YOUNG)),
-        "eps4": (T("alpha*kp", a * kp, "from (Walpha3)_t, eq. (29)"),
-                 T("-alpha*kd", -a * kd, _HUB_YOUNG),
-                 T("-2*alpha*EI*L", -2 * a * EI * L, _TIP_YOUNG),
-                 T("-2*alpha*L^2", -2 * a * L**2, _E2)),
-        "eta2": (T("EI", EI, "tip shear dissipation, eq. (26)"),
-                 T("-alpha*EI*L", -a * EI * L, _TIP_YOUNG)),
-        "alpha1": (T("2*alpha*L", 2 * a * L, "rho*l_t^2 entry"),
-                   T("2*alpha*rho*L^3/EI", 2 * a * rho * L**3 / EI, "EI*y_xx^2 entry as printed, E3"),
-                   T("2*alpha*(Im + 2*rho*L^2)/kp", 2 * a * (Im + 2 * rho * L**2) / kp, "kp*e^2 entry"),
-                   T("2*alpha", 2 * a, "Im*e_t^2 entry")),
-    }
-
-
-def _corrected_terms(p: Manipulator, kp, kd, k, a, d1, d2) -> dict:
-    """Terms of the corrected set (docs/lyapunov.md §2): weighted Young with ``d1`` [1/m^2] and ``d2`` [-]."""
-    EI, rho, L, Im = p.EI, p.rho, p.L, p.Im
-    T = _Term
-    return {
-        "eps1": (T("3/2*alpha", 1.5 * a, "from (Walpha1)_t"),
-                 T("-2*alpha*delta1*L^2", -2 * a * d1 * L**2, _TIP_YOUNG)),
-        "eps2": (T("alpha/2", 0.5 * a, "from (Walpha2)_t"),),
-        "eps3": (T("kd", kd, "hub damping"),
-                 T("-alpha*Im", -a * Im, "from (Walpha3)_t"),
-                 T("-alpha*kd/(4*delta2)", -a * kd / (4 * d2), _HUB_YOUNG)),
-        "eps4": (T("alpha*kp", a * kp, "from (Walpha3)_t"),
-                 T("-alpha*kd*delta2", -a * kd * d2, _HUB_YOUNG),
-                 T("-2*alpha*EI*L*delta1", -2 * a * EI * L * d1, _TIP_YOUNG)),
-        "eta2": (T("EI", EI, "tip shear dissipation"),
-                 T("-alpha*EI*L/(4*delta1)", -a * EI * L / (4 * d1), _TIP_YOUNG)),
-        "alpha1": (T("alpha*L", a * L, "rho*l_t^2 entry"),
-                   T("2*alpha*rho*L^3/EI", 2 * a * rho * L**3 / EI, "EI*y_xx^2 entry"),
-                   T("alpha*(Im + 2*rho*L^2)/kp", a * (Im + 2 * rho * L**2) / kp, "kp*e^2 entry"),
-                   T("alpha", a, "Im*e_t^2 entry")),
-    }
-
-
-@dataclass(frozen=True)
-class Variant:
-    """One coefficient set: its name, where it is derived, its term function and printed formulas."""
-
-    name: str
-    section: str
-    terms: Callable[..., dict]
-    formulas: Mapping[str, str]
-    uses_delta: bool
-
-
-_SHARED_FORMULAS = {
-    "eps2": "alpha/2",
-    "eta1": "alpha*rho*L/2",
-    "eta0": "max(eta1, eta1*eta2/(eta2 - eta1))",
-    "eps5": "k - eta0",
-    "lambda0": "min(2*eps1, 2*eps2, 2*eps3/Im, 2*eps4/kp, 2*eps5/m)",
-    "decay_rate": "lambda0/alpha3",
-}
-
-_VARIANT_TABLE = {
-    "paper": Variant("paper", "paper eq. (32), (34), as printed", _paper_terms, {
-        **_SHARED_FORMULAS,
-        "alpha1": "max(2*alpha*L, 2*alpha*rho*L^3/EI, 2*alpha*(Im + 2*rho*L^2)/kp, 2*alpha)",
-        "eps1": "alpha*(3/2 - 2L^2 - 2L^3/EI)",
-        "eps3": "kd - alpha*Im - alpha*kd",
-        "eps4": "alpha*(kp - kd - 2*EI*L - 2L^2)",
-        "eta2": "EI - alpha*EI*L",
-    }, uses_delta=False),
-    "corrected": Variant("corrected", "docs/lyapunov.md §2", _corrected_terms, {
-        **_SHARED_FORMULAS,
-        "alpha1": "alpha*max(L, 2*rho*L^3/EI, (Im + 2*rho*L^2)/kp, 1)",
-        "eps1": "alpha*(3/2 - 2*delta1*L^2)",
-        "eps3": "kd - alpha*Im - alpha*kd/(4*delta2)",
-        "eps4": "alpha*(kp - kd*delta2 - 2*EI*L*delta1)",
-        "eta2": "EI*(1 - alpha*L/(4*delta1))",
-    }, uses_delta=True),
-}
-
-
-def get_variant(variant) -> Variant:
-    """The :class:`Variant` named ``variant`` (one of :data:`VARIANTS`); ValueError otherwise."""
-    try:
-        return _VARIANT_TABLE[variant]
-    except (KeyError, TypeError):
-        raise ValueError(f"variant must be one of {VARIANTS}, got {variant!r}") from None
-
-
-# --------------------------------------------------------------------------------------------
-# input validation
-# --------------------------------------------------------------------------------------------
-def check_params(p) -> Manipulator:
-    """``p`` if it is a :class:`flexmodal.Manipulator`; TypeError otherwise."""
-    if not isinstance(p, Manipulator):
-        raise TypeError(f"p must be a flexmodal.Manipulator, got {type(p).__name__}")
-    return p
-
-
-def scalar_inputs(var: Variant, p: Manipulator, kp, kd, k, alpha, delta1, delta2) -> dict:
-    """Validated scalar inputs; ``alpha=None`` is kept (best_decay chooses it)."""
-    x = {name: check_positive(name, v) for name, v in (("kp", kp), ("kd", kd), ("k", k))}
-    x["alpha"] = None if alpha is None else check_positive("alpha", alpha)
-    if var.uses_delta:
-        x["delta1"] = 0.5 / p.L**2 if delta1 is None else check_positive("delta1", delta1)
-        x["delta2"] = 1.0 if delta2 is None else check_positive("delta2", delta2)
-    else:
-        if delta1 is not None or (delta2 is not None and float(delta2) != 1.0):
-            raise ValueError("delta1/delta2 belong to variant='corrected'; the paper variant uses the "
-                             "unweighted Lemma 1 (delta = 1)")
-        x["delta1"] = x["delta2"] = None
-    return x
-
-
-def variant_terms(var: Variant, p: Manipulator, x: Mapping) -> dict:
-    """The variant's terms at the inputs ``x`` (floats, numpy arrays or casadi symbols)."""
-    return var.terms(p, x["kp"], x["kd"], x["k"], x["alpha"], x["delta1"], x["delta2"])
-
-
-# --------------------------------------------------------------------------------------------
-# shared evaluation (floats or numpy arrays)
-# --------------------------------------------------------------------------------------------
-def total(terms) -> object:
-    """Sum of the values of a condition's terms (numbers, arrays or casadi symbols)."""
-    return sum(t.value for t in terms)
-
-
-#: A numeric sum of terms within this fraction of the sum of their magnitudes is a cancellation
-#: to round-off: the condition sits on its boundary and its value is taken as exactly 0.
-CANCELLATION = 1e-13
-
-
-def numeric_total(terms):
-    """:func:`total` for numeric terms, a cancellation to round-off (:data:`CANCELLATION`) being 0:
-    a condition on its boundary, such as eps1 = alpha*(3/2 - 2*delta1*L^2) at delta1*L^2 = 3/4,
-    then fails alike for every alpha instead of by the sign of a rounding error."""
-    vals = [t.value for t in terms]
-    s = sum(vals)
-    mag = sum(np.abs(v) for v in vals)
-    if np.ndim(s) == 0:
-        return 0.0 if abs(s) <= CANCELLATION * mag else s
-    return np.where(np.abs(s) <= CANCELLATION * mag, 0.0, s)
-
-
-def eta1_of(p: Manipulator, alpha):
-    """eta1 = alpha*rho*L/2, the coefficient of the tip velocity l_t(L)^2 in eq. (28)."""
-    return 0.5 * alpha * p.rho * p.L
-
-
-def _rate(eps, weight):
-    """2*eps/weight, the entry of lambda0 for a term weighted ``weight/2`` in W1 + W2 (eq. (33)).
-
-    A zero weight (Im = 0 or m = 0) removes the term from W1 + W2: the entry is +inf when eps > 0
-    (no constraint on lambda0) and -inf otherwise.
-    """
-    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
-        pos = np.asarray(weight) > 0
-        return np.where(pos, 2 * eps / np.where(pos, weight, 1.0), np.where(eps > 0, np.inf, -np.inf))
-
-
-def _rates(ev: Mapping, p: Manipulator, kp) -> dict:
-    return {"eps1": 2 * ev["eps1"], "eps2": 2 * ev["eps2"], "eps3": _rate(ev["eps3"], p.Im),
-            "eps4": _rate(ev["eps4"], kp), "eps5": _rate(ev["eps5"], p.m)}
-
-
-def evaluate(terms: Mapping, p: Manipulator, x: Mapping) -> dict:
-    """All quantities of eq. (19)-(34) from the variant's terms; broadcasts over numpy arrays."""
-    ev = {name: numeric_total(terms[name]) for name in ("eps1", "eps2", "eps3", "eps4", "eta2")}
-    ev["alpha1"] = reduce(np.maximum, (t.value for t in terms["alpha1"]))
-    ev["eta1"] = eta1 = eta1_of(p, x["alpha"])
-    ev["gap"] = gap = ev["eta2"] - eta1
-    with np.errstate(divide="ignore", invalid="ignore"):
-        ok = gap > 0
-        eta0 = np.maximum(eta1, eta1 * ev["eta2"] / np.where(ok, gap, 1.0))
-        ev["eta0"] = np.where(ok, eta0, np.inf)
-    ev["eps5"] = x["k"] - ev["eta0"]
-    ev["lambda0"] = reduce(np.minimum, _rates(ev, p, x["kp"]).values())
-    ev["decay_rate"] = ev["lambda0"] / (1 + ev["alpha1"])
-    return ev
-
-
-def _checks(ev: Mapping) -> dict:
-    """Each condition of :data:`CHECKS` as ``value > 0`` (eps5 = -inf when eta2 <= eta1)."""
-    return {"alpha1<1": 1 - ev["alpha1"], "eps1": ev["eps1"], "eps2": ev["eps2"], "eps3": ev["eps3"],
-            "eps4": ev["eps4"], "eta2>eta1": ev["gap"], "eps5": ev["eps5"]}
-
-
-def margins(ev: Mapping, x: Mapping) -> dict:
-    """:func:`_checks` with eps5 in the continuous form k*(eta2 - eta1) - eta1*eta2.
-
-    Given eta2 > eta1 > 0, eps5 = k - eta0 > 0 is equivalent to k*(eta2 - eta1) > eta1*eta2 (eq.
-    (32)); that form is quadratic in alpha and the other margins are affine (feasible_alpha).
-    """
-    return {**_checks(ev), "eps5": x["k"] * ev["gap"] - ev["eta1"] * ev["eta2"]}
-
-
-def alpha_max_of(var: Variant, p: Manipulator, x: Mapping):
-    """alpha_max = 1/(alpha1 at alpha = 1): alpha1 is proportional to alpha (eq. (19))."""
-    return 1.0 / evaluate(variant_terms(var, p, {**x, "alpha": 1.0}), p, {**x, "alpha": 1.0})["alpha1"]
+__all__ = ["ConditionReport", "conditions", "compare_table"]
 
 
 # --------------------------------------------------------------------------------------------
@@ -313,7 +64,7 @@ def _describe(var: Variant, name: str, terms, ev, x) -> str:
     if name == "alpha1<1":
         return _describe_alpha1(terms, ev, x)
     if name == "eta2>eta1":
-        t = (*terms["eta2"], _Term("-alpha*rho*L/2", -ev["eta1"], "eta1, tip-velocity term of eq. (28)"))
+        t = (*terms["eta2"], Term("-alpha*rho*L/2", -ev["eta1"], "eta1, tip-velocity term of eq. (28)"))
         return (f"eta2 - eta1 = ({f['eta2']}) - {f['eta1']} = {_fmt(ev['gap'])} <= 0: {_why(t)}; "
                 f"eq. (32) has no finite eta0")
     value = ev[name]
@@ -321,8 +72,8 @@ def _describe(var: Variant, name: str, terms, ev, x) -> str:
     if name == "eps5" and not np.isfinite(ev["eta0"]):
         return f"{head}: eta0 is infinite because eta2 <= eta1"
     if name == "eps5":
-        t = (_Term("k", x["k"], "tip gain"),
-             _Term("-eta0", -ev["eta0"], "tip velocity absorbed into u_alpha^2, eq. (32)"))
+        t = (Term("k", x["k"], "tip gain"),
+             Term("-eta0", -ev["eta0"], "tip velocity absorbed into u_alpha^2, eq. (32)"))
         return f"{head}: {_why(t)}"
     tail = ""
     if name in ("eps1", "eps2", "eps4"):
@@ -393,7 +144,7 @@ class ConditionReport:
 
     def rates(self) -> dict:
         """The entries 2*eps_i/w_i of lambda0 (eq. (33)); their minimum is ``lambda0``."""
-        return {k: float(v) for k, v in _rates(vars(self), self.params, self.kp).items()}
+        return {k: float(v) for k, v in rates(vars(self), self.params, self.kp).items()}
 
     def to_dict(self) -> dict:
         """JSON-ready dict (plain floats, bools, strings; non-finite numbers as in :func:`flexmodal.io.to_jsonable`)."""
@@ -419,7 +170,7 @@ class ConditionReport:
         return cls.from_dict(json.loads(s))
 
     def __str__(self) -> str:
-        f = _VARIANT_TABLE[self.variant].formulas
+        f = get_variant(self.variant).formulas
         status = dict(zip(CHECKS, ["ok"] * len(CHECKS)))
         for name in self.failing_names:
             status[name] = "FAIL"
@@ -435,7 +186,7 @@ class ConditionReport:
         p = self.params
         w = max(len(r[1]) for r in rows)
         delta = "" if self.delta1 is None else f", delta1 = {self.delta1:g} 1/m^2, delta2 = {self.delta2:g}"
-        out = [f"Lyapunov conditions, {self.variant} variant ({_VARIANT_TABLE[self.variant].section})",
+        out = [f"Lyapunov conditions, {self.variant} variant ({get_variant(self.variant).section})",
                f"  EI = {p.EI:g} N m^2, rho = {p.rho:g} kg/m, L = {p.L:g} m, Im = {p.Im:g} kg m^2, "
                f"m = {p.m:g} kg; kp = {self.kp:g}, kd = {self.kd:g}, k = {self.k:g}",
                f"  alpha = {self.alpha:.6g} 1/s (alpha_max = {self.alpha_max:.6g}){delta}",
@@ -489,7 +240,7 @@ def conditions(p: Manipulator, kp, kd, k, alpha, variant="paper", delta1=None, d
         raise ValueError("alpha must be given (use best_decay to choose it)")
     terms = variant_terms(var, p, x)
     ev = {name: float(v) for name, v in evaluate(terms, p, x).items()}
-    names = tuple(name for name, v in _checks(ev).items() if not v > 0)
+    names = tuple(name for name, v in checks(ev).items() if not v > 0)
     failing = tuple(_describe(var, name, terms, ev, x) for name in names)
     a1 = ev["alpha1"]
     return ConditionReport(

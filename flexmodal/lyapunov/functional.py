@@ -21,7 +21,8 @@ from flexmodal.controllers import BoundaryPDRBF
 from flexmodal.engine.result import Result
 from flexmodal.io import to_jsonable
 from flexmodal.params import Manipulator, check_count, check_positive
-from flexmodal.lyapunov.conditions import GAINS, ConditionReport, conditions, get_variant
+from flexmodal.lyapunov.algebra import GAINS, get_variant
+from flexmodal.lyapunov.conditions import ConditionReport, conditions
 
 __all__ = ["Functional", "functional", "EnergyBalance", "energy_balance", "DEFAULT_QUAD_CELLS", "check_result",
            "run_parameters", "run_gains", "running_integral"]

@@ -15,10 +15,11 @@ import numpy as np
 from flexmodal.io import to_jsonable
 from flexmodal.params import Manipulator, check_positive
 from flexmodal.lyapunov.alpha import feasible_alpha
-from flexmodal.lyapunov.conditions import (
-    ALPHA1_MARGIN, FREE, ConditionReport, Variant, alpha_max_of, check_params, conditions, eta1_of, evaluate,
-    get_variant, scalar_inputs, total, variant_terms,
+from flexmodal.lyapunov.algebra import (
+    ALPHA1_MARGIN, FREE, Variant, alpha_max_of, check_params, eta1_of, evaluate, get_variant, scalar_inputs, total,
+    variant_terms,
 )
+from flexmodal.lyapunov.conditions import ConditionReport, conditions
 
 __all__ = ["DecayOptimum", "best_decay", "default_bounds"]
 

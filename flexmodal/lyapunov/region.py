@@ -11,7 +11,7 @@ from matplotlib.ticker import MaxNLocator
 
 from flexmodal.params import Manipulator, check_positive
 from flexmodal.lyapunov.alpha import feasible_alpha
-from flexmodal.lyapunov.conditions import (
+from flexmodal.lyapunov.algebra import (
     ALPHA1_MARGIN, Variant, alpha_max_of, check_params, evaluate, get_variant, scalar_inputs, variant_terms,
 )
 

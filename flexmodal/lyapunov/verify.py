@@ -16,7 +16,8 @@ import numpy as np
 from flexmodal.controllers import BoundaryPD
 from flexmodal.io import to_jsonable
 from flexmodal.params import check_positive
-from flexmodal.lyapunov.conditions import GAINS, ConditionReport, get_variant
+from flexmodal.lyapunov.algebra import GAINS, get_variant
+from flexmodal.lyapunov.conditions import ConditionReport
 from flexmodal.lyapunov.functional import (
     Functional, check_result, energy_balance, functional, run_gains, run_parameters, running_integral,
 )
