@@ -12,7 +12,8 @@ from flexmodal import reference
 from flexmodal import ClosedLoop, simulate
 from flexmodal.controllers import AdaptiveBoundary
 from flexmodal.disturbances import as_disturbance
-from flexmodal.engine.run import choose_method
+import flexmodal.engine.run as engine_run
+from flexmodal.engine.run import choose_method, trbdf2a_split
 from flexmodal.engine.split import affine_split
 from flexmodal.engine.trbdf2a import AdaptiveTRBDF2, hermite
 
@@ -143,3 +144,57 @@ def test_rtol_is_checked():
     cl = ClosedLoop(fm.fd_model(P, 10), AdaptiveBoundary(), TH_D)
     with pytest.raises(ValueError, match="rtol"):
         AdaptiveTRBDF2(affine_split(cl), as_disturbance("constant"), rtol=0.5)
+
+
+def _both(cl):
+    """The integrator in the closed loop's own coordinates and in modal coordinates."""
+    split, mf = trbdf2a_split(cl)
+    assert mf is not None
+    dist = as_disturbance("constant")
+    return AdaptiveTRBDF2(split, dist), AdaptiveTRBDF2(split, dist, modal=mf), mf
+
+
+def test_modal_right_hand_side_and_newton_solve_equal_the_dense_ones():
+    """z = T w: T f(w) = f(z) and T solve(T^-1 x) = solve(x), both against the dense path (and
+    through it the casadi Jacobian, test above)."""
+    cl = ClosedLoop(fm.fd_model(P, 10), AdaptiveBoundary(), TH_D)
+    dense, modal, mf = _both(cl)
+    rng = np.random.default_rng(2)
+    z = cl.initial_state() + 1e-2 * rng.standard_normal(cl.n_z)
+    w = mf.Tinv @ z
+    d = np.array([0.5, -0.5])
+    fz = dense.f(z, 0.3, d)
+    assert np.abs((mf.T @ modal.f(w, 0.3, d)).real - fz).max() < 1e-9 * np.abs(fz).max()
+    h = 2e-3
+    a = (2 - np.sqrt(2)) * h / 2
+    sd = dense._solver(dense._factors(0, h), dense._jac_nu(z, 0.3, d), a)
+    sm = modal._solver(modal._factors(0, h), modal._jac_nu(w, 0.3, d), a)
+    x = rng.standard_normal(cl.n_z)
+    ref = sd(x)
+    assert np.abs((mf.T @ sm(mf.Tinv @ x)).real - ref).max() < 1e-8 * np.abs(ref).max()
+
+
+def test_modal_and_dense_runs_agree_and_auto_runs_modal():
+    """The same steps to rounding on FD-10 (0.5 s, the projection exercised): the signals within
+    rtol of their peak; simulate records the coordinates it ran in."""
+    cl = ClosedLoop(fm.fd_model(P, 10), AdaptiveBoundary(), TH_D)
+    dense, modal, mf = _both(cl)
+    t = np.linspace(0.0, 0.5, 501)
+    Yd = dense.run(cl.initial_state(), t).dense(dense.signal_rows, t)
+    Ym = modal.run(cl.initial_state(), t).dense(modal.signal_rows, t)
+    assert abs(dense.n_steps - modal.n_steps) <= 0.02 * dense.n_steps
+    peak = np.abs(Yd).max(axis=0) + 1e-300
+    assert np.max(np.abs(Ym - Yd) / peak) < 10 * dense.rtol
+    r = simulate(fm.fd_model(P, 10), AdaptiveBoundary(), 0.2, dt=1e-3, disturbance="constant")
+    assert r.meta["method"] == "trbdf2a" and r.meta["coordinates"] == "modal"
+
+
+def test_dense_coordinates_where_the_modal_form_is_refused(monkeypatch):
+    def refuse(split):
+        raise ValueError("defective")
+    ref = simulate(fm.fd_model(P, 10), AdaptiveBoundary(), 0.2, dt=1e-3, disturbance="constant")
+    monkeypatch.setattr(engine_run, "ModalForm", refuse)
+    r = simulate(fm.fd_model(P, 10), AdaptiveBoundary(), 0.2, dt=1e-3, disturbance="constant")
+    assert r.meta["method"] == "trbdf2a" and r.meta["coordinates"] == "state"
+    for nm in ("theta", "yL"):
+        assert np.abs(r[nm] - ref[nm]).max() < 1e-5 * np.abs(ref[nm]).max()

@@ -68,8 +68,19 @@ def choose_method(cl: ClosedLoop):
         except ValueError:
             pass
     if can_split(cl) and cl.controller.nonlinear_tip_rate:
-        return "trbdf2a", (affine_split(cl), None)
+        return "trbdf2a", trbdf2a_split(cl)
     return fixed_step_method(cl), None
+
+
+def trbdf2a_split(cl: ClosedLoop):
+    """(split, ModalForm or None) for ``"trbdf2a"``: the plain split, in modal coordinates where
+    its linear part is diagonalizable (Newton's matrix is then diagonal plus low rank), else in
+    the closed loop's own (Newton's matrix inverted densely)."""
+    split = affine_split(cl)
+    try:
+        return split, ModalForm(split)
+    except ValueError:
+        return split, None
 
 
 def simulate(model, controller, t_final, dt=5e-4, theta_d=0.5, disturbance=None, method="auto",
@@ -157,7 +168,7 @@ def _run(cl, z0, t, dist, method, rtol, dt, n_field, progress):
     elif method == "etdrk4":
         modal = modal_split(cl)
     elif method == "trbdf2a":
-        modal = (affine_split(cl), None)
+        modal = trbdf2a_split(cl)
     bar = Progress(100, progress, f"{cl.fo.name} {type(cl.controller).__name__}")
     if method in ("etdrk4", "trbdf2a"):
         drive = cl.shifted(dist)
@@ -168,12 +179,14 @@ def _run(cl, z0, t, dist, method, rtol, dt, n_field, progress):
                                                                                       progress=bar.fraction)
         else:
             rtol = DEFAULT_RTOL_TRBDF2 if rtol is None else rtol
-            ig = AdaptiveTRBDF2(modal[0], drive, rtol=rtol).run(z0, t, progress=bar.fraction)
+            ig = AdaptiveTRBDF2(modal[0], drive, rtol=rtol, modal=modal[1]).run(z0, t, progress=bar.fraction)
         bar.done()
         sig, xi, frames, energy = _adaptive_signals(cl, ig, t, drive)
         stats = {"rtol": rtol, "steps": ig.n_steps, "rejected": ig.n_rejected}
         if method == "etdrk4":
             stats["step_kernel"] = "casadi" if ig.kernel is not None else "numpy"
+        else:
+            stats["coordinates"] = ig.lin.name
         return _make_result(cl, t, sig, xi, frames, energy, dist, method, dt, n_field, stats)
     drive = cl.with_time(dist) if cl.moving and not cl.is_linear else cl.shifted(dist)
     Z = integrate(cl, z0, t, drive, method=method, progress=progress)

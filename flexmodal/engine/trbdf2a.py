@@ -78,40 +78,43 @@ class AdaptiveTRBDF2:
         Largest step [s].
     """
 
-    def __init__(self, split, disturbance, rtol=DEFAULT_RTOL_TRBDF2, h_max=None):
+    def __init__(self, split, disturbance, rtol=DEFAULT_RTOL_TRBDF2, h_max=None, modal=None):
         if not (isinstance(rtol, (int, float)) and math.isfinite(rtol) and 1e-10 <= rtol <= 1e-1):
             raise ValueError(f"rtol must be a number in [1e-10, 0.1], got {rtol!r}")
         self.split, self.dist, self.rtol, self.h_max = split, disturbance, float(rtol), h_max
         self.cl = cl = split.cl
-        n = split.A.shape[0]
-        self.n, self.i_xi, self.n_xi = n, split.i_xi, split.n_xi
-        self.A, self.BN = split.A, split.BN
-        sel = split.xi_selector
-        self.P, self.q = np.vstack([split.R, sel]), split.R.shape[0]
+        self.n_xi = split.n_xi
+        P, self.q = np.vstack([split.R, split.xi_selector]), split.R.shape[0]
         keep = [i for i, nm in enumerate(split.names) if nm not in UNMONITORED]
-        self.monitor = np.vstack([split.Sz[keep], sel])
+        monitor = np.vstack([split.Sz[keep], split.xi_selector])
+        self.lin = lin = _Dense(split) if modal is None else _Modal(split, modal)
+        self.mf = lin  # T and rows(C): the outputs of a run are formed like those of "etdrk4"
+        self.P, self.monitor, self.xi = lin.rows(P), lin.rows(monitor), lin.xi
         self.bounds = cl.controller.state_bounds(cl.p)
-        self.mf = _Identity(n)  # the states are the closed loop's own (no modal transform)
-        self.signal_rows = split.Sz
+        self.signal_rows = lin.rows(split.Sz)
         self._held = None
-        self._cache = {}  # quantized step index -> (M^-1, M^-1 B_N, P M^-1 B_N)
+        self._cache = {}  # quantized step index -> factors of Newton's matrix
         self.n_steps = self.n_rejected = self.n_factor = 0
 
     # --- the split's right-hand side and Newton's matrix --------------------------------------
     def _d(self, t):
         return np.asarray(self.dist(t), dtype=float)[:2]
 
-    def f(self, z, t, d):
-        """f(z, t) = A z + B_N nu(P z, t), with the rates of the controller states held at a bound
-        zeroed (the projection)."""
-        v = self.split.forcing_from(self.P @ z, self.q, d, t)
+    def _u(self, w):
+        """The law's inputs (readouts without offsets, controller states) from the state w."""
+        return (self.P @ w).real
+
+    def f(self, w, t, d):
+        """f(w, t) = A w + B_N nu(P w, t) (in the integrator's coordinates, :attr:`lin`), with the
+        rates of the controller states held at a bound zeroed (the projection)."""
+        v = self.split.forcing_from(self._u(w), self.q, d, t)
         if self._held is not None:
             v[2:2 + self.n_xi][self._held] = 0.0
-        return self.A @ z + self.BN @ v
+        return self.lin.apply(w, v)
 
     def _at_bounds(self, z):
         """Masks of the controller states at their lower and upper bounds (to rounding)."""
-        xi, (b0, b1) = z[self.i_xi:], self.bounds
+        xi, (b0, b1) = z[self.xi].real, self.bounds
         tol = 1e-12 * np.maximum(1.0, np.maximum(np.abs(b0), np.abs(b1)))
         return xi <= b0 + tol, xi >= b1 - tol
 
@@ -122,13 +125,13 @@ class AdaptiveTRBDF2:
             return
         lo, hi = self._at_bounds(z)
         if lo.any() or hi.any():
-            rate = self.split.forcing_from(self.P @ z, self.q, d, t)[2:2 + self.n_xi]
+            rate = self.split.forcing_from(self._u(z), self.q, d, t)[2:2 + self.n_xi]
             held = (lo & (rate < 0)) | (hi & (rate > 0))
             self._held = held if held.any() else None
 
     def _jac_nu(self, z, t, d):
         """d nu / d (P z) at z by central differences (one batched evaluation of the law)."""
-        u0 = self.P @ z
+        u0 = self._u(z)
         k = len(u0)
         eps = 1e-6 * np.maximum(1.0, np.abs(u0))
         U = np.repeat(u0[:, None], 2 * k, axis=1)
@@ -144,10 +147,7 @@ class AdaptiveTRBDF2:
 
     def _factors(self, j, h):
         if j not in self._cache:
-            a = _GAMMA * h / 2
-            Minv = np.linalg.inv(np.eye(self.n) - a * self.A)
-            W = Minv @ self.BN
-            self._cache[j] = (Minv, W, self.P @ W)
+            self._cache[j] = self.lin.factor(_GAMMA * h / 2, self.P)
             self.n_factor += 1
         return self._cache[j]
 
@@ -156,11 +156,11 @@ class AdaptiveTRBDF2:
         Minv, W, PW = fac
         WJ = a * (W @ Jnu)
         C = np.linalg.inv(np.eye(Jnu.shape[1]) - a * (PW @ Jnu))
-        P = self.P
+        P, minv = self.P, self.lin.minv
 
-        def solve(x):
-            y = Minv @ x
-            return y + WJ @ (C @ (P @ y))
+        def solve(x):  # the readouts P y are real (in modal coordinates: to rounding, taken real so
+            y = minv(Minv, x)  # that a conjugate-antisymmetric rounding error is not fed back)
+            return y + WJ @ (C @ (P @ y).real)
         return solve
 
     def _newton(self, solve, a, r, guess, t, d, scale):
@@ -200,12 +200,12 @@ class AdaptiveTRBDF2:
         """Clip the controller states; returns (z, mask of clipped states)."""
         if self.bounds is None:
             return z, None
-        xi = z[self.i_xi:]
+        xi = z[self.xi].real
         c = np.clip(xi, self.bounds[0], self.bounds[1])
         hit = c != xi
         if hit.any():
             z = z.copy()
-            z[self.i_xi:] = c
+            z[self.xi] = c
             return z, hit
         return z, None
 
@@ -220,9 +220,9 @@ class AdaptiveTRBDF2:
             return 0.0
         ev = np.zeros(self.n_xi)
         if hit is not None:
-            ev = np.where(hit, np.abs(raw - z1[self.i_xi:]), 0.0)
+            ev = np.where(hit, np.abs(raw - z1[self.xi].real), 0.0)
         if self._held is not None:
-            rate = self.split.forcing_from(self.P @ z1, self.q, d1, t1)[2:2 + self.n_xi]
+            rate = self.split.forcing_from(self._u(z1), self.q, d1, t1)[2:2 + self.n_xi]
             lo, hi = self._at_bounds(z1)
             inward = (lo & (rate > 0)) | (hi & (rate < 0))
             ev = np.maximum(ev, np.where(self._held & inward, np.abs(rate) * h, 0.0))
@@ -233,12 +233,12 @@ class AdaptiveTRBDF2:
         t_out = np.asarray(t_out, dtype=float)
         t, t_end = float(t_out[0]), float(t_out[-1])
         h_max = self.h_max or (t_end - t) / 8
-        z = np.asarray(z0, dtype=float).copy()
+        z = self.lin.from_state(np.asarray(z0, dtype=float))
         d = self._d(t)
         fz = self.f(z, t, d)
         T, Zs, Fs = [t], [z], [fz]
         mon = self.monitor
-        peak = np.abs(mon @ z)
+        peak = np.abs((mon @ z).real)
         h_ref = 1e-6
         j = int(math.floor(_QUANT * math.log2(h0 / h_ref)))
         n_ev = 0  # consecutive rejections for the projection's switch
@@ -265,11 +265,13 @@ class AdaptiveTRBDF2:
                 continue
             z1, f1, est, d1 = out
             if self._held is not None:  # held states stay exactly where they are
-                z1[self.i_xi:][self._held] = z[self.i_xi:][self._held]
-            raw = z1[self.i_xi:].copy()
+                held_at = self.xi[self._held]
+                z1[held_at] = z[held_at]
+            raw = z1[self.xi].real
             z1, hit = self._project(z1)
-            em = mon @ est
-            floor = np.maximum(peak, np.abs(mon @ z1))
+            em = (mon @ est).real
+            m1 = np.abs((mon @ z1).real)
+            floor = np.maximum(peak, m1)
             floor = np.maximum(np.maximum(floor, 1e-3 * floor.max()), 1e-300)
             err = np.abs(em / floor).max() / self.rtol
             ev = self._event_error(z1, raw, hit, t + h, d1, h, floor[len(floor) - self.n_xi:])
@@ -284,10 +286,10 @@ class AdaptiveTRBDF2:
             if hit is not None:
                 f1 = self.f(z1, t + h, d1)
             if not np.isfinite(z1).all() or np.abs(z1).max() >= 1e12:
-                check_state(self.cl, z1, t + h, z)
+                check_state(self.cl, self.lin.to_state(z1), t + h, self.lin.to_state(z))
             t, z, fz, d = t + h, z1, f1, d1
             n_ev = 0
-            peak = np.maximum(peak, np.abs(mon @ z))
+            peak = np.maximum(peak, m1)
             T.append(t)
             Zs.append(z)
             Fs.append(fz)
@@ -301,22 +303,86 @@ class AdaptiveTRBDF2:
         return self
 
     def dense(self, C, t_out):
-        """Outputs C z on the times t_out (within the run) from the cubic Hermite dense output,
-        shape (n_t, rows of C)."""
+        """Real outputs C w on the times t_out (within the run) from the cubic Hermite dense
+        output, shape (n_t, rows of C); C is on the integrator's coordinates (``mf.rows``)."""
         C = np.atleast_2d(C)
-        return hermite(self.t_steps, self._Z @ C.T, self._F @ C.T, t_out)
+        return hermite(self.t_steps, (self._Z @ C.T).real, (self._F @ C.T).real, t_out)
 
 
-class _Identity:
-    """The identity in place of flexmodal.engine.modal.ModalForm (rows(C) = C, T = I), so the
-    outputs of a run are formed like those of "etdrk4"."""
+class _Dense:
+    """The linear part in the closed loop's own coordinates (z = w): Newton's matrix
+    I - aA inverted densely, once per step size."""
 
-    def __init__(self, n):
-        self.T = np.eye(n)
+    name = "state"
+
+    def __init__(self, split):
+        n = split.A.shape[0]
+        self.A, self.B, self.T = split.A, split.BN, np.eye(n)
+        self.xi = np.arange(split.i_xi, n)
 
     @staticmethod
     def rows(C):
         return C
+
+    @staticmethod
+    def from_state(z):
+        return z.copy()
+
+    @staticmethod
+    def to_state(w):
+        return w
+
+    def apply(self, w, v):
+        return self.A @ w + self.B @ v
+
+    def factor(self, a, P):
+        """(M^-1, M^-1 B_N, P M^-1 B_N) for M = I - aA."""
+        Minv = np.linalg.inv(np.eye(len(self.A)) - a * self.A)
+        W = Minv @ self.B
+        return Minv, W, P @ W
+
+    @staticmethod
+    def minv(Minv, x):
+        return Minv @ x
+
+
+class _Modal:
+    r"""The linear part in modal coordinates z = T w (:class:`flexmodal.engine.modal.ModalForm`):
+    A is the diagonal :math:`\Lambda`, so :math:`I - a\Lambda` is inverted elementwise and a
+    Newton iteration costs O(n k) instead of O(n^2). The controller states keep their own
+    coordinates (the modal form leaves the states on which A is zero alone)."""
+
+    name = "modal"
+
+    def __init__(self, split, mf):
+        self.lam, self.B, self.T, self._Tinv = mf.lam, mf.Bm, mf.T, mf.Tinv
+        sel = mf.T[split.i_xi:]  # rows of the controller states: unit vectors of the modal form
+        self.xi = np.abs(sel).argmax(axis=1)
+        if not np.array_equal(sel[np.arange(len(self.xi)), self.xi], np.ones(len(self.xi))) \
+                or np.count_nonzero(sel) != len(self.xi):
+            raise ValueError("the modal form does not keep the controller states as coordinates")
+
+    def rows(self, C):
+        return C @ self.T
+
+    def from_state(self, z):
+        return self._Tinv @ z
+
+    def to_state(self, w):
+        return (self.T @ w).real
+
+    def apply(self, w, v):
+        return self.lam * w + self.B @ v
+
+    def factor(self, a, P):
+        """(1 / (1 - a lambda), its product with B_m, P times that)."""
+        dinv = 1.0 / (1.0 - a * self.lam)
+        W = dinv[:, None] * self.B
+        return dinv, W, P @ W
+
+    @staticmethod
+    def minv(dinv, x):
+        return dinv * x
 
 
 def hermite(T, Z, F, t_out):
