@@ -9,7 +9,7 @@ from hypothesis import given, settings, strategies as st
 
 import flexmodal as fm
 import flexmodal.engine.integrate
-import flexmodal.engine.kernel
+import flexmodal.engine.symbolic
 from flexmodal import ClosedLoop, SimulationDiverged, simulate
 from flexmodal.controllers import AdaptiveBoundary, BoundaryPD, BoundaryPDRBF, JointPD, RBFNN
 from flexmodal.disturbances import FromCallable, as_disturbance
@@ -129,7 +129,7 @@ def test_without_casadi_buffers_the_numpy_paths_run(monkeypatch):
     """An old casadi without Function.buffer: no kernel, no compiled right-hand side, same runs."""
     model = fm.fd_model(P, 10)
     a = simulate(model, BoundaryPDRBF(), 0.3, dt=1e-3, disturbance="constant")
-    monkeypatch.setattr(flexmodal.engine.kernel, "_HAS_BUFFER", False)
+    monkeypatch.setattr(flexmodal.engine.symbolic, "HAS_BUFFER", False)
     b = simulate(model, BoundaryPDRBF(), 0.3, dt=1e-3, disturbance="constant")
     assert (a.meta["step_kernel"], b.meta["step_kernel"]) == ("casadi", "numpy")
     assert np.abs(a["theta"] - b["theta"]).max() < 1e-12

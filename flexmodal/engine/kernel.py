@@ -22,80 +22,16 @@ from __future__ import annotations
 import casadi as ca
 import numpy as np
 
+from flexmodal.engine import symbolic
+from flexmodal.engine.symbolic import add, cadd, cmul, forcing_function, interleave, pair, sub
+
 __all__ = ["StepKernel", "step_kernel", "CompiledRHS", "compiled_rhs"]
-
-#: casadi's zero-copy evaluation (``Function.buffer``); without it (an old casadi) the numpy paths run.
-_HAS_BUFFER = hasattr(ca.Function, "buffer")
-
-
-def _time_inputs(cl, disturbance):
-    """(d(t), reference triple or None) as casadi expressions of a symbol t, or None."""
-    t = ca.SX.sym("t")
-    sym = getattr(disturbance, "symbolic", None)
-    d = sym(t) if sym is not None else None
-    if d is None:
-        return None
-    ref = None
-    if cl.moving:
-        rs = getattr(cl.reference, "symbolic", None)
-        if rs is None:
-            return None
-        ref = rs(t)
-        K = cl.reference_shift_matrix()
-        d = d + ca.mtimes(ca.DM(K), ca.vertcat(ref[0] - cl.theta_d, ref[1]))
-    return t, d, ref
-
 
 def step_kernel(split, disturbance):
     """A :class:`StepKernel` for the split closed loop under ``disturbance``, or None when the
     disturbance or the reference has no symbolic form."""
-    if not _HAS_BUFFER:
-        return None
-    parts = _time_inputs(split.cl, disturbance)
-    if parts is None:
-        return None
-    t, d, ref = parts
-    q = len(split.reads) + split.n_xi
-    u = ca.SX.sym("u", q)
-    nu = ca.Function("nu", [u, t], [split.forcing_symbolic(u, d, ref)])
-    return StepKernel(nu)
-
-
-def _pair(x, n):
-    """(re, im) of an interleaved vector of n complex numbers."""
-    return x[0:2 * n:2], x[1:2 * n:2]
-
-
-# elementwise MX operations through MX.binary: the operators' Python dispatch costs ~25 us a node,
-# MX.binary ~2 us, and the step's graph has some 150 of them (its build 7 -> 4 ms)
-def _add(a, b):
-    return ca.MX.binary(ca.OP_ADD, a, b)
-
-
-def _sub(a, b):
-    return ca.MX.binary(ca.OP_SUB, a, b)
-
-
-def _mul(a, b):
-    return ca.MX.binary(ca.OP_MUL, a, b)
-
-
-def _cmul(a, b):
-    """Product of two complex vectors given as (re, im)."""
-    return _sub(_mul(a[0], b[0]), _mul(a[1], b[1])), _add(_mul(a[0], b[1]), _mul(a[1], b[0]))
-
-
-def _cadd(*xs):
-    """Sum of complex vectors given as (re, im)."""
-    re, im = xs[0]
-    for x in xs[1:]:
-        re, im = _add(re, x[0]), _add(im, x[1])
-    return re, im
-
-
-def _interleave(z, n):
-    """Interleaved vector from (re, im) of length n."""
-    return ca.reshape(ca.horzcat(z[0], z[1]).T, 2 * n, 1)
+    nu = forcing_function(split, disturbance)
+    return None if nu is None else StepKernel(nu)
 
 
 class StepKernel:
@@ -122,8 +58,8 @@ class StepKernel:
         w_in, nu0, th = ca.MX.sym("w", 2 * n), ca.MX.sym("nu0", r), ca.MX.sym("th", 2)
         tab_in, ymax = ca.MX.sym("tab", 24 * n), ca.MX.sym("ymax", n_mon)
         t, h = th[0], th[1]
-        w = _pair(w_in, n)
-        tab = [_pair(tab_in[2 * n * j:2 * n * (j + 1)], n) for j in range(12)]
+        w = pair(w_in, n)
+        tab = [pair(tab_in[2 * n * j:2 * n * (j + 1)], n) for j in range(12)]
         E, hP1, hP2, hP3, E2, Q1, R0, R1, R2, R3, K1, K2 = tab
         # constant matrices as MX nodes made once: a DM in each product would be a node of its own,
         # copied into the work vector at every evaluation
@@ -133,22 +69,22 @@ class StepKernel:
             return ca.mtimes(Br, v), ca.mtimes(Bi, v)
 
         def f(z, tt):
-            return self.nu(_sub(ca.mtimes(Pr, z[0]), ca.mtimes(Pi, z[1])), tt)
+            return self.nu(sub(ca.mtimes(Pr, z[0]), ca.mtimes(Pi, z[1])), tt)
 
         def re_mon(z):
-            return _sub(ca.mtimes(Mr, z[0]), ca.mtimes(Mi, z[1]))
+            return sub(ca.mtimes(Mr, z[0]), ca.mtimes(Mi, z[1]))
 
-        Ew2, b0, t_half = _cmul(E2, w), B(nu0), t + 0.5 * h  # each used twice, built once
-        a = _cadd(Ew2, _cmul(Q1, b0))
+        Ew2, b0, t_half = cmul(E2, w), B(nu0), t + 0.5 * h  # each used twice, built once
+        a = cadd(Ew2, cmul(Q1, b0))
         nua = f(a, t_half)
-        b = _cadd(Ew2, _cmul(Q1, B(nua)))
+        b = cadd(Ew2, cmul(Q1, B(nua)))
         nub = f(b, t_half)
-        c = _cadd(_cmul(E2, a), _cmul(Q1, B(2.0 * nub - nu0)))
+        c = cadd(cmul(E2, a), cmul(Q1, B(2.0 * nub - nu0)))
         nuc = f(c, t + h)
         c1 = -3.0 * nu0 + 2.0 * (nua + nub) - nuc
         c2 = 2.0 * (nu0 - nua - nub + nuc)
         b1, b2 = B(c1), B(c2)
-        w1 = _cadd(_cmul(E, w), _cmul(hP1, b0), _cmul(hP2, b1), _cmul(hP3, b2))
+        w1 = cadd(cmul(E, w), cmul(hP1, b0), cmul(hP2, b1), cmul(hP3, b2))
         y1 = ca.fabs(re_mon(w1))
         if ig.bounds is not None:
             X = ig.Txi
@@ -157,9 +93,9 @@ class StepKernel:
             Ti = ig.Txi_inv
             w1 = (w1[0] + ca.mtimes(ca.DM(Ti.real), dx), w1[1] + ca.mtimes(ca.DM(Ti.imag), dx))
         nu1 = f(w1, t + h)
-        wq = _cadd(_cmul(R0, w), _cmul(R1, b0), _cmul(R2, b1), _cmul(R3, b2))
+        wq = cadd(cmul(R0, w), cmul(R1, b0), cmul(R2, b1), cmul(R3, b2))
         kap = (-64.0 / 3.0) * (f(wq, t + 0.75 * h) - (nu0 + 0.75 * c1 + 0.5625 * c2))
-        est = re_mon(_cadd(_cmul(K1, B(nu1 - nuc)), _cmul(K2, B(kap))))
+        est = re_mon(cadd(cmul(K1, B(nu1 - nuc)), cmul(K2, B(kap))))
         scale = ig.rtol * ca.fmax(ca.fmax(ymax, y1), 1e-300)
         err = ca.mmax(ca.fabs(est) / scale) if n_mon else ca.MX(0.0)
         # a diverging step reports err = inf: a signal at 1e12 or more, or a non-finite state (NaN and
@@ -168,9 +104,9 @@ class StepKernel:
         err = ca.if_else(ca.mmax(y1) < 1e12, err + finite, ca.inf) if n_mon else err + finite
         if n_xi:
             y1 = ca.vertcat(y1[:n_mon - n_xi], ca.repmat(ca.mmax(y1[n_mon - n_xi:]), n_xi, 1))
-        beta = ca.vertcat(*[_interleave(x, n) for x in (b0, b1, b2)])
+        beta = ca.vertcat(*[interleave(x, n) for x in (b0, b1, b2)])
         self.fn = ca.Function("etdrk4_step", [w_in, nu0, th, tab_in, ymax],
-                              [_interleave(w1, n), beta, nu1, err, y1])
+                              [interleave(w1, n), beta, nu1, err, y1])
         self._buf, self._eval = self.fn.buffer()
         self._n, self._r, self._n_mon = n, r, n_mon
         # the kernel's own buffers, bound once: the state w, the forcing, times, table and scale in;
@@ -227,7 +163,7 @@ class StepKernel:
 def compiled_rhs(cl, n_d):
     """:class:`CompiledRHS` of the closed loop ``cl`` for disturbance vectors of length ``n_d`` (2, or
     3 with the time of a moving reference), or None when that reference has no symbolic form."""
-    if not _HAS_BUFFER or (n_d > 2 and not hasattr(cl.reference, "symbolic")):
+    if not symbolic.HAS_BUFFER or (n_d > 2 and not hasattr(cl.reference, "symbolic")):
         return None
     return CompiledRHS(cl, n_d)
 

@@ -19,6 +19,7 @@ from flexmodal.engine.provenance import versions
 from flexmodal.engine.result import ControllerRecord, Result
 from flexmodal.engine.split import affine_split, can_split
 from flexmodal.engine.trbdf2a import DEFAULT_RTOL_TRBDF2, AdaptiveTRBDF2
+from flexmodal.engine.trbdf2a_kernel import trbdf2a_kernel
 from flexmodal.reference import as_reference
 from flexmodal.params import check_array, check_bool, check_choice, check_positive, check_range, check_size
 
@@ -179,13 +180,14 @@ def _run(cl, z0, t, dist, method, rtol, dt, n_field, progress):
                                                                                       progress=bar.fraction)
         else:
             rtol = DEFAULT_RTOL_TRBDF2 if rtol is None else rtol
-            ig = AdaptiveTRBDF2(modal[0], drive, rtol=rtol, modal=modal[1]).run(z0, t, progress=bar.fraction)
+            kern = None if modal[1] is None else trbdf2a_kernel(modal[0], dist)
+            ig = AdaptiveTRBDF2(modal[0], drive, rtol=rtol, modal=modal[1], kernel=kern).run(z0, t,
+                                                                                           progress=bar.fraction)
         bar.done()
         sig, xi, frames, energy = _adaptive_signals(cl, ig, t, drive)
         stats = {"rtol": rtol, "steps": ig.n_steps, "rejected": ig.n_rejected}
-        if method == "etdrk4":
-            stats["step_kernel"] = "casadi" if ig.kernel is not None else "numpy"
-        else:
+        stats["step_kernel"] = "casadi" if ig.kernel is not None else "numpy"
+        if method == "trbdf2a":
             stats["coordinates"] = ig.lin.name
         return _make_result(cl, t, sig, xi, frames, energy, dist, method, dt, n_field, stats)
     drive = cl.with_time(dist) if cl.moving and not cl.is_linear else cl.shifted(dist)

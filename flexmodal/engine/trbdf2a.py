@@ -43,7 +43,7 @@ import numpy as np
 
 from flexmodal.engine.integrate import SimulationDiverged, check_state
 
-__all__ = ["AdaptiveTRBDF2", "DEFAULT_RTOL_TRBDF2"]
+__all__ = ["AdaptiveTRBDF2", "DEFAULT_RTOL_TRBDF2", "GAMMA", "STAGE2", "EMBEDDED", "NEWTON_TOL"]
 
 #: Default relative tolerance of ``method="trbdf2a"`` (docs/simulation.md §6: no less accurate
 #: in theta, y(L) and F than the fixed-step ``"trbdf2"`` at dt = 5e-4 on the paper scenario).
@@ -52,11 +52,16 @@ DEFAULT_RTOL_TRBDF2 = 5e-7
 #: Signals left out of the error norm (as in flexmodal.engine.etdrk4).
 UNMONITORED = ("lxxx_L_t", "F", "lxxx_L", "lL_t")
 
-_GAMMA = 2.0 - math.sqrt(2.0)
-_C1 = 1.0 / (_GAMMA * (2.0 - _GAMMA))
-_C0 = (1.0 - _GAMMA) ** 2 / (_GAMMA * (2.0 - _GAMMA))
+#: TR-BDF2's gamma = 2 - sqrt(2): the first stage ends at t + gamma h.
+GAMMA = 2.0 - math.sqrt(2.0)
+#: (1 / (gamma(2 - gamma)), (1 - gamma)^2 / (gamma(2 - gamma))): the second stage's right-hand side.
+STAGE2 = (1.0 / (GAMMA * (2.0 - GAMMA)), (1.0 - GAMMA) ** 2 / (GAMMA * (2.0 - GAMMA)))
 _W = math.sqrt(2.0) / 4.0
-_B = ((1.0 - _W) / 3.0, (3.0 * _W + 1.0) / 3.0, _GAMMA / 6.0)  # the embedded third-order weights
+#: Weights of f_n, f_gamma, f_n+1 in the embedded third-order quadrature.
+EMBEDDED = ((1.0 - _W) / 3.0, (3.0 * _W + 1.0) / 3.0, GAMMA / 6.0)
+#: Newton's tolerance: the last update at most NEWTON_TOL (1 + max|state|).
+NEWTON_TOL = 1e-10
+_GAMMA, (_C1, _C0), _B = GAMMA, STAGE2, EMBEDDED
 _SAFETY, _GROW, _SHRINK = 0.9, 4.0, 0.2
 _QUANT = 4  # step sizes h_ref 2^(j/_QUANT)
 _MAX_STEPS = 400_000
@@ -76,9 +81,13 @@ class AdaptiveTRBDF2:
         Relative tolerance on every monitored signal and controller state, in [1e-10, 0.1].
     h_max : float, optional
         Largest step [s].
+    modal : flexmodal.engine.modal.ModalForm, optional
+        Integrate in these modal coordinates (None: the closed loop's own).
+    kernel : flexmodal.engine.trbdf2a_kernel.TRBDF2Kernel, optional
+        The step as one compiled function (modal coordinates only); None: numpy.
     """
 
-    def __init__(self, split, disturbance, rtol=DEFAULT_RTOL_TRBDF2, h_max=None, modal=None):
+    def __init__(self, split, disturbance, rtol=DEFAULT_RTOL_TRBDF2, h_max=None, modal=None, kernel=None):
         if not (isinstance(rtol, (int, float)) and math.isfinite(rtol) and 1e-10 <= rtol <= 1e-1):
             raise ValueError(f"rtol must be a number in [1e-10, 0.1], got {rtol!r}")
         self.split, self.dist, self.rtol, self.h_max = split, disturbance, float(rtol), h_max
@@ -92,9 +101,15 @@ class AdaptiveTRBDF2:
         self.P, self.monitor, self.xi = lin.rows(P), lin.rows(monitor), lin.xi
         self.bounds = cl.controller.state_bounds(cl.p)
         self.signal_rows = lin.rows(split.Sz)
+        self.kernel = kernel
+        if kernel is not None:
+            if modal is None:
+                raise ValueError("the compiled TR-BDF2 step runs in modal coordinates: pass modal")
+            kernel.start(self)
         self._held = None
         self._cache = {}  # quantized step index -> factors of Newton's matrix
         self.n_steps = self.n_rejected = self.n_factor = 0
+        self.n_repeated = 0  # compiled attempts repeated by the numpy step (Newton not converged)
 
     # --- the split's right-hand side and Newton's matrix --------------------------------------
     def _d(self, t):
@@ -173,11 +188,25 @@ class AdaptiveTRBDF2:
             size = np.abs(dz).max()
             if not math.isfinite(size):
                 return None
-            if size <= 1e-10 * scale:
+            if size <= NEWTON_TOL * scale:
                 return z
         return None
 
     # --- one step ------------------------------------------------------------------------------
+    def _attempt(self, z, fz, t, d, h, fac):
+        """One step from (z, fz) at t: (z1, f1, the monitored rows of the error estimate, d(t + h)),
+        or None where Newton does not converge. The compiled step where there is one (its Newton
+        iterations fixed in number, checked after), the numpy step otherwise or where it did not
+        converge."""
+        scale = 1.0 + np.abs(z).max()
+        if self.kernel is not None:
+            out = self.kernel.attempt(z, fz, t, h, fac[0], self._held, scale)
+            if out is not None:
+                return (*out, self._d(t + h))
+            self.n_repeated += 1
+        out = self._step(z, fz, t, h, fac, self._jac_nu(z, t, d), scale)
+        return None if out is None else (out[0], out[1], (self.monitor @ out[2]).real, out[3])
+
     def _step(self, z, fz, t, h, fac, Jnu, scale):
         a = _GAMMA * h / 2
         tg, t1 = t + _GAMMA * h, t + h
@@ -256,20 +285,17 @@ class AdaptiveTRBDF2:
             self._hold(z, t, d)
             if held is not None or self._held is not None:
                 fz = self.f(z, t, d)
-            Jnu = self._jac_nu(z, t, d)
-            scale = 1.0 + np.abs(z).max()
-            out = self._step(z, fz, t, h, fac, Jnu, scale)
+            out = self._attempt(z, fz, t, d, h, fac)
             if out is None:
                 self.n_rejected += 1
                 j -= 2 * _QUANT  # Newton failed: a quarter of the step
                 continue
-            z1, f1, est, d1 = out
+            z1, f1, em, d1 = out
             if self._held is not None:  # held states stay exactly where they are
                 held_at = self.xi[self._held]
                 z1[held_at] = z[held_at]
             raw = z1[self.xi].real
             z1, hit = self._project(z1)
-            em = (mon @ est).real
             m1 = np.abs((mon @ z1).real)
             floor = np.maximum(peak, m1)
             floor = np.maximum(np.maximum(floor, 1e-3 * floor.max()), 1e-300)
@@ -375,10 +401,10 @@ class _Modal:
         return self.lam * w + self.B @ v
 
     def factor(self, a, P):
-        """(1 / (1 - a lambda), its product with B_m, P times that)."""
+        """(1 / (1 - a lambda), its product with B_m, P times that: real but for rounding)."""
         dinv = 1.0 / (1.0 - a * self.lam)
         W = dinv[:, None] * self.B
-        return dinv, W, P @ W
+        return dinv, W, (P @ W).real
 
     @staticmethod
     def minv(dinv, x):
