@@ -155,23 +155,26 @@ def _both(cl):
 
 
 def test_modal_right_hand_side_and_newton_solve_equal_the_dense_ones():
-    """z = T w: T f(w) = f(z) and T solve(T^-1 x) = solve(x), both against the dense path (and
-    through it the casadi Jacobian, test above)."""
+    """z = T w (one mode of each conjugate pair carried): T f(w) = f(z) and
+    T solve(T^-1 x) = solve(x), both against the dense path (and through it the casadi Jacobian,
+    test above)."""
     cl = ClosedLoop(fm.fd_model(P, 10), AdaptiveBoundary(), TH_D)
     dense, modal, mf = _both(cl)
     rng = np.random.default_rng(2)
     z = cl.initial_state() + 1e-2 * rng.standard_normal(cl.n_z)
-    w = mf.Tinv @ z
+    lin = modal.lin
+    w = lin.from_state(z)
+    assert len(w) < 0.7 * cl.n_z and np.abs(lin.to_state(w) - z).max() < 1e-12 * np.abs(z).max()
     d = np.array([0.5, -0.5])
     fz = dense.f(z, 0.3, d)
-    assert np.abs((mf.T @ modal.f(w, 0.3, d)).real - fz).max() < 1e-9 * np.abs(fz).max()
+    assert np.abs(lin.to_state(modal.f(w, 0.3, d)) - fz).max() < 1e-9 * np.abs(fz).max()
     h = 2e-3
     a = (2 - np.sqrt(2)) * h / 2
     sd = dense._solver(dense._factors(0, h), dense._jac_nu(z, 0.3, d), a)
     sm = modal._solver(modal._factors(0, h), modal._jac_nu(w, 0.3, d), a)
     x = rng.standard_normal(cl.n_z)
     ref = sd(x)
-    assert np.abs((mf.T @ sm(mf.Tinv @ x)).real - ref).max() < 1e-8 * np.abs(ref).max()
+    assert np.abs(lin.to_state(sm(lin.from_state(x))) - ref).max() < 1e-8 * np.abs(ref).max()
 
 
 def test_modal_and_dense_runs_agree_and_auto_runs_modal():

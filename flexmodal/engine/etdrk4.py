@@ -43,7 +43,7 @@ import numpy as np
 
 from flexmodal.engine.etd_dense import dense_output
 from flexmodal.engine.integrate import SimulationDiverged, check_state
-from flexmodal.engine.modal import ModalForm, phi_functions
+from flexmodal.engine.modal import ModalForm, conjugate_weights, phi_functions
 
 __all__ = ["AdaptiveETD", "DEFAULT_RTOL", "quantized", "step_table"]
 
@@ -74,23 +74,6 @@ def quantized(h):
     steps repeat and their phi-function tables are computed once (a step at most 9 % below the
     proposal)."""
     return 2.0 ** (math.floor(8.0 * math.log2(h) + 1e-9) / 8.0)
-
-
-def _conjugate_weights(lam, T):
-    """Modes to evaluate and their weights: real modes once, one of each conjugate pair twice."""
-    n = len(lam)
-    used, weight = np.ones(n, bool), np.ones(n)
-    partner = np.arange(n)
-    i = 0
-    while i < n:
-        if lam[i].imag > 0 and i + 1 < n and lam[i + 1] == np.conj(lam[i]) \
-                and np.array_equal(T[:, i + 1], np.conj(T[:, i])):
-            used[i + 1], weight[i] = False, 2.0
-            partner[i + 1] = i
-            i += 2
-        else:
-            i += 1
-    return used, weight, partner
 
 
 def step_table(lam, h):
@@ -134,7 +117,7 @@ class AdaptiveETD:
             raise ValueError(f"rtol must be a number in [1e-13, 0.1], got {rtol!r}")
         self.split, self.dist, self.rtol = split, disturbance, float(rtol)
         self.mf = mf = modal or ModalForm(split)
-        used, weight, self._partner = _conjugate_weights(mf.lam, mf.T)
+        used, weight, self._partner = conjugate_weights(mf.lam, mf.T)
         self._used = np.flatnonzero(used)
         u, wu = self._used, weight[used]
         self.lam, self.Bm = mf.lam[u], mf.Bm[u]

@@ -16,7 +16,7 @@ import math
 import numpy as np
 import scipy.linalg as sla
 
-__all__ = ["phi_functions", "ModalForm", "MAX_CONDITION"]
+__all__ = ["phi_functions", "conjugate_weights", "ModalForm", "MAX_CONDITION"]
 
 #: Largest accepted condition number of the (balanced, column-normalized) eigenvector matrix;
 #: above it (a defective or nearly defective plant block, e.g. an open-loop rigid mode) the modal
@@ -50,6 +50,25 @@ def phi_functions(x, kmax=3):
         for k in range(kmax + 1):
             out[k][small] = series[:, k]
     return out
+
+
+def conjugate_weights(lam, T):
+    """Modes to carry and their weights: real modes once, one of each conjugate pair twice (its
+    partner is its conjugate). Returns (mask of the modes kept, weights, index of each mode's
+    kept partner)."""
+    n = len(lam)
+    used, weight = np.ones(n, bool), np.ones(n)
+    partner = np.arange(n)
+    i = 0
+    while i < n:
+        if lam[i].imag > 0 and i + 1 < n and lam[i + 1] == np.conj(lam[i]) \
+                and np.array_equal(T[:, i + 1], np.conj(T[:, i])):
+            used[i + 1], weight[i] = False, 2.0
+            partner[i + 1] = i
+            i += 2
+        else:
+            i += 1
+    return used, weight, partner
 
 
 class ModalForm:

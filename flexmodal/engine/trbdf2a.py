@@ -42,6 +42,7 @@ import math
 import numpy as np
 
 from flexmodal.engine.integrate import SimulationDiverged, check_state
+from flexmodal.engine.modal import conjugate_weights
 
 __all__ = ["AdaptiveTRBDF2", "DEFAULT_RTOL_TRBDF2", "GAMMA", "STAGE2", "EMBEDDED", "NEWTON_TOL"]
 
@@ -97,10 +98,15 @@ class AdaptiveTRBDF2:
         keep = [i for i, nm in enumerate(split.names) if nm not in UNMONITORED]
         monitor = np.vstack([split.Sz[keep], split.xi_selector])
         self.lin = lin = _Dense(split) if modal is None else _Modal(split, modal)
-        self.mf = lin  # T and rows(C): the outputs of a run are formed like those of "etdrk4"
-        self.P, self.monitor, self.xi = lin.rows(P), lin.rows(monitor), lin.xi
+        # T and rows(C) on all modal coordinates: the outputs of a run are formed like those of "etdrk4"
+        self.mf = lin if modal is None else modal
+        self.P, self.monitor, self.xi = lin.on(P), lin.on(monitor), lin.xi
         self.bounds = cl.controller.state_bounds(cl.p)
-        self.signal_rows = lin.rows(split.Sz)
+        if self.bounds is not None:  # within rounding of a bound counts as at it
+            b0, b1 = (np.asarray(b, dtype=float) for b in self.bounds)
+            tol = 1e-12 * np.maximum(1.0, np.maximum(np.abs(b0), np.abs(b1)))
+            self._near = (b0 + tol, b1 - tol)
+        self.signal_rows = self.mf.rows(split.Sz)
         self.kernel = kernel
         if kernel is not None:
             if modal is None:
@@ -129,9 +135,8 @@ class AdaptiveTRBDF2:
 
     def _at_bounds(self, z):
         """Masks of the controller states at their lower and upper bounds (to rounding)."""
-        xi, (b0, b1) = z[self.xi].real, self.bounds
-        tol = 1e-12 * np.maximum(1.0, np.maximum(np.abs(b0), np.abs(b1)))
-        return xi <= b0 + tol, xi >= b1 - tol
+        xi = z[self.xi].real
+        return xi <= self._near[0], xi >= self._near[1]
 
     def _hold(self, z, t, d):
         """Controller states at a bound whose rate points outwards are held for the step."""
@@ -139,7 +144,7 @@ class AdaptiveTRBDF2:
         if self.bounds is None:
             return
         lo, hi = self._at_bounds(z)
-        if lo.any() or hi.any():
+        if (lo | hi).any():
             rate = self.split.forcing_from(self._u(z), self.q, d, t)[2:2 + self.n_xi]
             held = (lo & (rate < 0)) | (hi & (rate > 0))
             self._held = held if held.any() else None
@@ -230,7 +235,7 @@ class AdaptiveTRBDF2:
         if self.bounds is None:
             return z, None
         xi = z[self.xi].real
-        c = np.clip(xi, self.bounds[0], self.bounds[1])
+        c = np.minimum(np.maximum(xi, self.bounds[0]), self.bounds[1])
         hit = c != xi
         if hit.any():
             z = z.copy()
@@ -245,7 +250,7 @@ class AdaptiveTRBDF2:
         steps shrink onto the instant the projection switches (at most ``_MAX_EVENT_REJECTIONS``
         times in a row: where the rate chatters at the bound, with the grid modes in
         l_xxxt(L), the step is then accepted)."""
-        if self.bounds is None:
+        if self.bounds is None or (hit is None and self._held is None):
             return 0.0
         ev = np.zeros(self.n_xi)
         if hit is not None:
@@ -330,8 +335,8 @@ class AdaptiveTRBDF2:
 
     def dense(self, C, t_out):
         """Real outputs C w on the times t_out (within the run) from the cubic Hermite dense
-        output, shape (n_t, rows of C); C is on the integrator's coordinates (``mf.rows``)."""
-        C = np.atleast_2d(C)
+        output, shape (n_t, rows of C); C is on all modal coordinates (``mf.rows``)."""
+        C = self.lin.restrict(np.atleast_2d(C))
         return hermite(self.t_steps, (self._Z @ C.T).real, (self._F @ C.T).real, t_out)
 
 
@@ -349,6 +354,8 @@ class _Dense:
     @staticmethod
     def rows(C):
         return C
+
+    on = restrict = rows
 
     @staticmethod
     def from_state(z):
@@ -373,29 +380,40 @@ class _Dense:
 
 
 class _Modal:
-    r"""The linear part in modal coordinates z = T w (:class:`flexmodal.engine.modal.ModalForm`):
-    A is the diagonal :math:`\Lambda`, so :math:`I - a\Lambda` is inverted elementwise and a
-    Newton iteration costs O(n k) instead of O(n^2). The controller states keep their own
-    coordinates (the modal form leaves the states on which A is zero alone)."""
+    r"""The linear part in modal coordinates z = T w (:class:`flexmodal.engine.modal.ModalForm`),
+    one mode of each conjugate pair carried (its partner is its conjugate; the rows reading the
+    state weight it twice): A is the diagonal :math:`\Lambda`, so :math:`I - a\Lambda` is inverted
+    elementwise and a Newton iteration costs O(n k) instead of O(n^2). The controller states keep
+    their own coordinates (the modal form leaves the states on which A is zero alone)."""
 
     name = "modal"
 
     def __init__(self, split, mf):
-        self.lam, self.B, self.T, self._Tinv = mf.lam, mf.Bm, mf.T, mf.Tinv
+        used, weight, _ = conjugate_weights(mf.lam, mf.T)
+        self._kept = np.flatnonzero(used)
+        self._weight = weight[self._kept]
+        self.lam, self.B = mf.lam[self._kept], mf.Bm[self._kept]
+        self._T, self._Tinv = mf.T[:, self._kept] * self._weight, mf.Tinv[self._kept]
         sel = mf.T[split.i_xi:]  # rows of the controller states: unit vectors of the modal form
-        self.xi = np.abs(sel).argmax(axis=1)
-        if not np.array_equal(sel[np.arange(len(self.xi)), self.xi], np.ones(len(self.xi))) \
-                or np.count_nonzero(sel) != len(self.xi):
+        xi_full = np.abs(sel).argmax(axis=1)
+        if not np.array_equal(sel[np.arange(len(xi_full)), xi_full], np.ones(len(xi_full))) \
+                or np.count_nonzero(sel) != len(xi_full) or not used[xi_full].all():
             raise ValueError("the modal form does not keep the controller states as coordinates")
+        self.xi = np.searchsorted(self._kept, xi_full)
 
-    def rows(self, C):
-        return C @ self.T
+    def on(self, C):
+        """Rows C of the closed loop's coordinates on the carried modes (weights included)."""
+        return C @ self._T
+
+    def restrict(self, Cm):
+        """Rows on all modal coordinates (``ModalForm.rows``) on the carried modes."""
+        return Cm[:, self._kept] * self._weight
 
     def from_state(self, z):
         return self._Tinv @ z
 
     def to_state(self, w):
-        return (self.T @ w).real
+        return (self._T @ w).real
 
     def apply(self, w, v):
         return self.lam * w + self.B @ v
