@@ -63,7 +63,7 @@ def figure(results, path, model="fd:100", t_final=20.0):
         n_fail = len(results[name]["runs"]) - len(ok)
         if len(fin):
             axes[0, j].hist(fin, bins=40, color=f"C{j}")
-        axes[0, j].set_title(f"{name}: {len(ok)} plants, {len(rt) - len(fin)} never settle, {n_fail} failed",
+        axes[0, j].set_title(f"{name}\n{len(ok)} plants, {len(rt) - len(fin)} never settle, {n_fail} failed",
                              fontsize=9)
         axes[0, j].set_xlabel("response time (2 % band) [s]")
         axes[1, j].hist(pk, bins=40, color=f"C{j}")
@@ -79,8 +79,8 @@ def figure(results, path, model="fd:100", t_final=20.0):
 def main(quick=False, out="results/robustness", n=1000, model="fd:100", workers=2, laws=None, t_final=20.0,
          progress=False, n_law=None) -> dict:
     """Run the study into ``out``; return per law its summary and the figure path. ``n_law``
-    ({law: n}) runs a law on the first n plants only (AdaptiveBoundary runs the fixed-step
-    TR-BDF2, about 10x slower per run than the adaptive method of the others)."""
+    ({law: n}) runs a law on the first n plants only (AdaptiveBoundary's implicit steps make its
+    runs about 5x slower than the others')."""
     if quick:
         n, model, t_final = 6, "fd:10", 4.0
     os.makedirs(out, exist_ok=True)

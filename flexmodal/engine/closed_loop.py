@@ -286,44 +286,6 @@ class ClosedLoop:
         J = self.evaluate(I, np.zeros((2, self.n_z)), NUMPY, signals=False)[0] - f0[:, None]
         return J, E, f0
 
-    def split(self):
-        r"""The closed loop as :math:`\dot z = A z + B_N \nu(z, d)` (direct case only).
-
-        :math:`A` holds the plant and the law's linear gains; :math:`\nu = (\tau_{nl}, F_{nl},
-        \dot\xi, d, 1)` collects the nonlinear inputs, the controller's state derivative, the
-        disturbances and the constant set-point terms, so that :math:`B_N` is constant. Returns
-        (A, B_N, nu) with ``nu(z, d)`` a numpy function.
-        """
-        if self.folded:
-            raise ValueError("split() applies to the direct case; a folded tip rate is nonlinear in the law's gain")
-        n, nx = self.n, self.n_xi
-        A = np.zeros((self.n_z, self.n_z))
-        A[:n, :n] = self.A + self.Bc @ self.Kx
-        BN = np.zeros((self.n_z, 2 + nx + 3))
-        BN[:n, :2] = self.Bc @ self.H
-        BN[n:, 2:2 + nx] = np.eye(nx)
-        BN[:n, 2 + nx:4 + nx] = self.Bc @ self.Kp + self.Bp
-        BN[:n, 4 + nx] = self.Bc @ self.kr
-        ctrl, p, th, rows, names = self.controller, self.p, self.theta_d, self.nl_rows, self.names
-        Cnl, Dnl = self.Cy[rows], self.Dp[rows]
-        rate = ctrl.nonlinear_tip_rate
-
-        def nu(z, d):
-            xi, th_k, d, sig = z[self.i_xi:], th, d[:2], self.reference_signals(d[2] if len(d) > 2 else None)
-            y = Cnl @ z[:n] + Dnl @ d if rows else ()
-            sig.update({names[i]: y[k] for k, i in enumerate(rows)})
-            if sig:
-                th_k = sig.pop("theta_d", th)
-            if nx:
-                tau_nl, F_nl, c_nl, xidot = ctrl.nl_all(xi, sig, th_k, p, NUMPY)
-            else:
-                (tau_nl, F_nl, c_nl), xidot = ctrl.nl_output(xi, sig, th_k, p, NUMPY), ()
-            if rate:
-                F_nl = F_nl + c_nl * sig["lxxx_L_t"]
-            return np.concatenate([[tau_nl, F_nl], np.atleast_1d(xidot), d, [1.0]])
-
-        return A, BN, nu
-
     # ------------------------------------------------------------------------------------------
     def _casadi_rhs(self, n_d):
         """Symbols z, d and the right-hand side f(z, d) in casadi; d = (p1, p2), or (p1, p2, t) under

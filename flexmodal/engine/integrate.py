@@ -35,6 +35,7 @@ import scipy.linalg as sla
 
 from flexmodal.disturbances import Constant
 from flexmodal.engine.kernel import compiled_rhs
+from flexmodal.engine.split import affine_split
 
 __all__ = ["METHODS", "FIXED_STEP", "SimulationDiverged", "integrate", "on_grid", "explicit_step_limit", "check_state", "fixed_step_method",
            "Progress"]
@@ -289,7 +290,7 @@ def _etd2(cl, Z, D, t, h, disturbance, bar):
 
     With the closed loop split as :math:`\dot z = Az + B_N\nu(z, t)` (the law's linear part in A,
     its nonlinear part, the controller states' derivatives and the disturbances in
-    :math:`\nu`; :meth:`ClosedLoop.split`),
+    :math:`\nu`: :func:`flexmodal.engine.split.affine_split`, the split of the adaptive methods),
 
     .. math::  a = e^{hA}z_n + h\varphi_1(hA)B_N\,\nu_n, \qquad
                z_{n+1} = a + h\varphi_2(hA)B_N\,(\nu(a, t_{n+1}) - \nu_n).
@@ -304,7 +305,10 @@ def _etd2(cl, Z, D, t, h, disturbance, bar):
         A, BN = J0, np.eye(len(Z[0]))
         nu = lambda z, d: f(z, d) - J0 @ z
     else:
-        A, BN, nu = cl.split()
+        split = affine_split(cl)
+        A, BN = split.A, split.BN
+        P, q = np.vstack([split.R, split.xi_selector]), split.R.shape[0]
+        nu = lambda z, d: split.forcing_from(P @ z, q, d[:2], d[2] if len(d) > 2 else None)  # noqa: E731
     Phi, G1, G2 = phi_blocks(h * A, h * BN)
     z = Z[0]
     v = nu(z, D[0])
