@@ -249,6 +249,21 @@ def test_etd2_is_exact_for_a_linear_law(kind):
     assert np.abs(a["yL"] - b["yL"]).max() < 1e-6
 
 
+def test_etd2_is_second_order_with_a_state_dependent_tip_gain():
+    """ETD2 on the adaptive methods' split, whose linear part holds the initial gain m_hat0 on the
+    stiff l_xxxt(L) (the rest explicit): errors against a tight trbdf2a reference fall ~4x per
+    halved step (Galerkin-4, 0.3 s; measured 12.6x and 4.1x in theta, 8.9x and 4.9x in y(L) from
+    dt = 2e-3 to 5e-4)."""
+    model = fm.galerkin(P, 4)
+    ref = simulate(model, AdaptiveBoundary(), 0.3, dt=1e-3, disturbance="constant", method="trbdf2a", rtol=1e-10)
+    err = []
+    for dt, k in ((1e-3, 1), (5e-4, 2)):
+        r = simulate(model, AdaptiveBoundary(), 0.3, dt=dt, disturbance="constant", method="etd2")
+        err.append([np.abs(r[nm][::k] - ref[nm]).max() for nm in ("theta", "yL")])
+    assert err[0][0] < 1e-6 and err[0][1] < 3e-5, err
+    assert err[0][0] > 3 * err[1][0] and err[0][1] > 3 * err[1][1], err
+
+
 @pytest.mark.slow
 @pytest.mark.parametrize("kind,method", [("fd-100", "etd2"), ("fem-20", "trbdf2")])
 def test_paper_step_converged_full_length(kind, method):
