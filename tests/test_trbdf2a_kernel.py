@@ -62,6 +62,7 @@ def test_simulate_records_the_kernel_and_falls_back_without_a_symbolic_form(monk
     b = simulate(model, AdaptiveBoundary(), 0.3, dt=1e-3, disturbance=FromCallable(lambda t: (0.5, -0.5)))
     assert (a.meta["step_kernel"], b.meta["step_kernel"]) == ("casadi", "numpy")
     assert a.meta["coordinates"] == b.meta["coordinates"] == "modal"
+    assert 0 <= a.meta["repeated"] <= 0.01 * (a.meta["steps"] + a.meta["rejected"]) and b.meta["repeated"] == 0
     assert np.abs(a["theta"] - b["theta"]).max() < 1e-10
     monkeypatch.setattr(engine_run, "ModalForm", lambda split: (_ for _ in ()).throw(ValueError("defective")))
     c = simulate(model, AdaptiveBoundary(), 0.3, dt=1e-3, disturbance="constant")

@@ -188,7 +188,7 @@ def _run(cl, z0, t, dist, method, rtol, dt, n_field, progress):
         stats = {"rtol": rtol, "steps": ig.n_steps, "rejected": ig.n_rejected}
         stats["step_kernel"] = "casadi" if ig.kernel is not None else "numpy"
         if method == "trbdf2a":
-            stats["coordinates"] = ig.lin.name
+            stats["coordinates"], stats["repeated"] = ig.lin.name, ig.n_repeated
         return _make_result(cl, t, sig, xi, frames, energy, dist, method, dt, n_field, stats)
     drive = cl.with_time(dist) if cl.moving and not cl.is_linear else cl.shifted(dist)
     Z = integrate(cl, z0, t, drive, method=method, progress=progress)
