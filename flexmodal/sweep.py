@@ -30,7 +30,15 @@ class Interrupted(KeyboardInterrupt):
         self.signum = signum
 
 
+#: Signals whose :class:`Interrupted` was raised in this process. A handler runs at the next
+#: bytecode, which may be inside a finalizer (``__del__``, a weakref callback, run by the garbage
+#: collector), where Python prints the exception and swallows it; the signal is then acted on
+#: where the interruptible block or the worker's task ends.
+_received: list = []
+
+
 def _raise_interrupted(signum, frame):
+    _received.append(signum)
     raise Interrupted(signum)
 
 
@@ -42,11 +50,14 @@ def interruptible():
         yield
         return
     old = {s: signal.signal(s, _raise_interrupted) for s in (signal.SIGINT, signal.SIGTERM)}
+    _received.clear()
     try:
         yield
     finally:
         for s, h in old.items():
             signal.signal(s, h)
+    if _received:  # the block ended normally although a signal arrived: its exception was swallowed
+        raise Interrupted(_received[0])
 
 
 _in_task = False
@@ -54,6 +65,7 @@ _in_task = False
 
 def _worker_sigterm(signum, frame):
     if _in_task:
+        _received.append(signum)
         raise Interrupted(signum)  # unwind the task: atomic writers remove their temporary files
     os._exit(128 + signum)  # idle worker: nothing to clean up
 
@@ -75,6 +87,8 @@ def _indexed(args):
         os._exit(128 + exc.signum)  # cleaned up on the way here; no traceback from the pool
     finally:
         _in_task = False
+        if _received:  # the task ended although SIGTERM arrived (its exception swallowed in a
+            os._exit(128 + _received[0])  # finalizer): stop rather than wait for the next task
 
 
 

@@ -2,6 +2,7 @@
 processes gone, no temporary files, every result file whole (docs/architecture.md)."""
 
 import glob
+import multiprocessing as mp
 import os
 import signal
 import subprocess
@@ -11,8 +12,10 @@ import uuid
 
 import pytest
 
+import flexmodal.sweep as sweep
 from flexmodal.engine.result import load_result
 from flexmodal.io import TEMP_PREFIX
+from flexmodal.sweep import Interrupted, interruptible
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 
@@ -62,3 +65,47 @@ def test_signal_during_reproduce_leaves_whole_files_and_no_workers(tmp_path, sig
     for f in runs:  # every file under its final name is whole
         assert len(load_result(f).t) > 1
     assert not (out / "report.md").exists()  # interrupted before the report
+
+
+class _SignalInFinalizer:
+    """Sends SIGTERM to its own process from ``__del__``: the handler then runs inside the
+    finalizer, where Python prints its exception and swallows it (as when the signal lands while
+    the garbage collector runs a casadi or matplotlib object's finalizer)."""
+
+    def __del__(self):
+        os.kill(os.getpid(), signal.SIGTERM)
+        for _ in range(1000):  # the handler runs at one of these bytecodes
+            pass
+
+
+@pytest.mark.filterwarnings("ignore::pytest.PytestUnraisableExceptionWarning")  # the swallowed exception
+def test_a_signal_swallowed_in_a_finalizer_still_interrupts_the_block():
+    with pytest.raises(Interrupted, match="SIGTERM"):
+        with interruptible():
+            obj = _SignalInFinalizer()
+            del obj  # the Interrupted raised in __del__ is swallowed here; the block ends normally
+
+
+def _task_with_swallowed_sigterm(_):
+    obj = _SignalInFinalizer()
+    del obj
+    return "finished"
+
+
+@pytest.mark.skipif(not hasattr(os, "fork"), reason="forks a worker")
+def test_a_worker_whose_sigterm_was_swallowed_exits_after_its_task():
+    """The pool's worker (its SIGTERM handler installed) gets SIGTERM inside a finalizer during a
+    task: the task finishes, and the worker exits with 143 instead of waiting for the next task
+    (a worker waiting on the task queue after the pool's terminate() hung `flexmodal reproduce`
+    about once in 8 interruptions)."""
+    ctx = mp.get_context("fork")
+
+    def child():
+        sweep._worker_init()
+        sweep._indexed((_task_with_swallowed_sigterm, 0, None))
+        os._exit(0)  # not reached with the fix
+
+    proc = ctx.Process(target=child)
+    proc.start()
+    proc.join(30)
+    assert proc.exitcode == 143
