@@ -50,14 +50,14 @@ def interruptible():
         yield
         return
     old = {s: signal.signal(s, _raise_interrupted) for s in (signal.SIGINT, signal.SIGTERM)}
-    _received.clear()
+    n0 = len(_received)
     try:
         yield
     finally:
         for s, h in old.items():
             signal.signal(s, h)
-    if _received:  # the block ended normally although a signal arrived: its exception was swallowed
-        raise Interrupted(_received[0])
+    if len(_received) > n0:  # the block ended normally although a signal arrived: its exception
+        raise Interrupted(_received[n0])  # was swallowed
 
 
 _in_task = False
