@@ -24,6 +24,7 @@ from flexmodal.cli.lyapunov import run as run_cli
 from flexmodal.lyapunov import (
     CHECKS, ConditionReport, best_decay, conditions, feasible_alpha, region_plot,
 )
+from flexmodal.lyapunov.optimize import MAX_GAIN
 
 GAINS = dict(kp=60.0, kd=30.0, k=20.0)
 ROOT = Path(__file__).resolve().parents[1]
@@ -284,6 +285,19 @@ def test_best_decay_short_arm_paper():
     res = best_decay(PAPER.with_(L=0.6), **GAINS, variant="paper")
     # eps4 binds: 2 eps4/kp = 2*25.68/60 alpha = 0.856 alpha; alpha1 = 2 alpha; alpha -> 0.4995
     assert res.decay_rate == pytest.approx(0.856 * 0.4995 / 1.999, rel=1e-5)
+
+
+def test_best_decay_is_the_same_for_every_large_gain_it_accepts_and_refuses_larger_ones():
+    """kp -> infinity leaves the corrected set's optimum at 0.4997 (kd, k of Table 1); up to
+    MAX_GAIN the optimizer finds it, beyond it (kp = 1e25 gave 1e-9) best_decay refuses."""
+    ref = best_decay(PAPER, 1e6, 30.0, 20.0).decay_rate
+    assert ref == pytest.approx(0.49975, abs=1e-4)
+    assert best_decay(PAPER, MAX_GAIN, 30.0, 20.0).decay_rate == pytest.approx(ref, rel=1e-9)
+    with pytest.raises(ValueError, match="kp = 1e\\+25 exceeds MAX_GAIN"):
+        best_decay(PAPER, 1e25, 30.0, 20.0)
+    with pytest.raises(ValueError, match="upper bound of the free k = 1e\\+20"):
+        best_decay(PAPER, **GAINS, free=("alpha", "k"), bounds={"k": (1.0, 1e20)})
+    assert isinstance(conditions(PAPER, 1e25, 30.0, 20.0, alpha=0.25), ConditionReport)  # any finite gain
 
 
 # ------------------------------------------------------------------------------------------------

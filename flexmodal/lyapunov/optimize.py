@@ -21,7 +21,13 @@ from flexmodal.lyapunov.algebra import (
 )
 from flexmodal.lyapunov.conditions import ConditionReport, conditions
 
-__all__ = ["DecayOptimum", "best_decay", "default_bounds"]
+__all__ = ["DecayOptimum", "best_decay", "default_bounds", "MAX_GAIN"]
+
+#: Largest kp, kd, k (given or as the upper bound of a free gain) :func:`best_decay` accepts: the
+#: program's constraints scale with the gains (t kp <= 2 eps4, ...), and beyond about 1e20 IPOPT
+#: stops short of the optimum (kp = 1e25 gave a decay rate of 1e-9, kp = 1e6 ... 1e20 give 0.4997,
+#: docs/lyapunov.md §4). :func:`conditions` evaluates any finite gains.
+MAX_GAIN = 1e15
 
 
 _IPOPT_OPTS = {"ipopt.print_level": 0, "print_time": 0, "ipopt.sb": "yes", "ipopt.tol": 1e-10,
@@ -220,6 +226,12 @@ def best_decay(p: Manipulator, kp, kd, k, variant="corrected", free=("alpha",), 
     x = scalar_inputs(var, p, kp, kd, k, alpha, delta1, delta2)
     free = _check_free(var, free, x["alpha"])
     box = _box(p, free, bounds)
+    for name in ("kp", "kd", "k"):
+        v = box[name][1] if name in free else x[name]
+        if v > MAX_GAIN:
+            what = f"the upper bound of the free {name}" if name in free else name
+            raise ValueError(f"{what} = {v:g} exceeds MAX_GAIN = {MAX_GAIN:g}: best_decay's program is too badly "
+                             "scaled beyond it for IPOPT to find the optimum (conditions() takes any finite gain)")
     margin = check_positive("alpha1_margin", alpha1_margin)
     solve = _decay_program(var, p, x, free, box, margin)
     best = None
