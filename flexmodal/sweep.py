@@ -111,7 +111,8 @@ def run_sweep(func, points, workers=None, scheduler=None, chunksize=None, on_res
         task, so files it was writing atomically are removed.
     scheduler : str or None
         Address of a Dask scheduler (``tcp://host:port``) or a ``dask.distributed.Client``;
-        needs the optional extra ``flexmodal[dask]``.
+        needs the optional extra ``flexmodal[dask]``. On an error or an interrupt the points not
+        yet started are cancelled (a task already running on a worker thread finishes).
     chunksize : int, optional
         Points per task for the process pool (default: about four tasks per worker).
     on_result : callable, optional
@@ -133,7 +134,12 @@ def run_sweep(func, points, workers=None, scheduler=None, chunksize=None, on_res
             raise ImportError("a Dask scheduler needs dask.distributed: pip install 'flexmodal[dask]'") from exc
         client = scheduler if isinstance(scheduler, Client) else Client(scheduler)
         try:
-            out = client.gather(client.map(func, points, pure=False))
+            futures = client.map(func, points, pure=False)
+            try:
+                out = client.gather(futures)
+            except BaseException:  # an error or an interrupt: the points not yet run are not started
+                client.cancel(futures)
+                raise
         finally:
             if client is not scheduler:
                 client.close()

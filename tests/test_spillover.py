@@ -1,6 +1,8 @@
 """Spillover studies, closed-loop linearization, parallel sweeps (docs/spillover.md)."""
 
 import json
+import os
+import time
 
 import numpy as np
 import pytest
@@ -156,3 +158,25 @@ def test_pde_cannot_be_simulated_and_says_so():
         simulate(fm.pde_model(P), BoundaryPD(), 0.1)
     with pytest.raises(TypeError, match="no finite state space"):
         design_lqg(fm.pde_model(P))
+
+
+def _slow_point(job):
+    """A sweep point: 0 fails at once, the others take 0.4 s and leave a marker file."""
+    i, folder = job
+    if i == 0:
+        raise ValueError("point 0 fails")
+    time.sleep(0.4)
+    open(os.path.join(folder, f"done-{i}"), "w").close()
+    return i
+
+
+def test_dask_sweep_cancels_the_points_not_started_when_one_fails(tmp_path):
+    """One worker thread: after point 0 fails, at most the point already running finishes (without
+    the cancellation all five would, 2 s later)."""
+    distributed = pytest.importorskip("distributed")
+    with distributed.LocalCluster(n_workers=1, threads_per_worker=1, processes=False, dashboard_address=None) as cluster:
+        with distributed.Client(cluster) as client:
+            with pytest.raises(ValueError, match="point 0 fails"):
+                run_sweep(_slow_point, [(i, str(tmp_path)) for i in range(6)], scheduler=client)
+            time.sleep(2.8)
+    assert len(list(tmp_path.glob("done-*"))) <= 1
