@@ -14,11 +14,17 @@ the readouts and the controller states) one step of size :math:`h` is TR-BDF2
         - \frac{(1-\gamma)^2}{\gamma(2-\gamma)} z_n,
 
 the same method as the fixed-step ``"trbdf2"``. Newton's matrix
-:math:`I - a(A + B_N J_\nu P)` is the matrix :math:`M = I - aA` of the linear part, factorized
-once per step size (sizes are quantized to :math:`2^{j/4}` so they recur), plus a rank-k
+:math:`I - a(A + B_N J_\nu P)` is the matrix :math:`M = I - aA` of the linear part plus a rank-k
 correction (k = readouts + controller states, 4 for the adaptive law) solved by the Woodbury
 identity with a k x k matrix; :math:`J_\nu = \partial\nu/\partial(Pz)` comes from central
-differences at the start of each step, so every step runs a near-exact Newton iteration.
+differences at the start of each step, so every step runs a near-exact Newton iteration. Where
+the split's linear part is diagonalizable the integrator runs in its modal coordinates
+:math:`z = Tw` (:class:`flexmodal.engine.modal.ModalForm`, one mode of each conjugate pair):
+:math:`M = I - a\Lambda` is inverted elementwise; otherwise in the closed loop's own
+coordinates, :math:`M^{-1}` computed once per step size (sizes are quantized to
+:math:`2^{j/4}` so they recur). In modal coordinates the step can run as one compiled casadi
+function (:mod:`flexmodal.engine.trbdf2a_kernel`), the numpy step repeating an attempt whose
+fixed number of Newton iterations did not converge.
 
 Error estimate (Hosea & Shampine 1996): the third-order quadrature
 :math:`\hat z_{n+1} = z_n + h[\tfrac{1-w}3 f_n + \tfrac{3w+1}3 f_\gamma + \tfrac d3 f_{n+1}]`,
