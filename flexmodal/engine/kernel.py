@@ -23,7 +23,7 @@ import casadi as ca
 import numpy as np
 
 from flexmodal.engine import symbolic
-from flexmodal.engine.symbolic import add, cadd, cmul, forcing_function, interleave, pair, sub
+from flexmodal.engine.symbolic import cadd, cmul, forcing_function, interleave, pair, re_rows
 
 __all__ = ["StepKernel", "step_kernel", "CompiledRHS", "compiled_rhs"]
 
@@ -69,10 +69,10 @@ class StepKernel:
             return ca.mtimes(Br, v), ca.mtimes(Bi, v)
 
         def f(z, tt):
-            return self.nu(sub(ca.mtimes(Pr, z[0]), ca.mtimes(Pi, z[1])), tt)
+            return self.nu(re_rows(Pr, Pi, z), tt)
 
         def re_mon(z):
-            return sub(ca.mtimes(Mr, z[0]), ca.mtimes(Mi, z[1]))
+            return re_rows(Mr, Mi, z)
 
         Ew2, b0, t_half = cmul(E2, w), B(nu0), t + 0.5 * h  # each used twice, built once
         a = cadd(Ew2, cmul(Q1, b0))

@@ -10,7 +10,7 @@ from __future__ import annotations
 import casadi as ca
 
 __all__ = ["HAS_BUFFER", "time_inputs", "forcing_function", "pair", "add", "sub", "mul", "cmul", "cadd",
-           "interleave"]
+           "csub", "cscale", "re_rows", "interleave"]
 
 #: casadi's zero-copy evaluation (``Function.buffer``); without it (an old casadi) the numpy paths run.
 HAS_BUFFER = hasattr(ca.Function, "buffer")
@@ -81,6 +81,21 @@ def cadd(*xs):
     for x in xs[1:]:
         re, im = add(re, x[0]), add(im, x[1])
     return re, im
+
+
+def csub(a, b):
+    """Difference of two complex vectors given as (re, im)."""
+    return sub(a[0], b[0]), sub(a[1], b[1])
+
+
+def cscale(c, z):
+    """A real scalar (or vector, elementwise) times a complex vector given as (re, im)."""
+    return mul(c, z[0]), mul(c, z[1])
+
+
+def re_rows(Mr, Mi, z):
+    """Re(M z) for a complex matrix given as its real and imaginary parts and z as (re, im)."""
+    return sub(ca.mtimes(Mr, z[0]), ca.mtimes(Mi, z[1]))
 
 
 def interleave(z, n):

@@ -23,7 +23,7 @@ from __future__ import annotations
 import casadi as ca
 import numpy as np
 
-from flexmodal.engine.symbolic import add, cadd, cmul, forcing_function, interleave, mul, pair, sub
+from flexmodal.engine.symbolic import add, cadd, cmul, cscale, csub, forcing_function, interleave, mul, pair, re_rows
 from flexmodal.engine.trbdf2a import EMBEDDED, GAMMA, NEWTON_TOL, STAGE2
 
 __all__ = ["TRBDF2Kernel", "trbdf2a_kernel", "NEWTON_ITERATIONS"]
@@ -38,15 +38,6 @@ def trbdf2a_kernel(split, disturbance):
     disturbance or the reference has no symbolic form (or casadi has no buffers)."""
     fns = forcing_function(split, disturbance, jacobian=True)
     return None if fns is None else TRBDF2Kernel(*fns)
-
-
-def _scale(c, z):
-    """A scalar MX times a complex vector given as (re, im)."""
-    return mul(c, z[0]), mul(c, z[1])
-
-
-def _csub(a, b):
-    return sub(a[0], b[0]), sub(a[1], b[1])
 
 
 class TRBDF2Kernel:
@@ -81,12 +72,11 @@ class TRBDF2Kernel:
                                                               mon.real, mon.imag))
 
         def readout(z):  # the real readouts P z
-            return sub(ca.mtimes(Pr, z[0]), ca.mtimes(Pi, z[1]))
+            return re_rows(Pr, Pi, z)
 
         def f(z, tt):
             v = mul(keep, self.nu(readout(z), tt))
-            return add(sub(mul(lam[0], z[0]), mul(lam[1], z[1])), ca.mtimes(Br, v)), \
-                add(add(mul(lam[0], z[1]), mul(lam[1], z[0])), ca.mtimes(Bi, v))
+            return cadd(cmul(lam, z), (ca.mtimes(Br, v), ca.mtimes(Bi, v)))
 
         # Newton's matrix at the step's start: (I - a Lambda)^-1 and the Woodbury correction
         J = ca.mtimes(ca.diag(keep), self.jnu(readout(w), t))  # (r, q), held rates' rows zeroed
@@ -103,20 +93,20 @@ class TRBDF2Kernel:
 
         def newton(z, rhs, tt):
             for _ in range(NEWTON_ITERATIONS):
-                dz = solve(_csub(_csub(z, _scale(a, f(z, tt))), rhs))
-                z = _csub(z, dz)
+                dz = solve(csub(csub(z, cscale(a, f(z, tt))), rhs))
+                z = csub(z, dz)
             return z, ca.mmax(ca.sqrt(add(mul(dz[0], dz[0]), mul(dz[1], dz[1]))))
 
-        r1 = cadd(w, _scale(a, fw))
-        zg, s1 = newton(cadd(w, _scale(GAMMA * h, fw)), r1, t + GAMMA * h)
-        fg = _scale(1.0 / a, _csub(zg, r1))
-        r2 = _csub(_scale(STAGE2[0], zg), _scale(STAGE2[1], w))
-        z1, s2 = newton(cadd(zg, _scale((1.0 - GAMMA) * h, fg)), r2, t + h)
-        f1 = _scale(1.0 / a, _csub(z1, r2))
-        est = _csub(_scale(h, cadd(_scale(EMBEDDED[0], fw), _scale(EMBEDDED[1], fg), _scale(EMBEDDED[2], f1))),
-                    _csub(z1, w))
+        r1 = cadd(w, cscale(a, fw))
+        zg, s1 = newton(cadd(w, cscale(GAMMA * h, fw)), r1, t + GAMMA * h)
+        fg = cscale(1.0 / a, csub(zg, r1))
+        r2 = csub(cscale(STAGE2[0], zg), cscale(STAGE2[1], w))
+        z1, s2 = newton(cadd(zg, cscale((1.0 - GAMMA) * h, fg)), r2, t + h)
+        f1 = cscale(1.0 / a, csub(z1, r2))
+        est = csub(cscale(h, cadd(cscale(EMBEDDED[0], fw), cscale(EMBEDDED[1], fg), cscale(EMBEDDED[2], f1))),
+                    csub(z1, w))
         e = solve(est)
-        em = sub(ca.mtimes(Mr, e[0]), ca.mtimes(Mi, e[1]))
+        em = re_rows(Mr, Mi, e)
         conv = ca.fmax(s1, s2) / scl
         self.fn = ca.Function("trbdf2_step", [w_in, f_in, th, dinv_in, keep, scl],
                               [interleave(z1, n), interleave(f1, n), em, conv])
