@@ -43,7 +43,7 @@ import numpy as np
 
 from flexmodal.engine.etd_dense import dense_output
 from flexmodal.engine.integrate import SimulationDiverged, check_state
-from flexmodal.engine.modal import ModalForm, conjugate_weights, phi_functions
+from flexmodal.engine.modal import KeptModes, ModalForm, phi_functions
 
 __all__ = ["AdaptiveETD", "DEFAULT_RTOL", "quantized", "step_table"]
 
@@ -117,25 +117,19 @@ class AdaptiveETD:
             raise ValueError(f"rtol must be a number in [1e-13, 0.1], got {rtol!r}")
         self.split, self.dist, self.rtol = split, disturbance, float(rtol)
         self.mf = mf = modal or ModalForm(split)
-        used, weight, self._partner = conjugate_weights(mf.lam, mf.T)
-        self._used = np.flatnonzero(used)
-        u, wu = self._used, weight[used]
-        self.lam, self.Bm = mf.lam[u], mf.Bm[u]
-        self.n_used = len(u)
-        self._weight = wu
-
-        def rows(C):  # rows C of the original coordinates on the kept modes (weights included)
-            return (C @ mf.T[:, u]) * wu
-
-        self.rows = rows
+        self.kept = km = KeptModes(mf)
+        self._used, self._partner = km.index, km.partner
+        self.lam, self.Bm = km.lam, km.Bm
+        self.n_used = len(km.index)
+        self.rows = rows = km.rows  # rows C of the original coordinates on the kept modes
         n_xi, i_xi = split.n_xi, split.i_xi
         sel = split.xi_selector
         self.i_xi, self.n_xi = i_xi, n_xi
         self.Rw = rows(split.R)  # readouts on the modal state
         self.Txi = rows(sel)  # controller states on the modal state
-        self.readout_rows = np.vstack([self.Rw, self.Txi])  # readouts and controller states in one product
+        self.readout_rows = rows(split.input_rows)  # readouts and controller states in one product
         self.n_reads = self.Rw.shape[0]
-        self.Txi_inv = mf.Tinv[u][:, i_xi:]
+        self.Txi_inv = km.Tinv[:, i_xi:]
         self.signal_rows = mf.rows(split.Sz)  # every signal (original modal columns, for dense)
         keep = [i for i, nm in enumerate(split.names) if nm not in UNMONITORED]
         self.monitor = rows(np.vstack([split.Sz[keep], sel]))  # the error is measured on these
@@ -301,7 +295,7 @@ class AdaptiveETD:
         r"""Real outputs :math:`\mathrm{Re}(C_m w(t))` at the sorted times ``t_out`` (within the run),
         shape (len(t_out), rows of C_m), from the steps' exact forcing polynomials
         (:func:`flexmodal.engine.etd_dense.dense_output`); ``C_m`` is on all modal coordinates."""
-        C = C_modal[:, self._used] * self._weight
+        C = self.kept.restrict(C_modal)
         out = np.zeros((len(np.atleast_1d(t_out)), C.shape[0]))
         nz = np.abs(C) > 0
         rows, cols = np.flatnonzero(nz.any(axis=1)), np.flatnonzero(nz.any(axis=0))

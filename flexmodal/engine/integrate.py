@@ -307,7 +307,7 @@ def _etd2(cl, Z, D, t, h, disturbance, bar):
     else:
         split = affine_split(cl)
         A, BN = split.A, split.BN
-        P, q = np.vstack([split.R, split.xi_selector]), split.R.shape[0]
+        P, q = split.input_rows, split.R.shape[0]
         nu = lambda z, d: split.forcing_from(P @ z, q, d[:2], d[2] if len(d) > 2 else None)  # noqa: E731
     Phi, G1, G2 = phi_blocks(h * A, h * BN)
     z = Z[0]

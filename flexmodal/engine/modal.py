@@ -16,7 +16,7 @@ import math
 import numpy as np
 import scipy.linalg as sla
 
-__all__ = ["phi_functions", "conjugate_weights", "ModalForm", "MAX_CONDITION"]
+__all__ = ["phi_functions", "conjugate_weights", "KeptModes", "ModalForm", "MAX_CONDITION"]
 
 #: Largest accepted condition number of the (balanced, column-normalized) eigenvector matrix;
 #: above it (a defective or nearly defective plant block, e.g. an open-loop rigid mode) the modal
@@ -69,6 +69,37 @@ def conjugate_weights(lam, T):
         else:
             i += 1
     return used, weight, partner
+
+
+class KeptModes:
+    """The modes an integrator carries: one of each conjugate pair of a :class:`ModalForm` (its
+    partner is its conjugate, :func:`conjugate_weights`), and rows on them with the pairs'
+    weight 2 included, so that a real output is Re(rows w).
+
+    Attributes
+    ----------
+    index, weight, partner : arrays
+        Kept modes (indices into the modal form), their weights, each mode's kept partner.
+    lam, Bm : complex arrays
+        Eigenvalues and forcing columns of the kept modes.
+    T, Tinv : complex arrays
+        z = Re(T w) and w = Tinv z on the kept modes (T with the weights).
+    """
+
+    def __init__(self, mf):
+        used, weight, self.partner = conjugate_weights(mf.lam, mf.T)
+        self.index = np.flatnonzero(used)
+        self.weight = weight[self.index]
+        self.lam, self.Bm = mf.lam[self.index], mf.Bm[self.index]
+        self.T, self.Tinv = mf.T[:, self.index] * self.weight, mf.Tinv[self.index]
+
+    def rows(self, C):
+        """Rows C of the closed loop's coordinates on the kept modes."""
+        return C @ self.T
+
+    def restrict(self, Cm):
+        """Rows on all modal coordinates (:meth:`ModalForm.rows`) on the kept modes."""
+        return Cm[:, self.index] * self.weight
 
 
 class ModalForm:

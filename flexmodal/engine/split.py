@@ -131,6 +131,12 @@ class AffineSplit:
         sel[:, self.i_xi:] = np.eye(self.n_xi)
         return sel
 
+    @property
+    def input_rows(self) -> np.ndarray:
+        """Rows reading the law's inputs u = (R z, xi) of :meth:`forcing_from` off the
+        closed-loop state: the readouts without their offsets, then the controller states."""
+        return np.vstack([self.R, self.xi_selector])
+
     def nu(self, s, xi, d, t=None, outputs_only=False):
         r"""Nonlinear inputs :math:`\nu` from the readouts ``s`` (values of ``reads``), the
         controller states ``xi`` and the disturbance ``d`` at time(s) ``t``; batched if ``s`` has

@@ -48,7 +48,7 @@ import math
 import numpy as np
 
 from flexmodal.engine.integrate import SimulationDiverged, check_state
-from flexmodal.engine.modal import conjugate_weights
+from flexmodal.engine.modal import KeptModes
 
 __all__ = ["AdaptiveTRBDF2", "DEFAULT_RTOL_TRBDF2", "GAMMA", "STAGE2", "EMBEDDED", "NEWTON_TOL"]
 
@@ -100,7 +100,7 @@ class AdaptiveTRBDF2:
         self.split, self.dist, self.rtol, self.h_max = split, disturbance, float(rtol), h_max
         self.cl = cl = split.cl
         self.n_xi = split.n_xi
-        P, self.q = np.vstack([split.R, split.xi_selector]), split.R.shape[0]
+        P, self.q = split.input_rows, split.R.shape[0]
         keep = [i for i, nm in enumerate(split.names) if nm not in UNMONITORED]
         monitor = np.vstack([split.Sz[keep], split.xi_selector])
         self.lin = lin = _Dense(split) if modal is None else _Modal(split, modal)
@@ -395,31 +395,21 @@ class _Modal:
     name = "modal"
 
     def __init__(self, split, mf):
-        used, weight, _ = conjugate_weights(mf.lam, mf.T)
-        self._kept = np.flatnonzero(used)
-        self._weight = weight[self._kept]
-        self.lam, self.B = mf.lam[self._kept], mf.Bm[self._kept]
-        self._T, self._Tinv = mf.T[:, self._kept] * self._weight, mf.Tinv[self._kept]
+        self._km = km = KeptModes(mf)
+        self.lam, self.B = km.lam, km.Bm
+        self.on, self.restrict = km.rows, km.restrict  # rows of the state / of all modal coordinates
         sel = mf.T[split.i_xi:]  # rows of the controller states: unit vectors of the modal form
         xi_full = np.abs(sel).argmax(axis=1)
         if not np.array_equal(sel[np.arange(len(xi_full)), xi_full], np.ones(len(xi_full))) \
-                or np.count_nonzero(sel) != len(xi_full) or not used[xi_full].all():
+                or np.count_nonzero(sel) != len(xi_full) or not np.isin(xi_full, km.index).all():
             raise ValueError("the modal form does not keep the controller states as coordinates")
-        self.xi = np.searchsorted(self._kept, xi_full)
-
-    def on(self, C):
-        """Rows C of the closed loop's coordinates on the carried modes (weights included)."""
-        return C @ self._T
-
-    def restrict(self, Cm):
-        """Rows on all modal coordinates (``ModalForm.rows``) on the carried modes."""
-        return Cm[:, self._kept] * self._weight
+        self.xi = np.searchsorted(km.index, xi_full)
 
     def from_state(self, z):
-        return self._Tinv @ z
+        return self._km.Tinv @ z
 
     def to_state(self, w):
-        return (self._T @ w).real
+        return (self._km.T @ w).real
 
     def apply(self, w, v):
         return self.lam * w + self.B @ v
