@@ -65,8 +65,7 @@ _in_task = False
 
 def _worker_sigterm(signum, frame):
     if _in_task:
-        _received.append(signum)
-        raise Interrupted(signum)  # unwind the task: atomic writers remove their temporary files
+        _raise_interrupted(signum, frame)  # unwind the task: atomic writers remove their temporary files
     os._exit(128 + signum)  # idle worker: nothing to clean up
 
 
