@@ -233,33 +233,39 @@ def test_dense_output_against_quadrature():
     """flexmodal.engine.etd_dense on synthetic steps (modes from lambda = 0 to -2e3 + 4e4 i, so both
     the Taylor and the particular-solution branches and their switch between steps are used),
     uniform and scattered output times, against w(s) = e^{s lam} w0 + int_0^s e^{(s-u) lam} g(u) du
-    by adaptive quadrature."""
+    by adaptive quadrature. Second case: no mode slow in the long steps (their points take the
+    quadratic-only path) and 2001 uniform points (pieces of up to 1024 points), checked at 40."""
     rng = np.random.default_rng(3)
-    lam = np.array([0.0, -1e-3, -0.5 + 2j, -3.0, -20 + 300j, -2e3 + 4e4j])
     h = np.array([0.01, 0.3, 0.002, 0.7])
     t0 = np.concatenate([[0.0], np.cumsum(h)[:-1]])
-    K, n = len(h), len(lam)
-    W, B0, B1, B2 = (rng.normal(size=(K, n)) + 1j * rng.normal(size=(K, n)) for _ in range(4))
-    C = rng.normal(size=(3, n)) + 1j * rng.normal(size=(3, n))
-
-    def exact(t):
-        k = min(np.searchsorted(t0, t, side="right") - 1, K - 1)
-        s = t - t0[k]
-        w = np.empty(n, complex)
-        for i, l in enumerate(lam):
-            def g(u, part):
-                v = np.exp((s - u) * l) * (B0[k, i] + B1[k, i] * u / h[k] + B2[k, i] * (u / h[k]) ** 2)
-                return v.real if part == 0 else v.imag
-            re = quad(g, 0.0, s, args=(0,), epsabs=1e-13, epsrel=1e-13, limit=400)[0]
-            im = quad(g, 0.0, s, args=(1,), epsabs=1e-13, epsrel=1e-13, limit=400)[0]
-            w[i] = np.exp(s * l) * W[k, i] + re + 1j * im
-        return (C @ w).real
-
     T = t0[-1] + h[-1]
-    for t_out in (np.linspace(0.0, T, 41), np.sort(rng.uniform(0.0, T, 25))):
-        got = dense_output(lam, C, t0, h, W, B0, B1, B2, t_out)
-        ref = np.array([exact(t) for t in t_out])
-        assert np.abs(got - ref).max() <= 1e-9 * np.abs(ref).max(), np.abs(got - ref).max()
+    cases = [(np.array([0.0, -1e-3, -0.5 + 2j, -3.0, -20 + 300j, -2e3 + 4e4j]),
+              [np.linspace(0.0, T, 41), np.sort(rng.uniform(0.0, T, 25))], None),
+             (np.array([-0.5 + 2j, -3.0, -20 + 300j, -2e3 + 4e4j]), [np.linspace(0.0, T, 2001)],
+              np.sort(rng.choice(2001, 40, replace=False)))]
+    for lam, grids, check in cases:
+        K, n = len(h), len(lam)
+        W, B0, B1, B2 = (rng.normal(size=(K, n)) + 1j * rng.normal(size=(K, n)) for _ in range(4))
+        C = rng.normal(size=(3, n)) + 1j * rng.normal(size=(3, n))
+
+        def exact(t):
+            k = min(np.searchsorted(t0, t, side="right") - 1, K - 1)
+            s = t - t0[k]
+            w = np.empty(n, complex)
+            for i, l in enumerate(lam):
+                def g(u, part):
+                    v = np.exp((s - u) * l) * (B0[k, i] + B1[k, i] * u / h[k] + B2[k, i] * (u / h[k]) ** 2)
+                    return v.real if part == 0 else v.imag
+                re = quad(g, 0.0, s, args=(0,), epsabs=1e-13, epsrel=1e-13, limit=400)[0]
+                im = quad(g, 0.0, s, args=(1,), epsabs=1e-13, epsrel=1e-13, limit=400)[0]
+                w[i] = np.exp(s * l) * W[k, i] + re + 1j * im
+            return (C @ w).real
+
+        for t_out in grids:
+            got = dense_output(lam, C, t0, h, W, B0, B1, B2, t_out)
+            idx = np.arange(len(t_out)) if check is None else check
+            ref = np.array([exact(t) for t in t_out[idx]])
+            assert np.abs(got[idx] - ref).max() <= 1e-9 * np.abs(ref).max(), np.abs(got[idx] - ref).max()
 
 
 def test_rbf_estimates_are_computed_on_first_use_from_the_weights(tmp_path):

@@ -19,7 +19,9 @@ in :math:`s` plus :math:`\mathrm{Re}\sum_i C_i e^{s\lambda_i}\tilde w_{k,i}`. On
 grid the points of a step are :math:`s = \bar s_k + m\,\delta`, so both parts are products of one
 table (powers of :math:`e^{\delta\lambda}`, powers of :math:`m\delta`) with per-step
 coefficients: steps with up to :math:`2^b` points are evaluated together in one matrix product
-(a few products per run, whatever the number of steps). Other grids use one segment per point.
+(a few products per run, whatever the number of steps). The steps without a slow mode (most
+points of a run: its long steps) are evaluated apart, with the polynomial of degree 2 instead of
+12. Other grids use one segment per point.
 """
 
 from __future__ import annotations
@@ -128,9 +130,10 @@ def dense_output(lam, C, t0, h, W, B0, B1, B2, t_out):
             j = int(np.searchsorted(csum, (csum[cuts[-1] - 1] if cuts[-1] else 0) + _CHUNK // n, side="right"))
             cuts.append(max(j, cuts[-1] + 1))
         chunks = [slice(a, b) for a, b in zip(cuts[:-1], cuts[1:])]
-    else:
+    else:  # the segments with slow modes apart: the others need the quadratic only
         per = max(1, _CHUNK // max(1, n * max(rows, DEGREE + 1)))
-        chunks = [slice(a, a + per) for a in range(0, len(ks), per)]
+        chunks = [c[a:a + per] for c in (np.flatnonzero(n_slow > 0), np.flatnonzero(n_slow == 0))
+                  for a in range(0, len(c), per)]
     for seg in chunks:
         k, hk, nsl, f0 = ks[seg], h[ks[seg]][:, None], n_slow[seg], first[seg]
         lo, hi = int(nsl.min()), int(nsl.max())  # this chunk's fast modes start at lo, slow end at hi
@@ -159,7 +162,8 @@ def dense_output(lam, C, t0, h, W, B0, B1, B2, t_out):
         if pointwise:
             qf = [np.where(fast, q, 0.0) for q in (q0, q1, q2)]
         else:
-            coef = np.zeros((len(k), DEGREE + 1, rows))  # polynomial in s (from the step's start)
+            deg = DEGREE if gam else 2
+            coef = np.zeros((len(k), deg + 1, rows))  # polynomial in s (from the step's start)
             for j, q in enumerate((q0, q1, q2)):
                 coef[:, j] = (np.where(fast, q, 0.0) @ Cf[:, o:].T).real
             for m, g in enumerate(gam):
@@ -201,9 +205,11 @@ def dense_output(lam, C, t0, h, W, B0, B1, B2, t_out):
                 out[start[None, :] + np.arange(M)[:, None]] = Y.reshape(M, S, rows)
                 continue
             # the polynomial re-centred at the piece's start: c'_d = sum_l binom(l, d) s^(l-d) c_l
-            spT = _powers(t_out[start] - t0[k[sel]], DEGREE + 1).T  # (S, DEGREE + 1)
-            cpoly = np.matmul(np.where(_UPPER, _BINOM[None] * spT[:, _LMD], 0.0), coef[sel])
-            Y = (VM[:M] @ cpoly.transpose(1, 0, 2).reshape(DEGREE + 1, S * rows)).reshape(M, S, rows)
+            d1 = deg + 1
+            spT = _powers(t_out[start] - t0[k[sel]], d1).T  # (S, deg + 1)
+            cpoly = np.matmul(np.where(_UPPER[:, :d1, :d1], _BINOM[None, :d1, :d1] * spT[:, _LMD[:d1, :d1]], 0.0),
+                              coef[sel])
+            Y = (VM[:M, :d1] @ cpoly.transpose(1, 0, 2).reshape(d1, S * rows)).reshape(M, S, rows)
             if M >= rows:  # (powers) @ (free parts times C): the smaller elementwise product
                 frr, fri = fr.real.T[:, :, None], fr.imag.T[:, :, None]
                 Xr = (frr * Cfr[o:, None, :] - fri * Cfi[o:, None, :]).reshape(nf, S * rows)
