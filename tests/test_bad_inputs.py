@@ -2,6 +2,8 @@
 message fragment naming the argument or the limit) or in the right answer, before any work
 starts (docs/architecture.md, "Validation and interruption rules")."""
 
+import ctypes
+import glob
 import math
 import os
 import time
@@ -14,8 +16,8 @@ from flexmodal import PAPER, Manipulator, assumed_modes, balanced, exact_frequen
 from flexmodal import SimulationDiverged, load_result, simulate
 from flexmodal.cli import main
 from flexmodal.controllers import RBFNN, AdaptiveBoundary, BoundaryPD, BoundaryPDRBF, JointPD
-from flexmodal.disturbances import as_disturbance
 from flexmodal.engine.closed_loop import ClosedLoop
+from flexmodal.engine.provenance import blas_info
 from flexmodal.io import check_out_dir, remove_temporaries, write_json
 from flexmodal.params import check_bool, check_names, check_range, check_size
 from flexmodal.pde.exact import exact_eigenvalues, exact_modes
@@ -357,6 +359,23 @@ def test_run_metadata_records_blas_threads(result):
     blas = result.meta["versions"]["blas"]
     assert blas["threads"] is None or blas["threads"] >= 1
     assert "environment" in blas and blas["name"]
+
+
+def test_blas_threads_read_at_each_run():
+    """The library facts are looked up once, the thread count on every call (it can change)."""
+    setter = None
+    for lib in glob.glob(os.path.join(os.path.dirname(np.__file__), os.pardir, "numpy.libs", "*openblas*")):
+        for sym in ("scipy_openblas_set_num_threads64_", "openblas_set_num_threads64_", "openblas_set_num_threads"):
+            setter = setter or getattr(ctypes.CDLL(lib), sym, None)
+    before = blas_info()["threads"]
+    if setter is None or before is None:
+        pytest.skip("numpy's BLAS is not an OpenBLAS with a thread-count setter")
+    try:
+        for n in (1, 2):
+            setter(n)
+            assert blas_info()["threads"] == n
+    finally:
+        setter(before)
 
 
 def test_out_dir_checks(tmp_path):

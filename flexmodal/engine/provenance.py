@@ -4,6 +4,7 @@
 from __future__ import annotations
 
 import ctypes
+import functools
 import glob
 import importlib.metadata
 import os
@@ -20,24 +21,37 @@ __all__ = ["blas_info", "versions"]
 _BLAS_ENV = ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS")
 
 
-def blas_info() -> dict:
-    """numpy's BLAS and its thread count at run time (results differ at 1e-9 between thread
-    counts), read from the loaded OpenBLAS when there is one, and the threading variables."""
+@functools.cache
+def _blas_static():
+    """numpy's BLAS name, version and the loaded OpenBLAS's thread-count getter (found once)."""
     cfg = np.show_config(mode="dicts").get("Build Dependencies", {}).get("blas", {})
-    info = {"name": cfg.get("name"), "version": cfg.get("version"), "threads": None,
-            "environment": {k: os.environ[k] for k in _BLAS_ENV if k in os.environ}}
+    getter = None
     for lib in glob.glob(os.path.join(os.path.dirname(np.__file__), os.pardir, "numpy.libs", "*openblas*")):
         handle = ctypes.CDLL(lib)  # the already loaded library: dlopen returns the same handle
         for sym in ("scipy_openblas_get_num_threads64_", "openblas_get_num_threads64_", "openblas_get_num_threads"):
-            fn = getattr(handle, sym, None)
-            if fn is not None:
-                info["threads"] = int(fn())
-                return info
-    return info
+            getter = getattr(handle, sym, None)
+            if getter is not None:
+                break
+        if getter is not None:
+            break
+    return cfg.get("name"), cfg.get("version"), getter
+
+
+def blas_info() -> dict:
+    """numpy's BLAS and its thread count at run time (results differ at 1e-9 between thread
+    counts), read from the loaded OpenBLAS when there is one, and the threading variables."""
+    name, version, getter = _blas_static()
+    return {"name": name, "version": version, "threads": None if getter is None else int(getter()),
+            "environment": {k: os.environ[k] for k in _BLAS_ENV if k in os.environ}}
+
+
+@functools.cache
+def _control_version() -> str:
+    return importlib.metadata.version("control")
 
 
 def versions() -> dict:
     """Versions of flexmodal, its dependencies, Python and the BLAS in use."""
     return {"flexmodal": __version__, "numpy": np.__version__, "scipy": scipy.__version__,
-            "control": importlib.metadata.version("control"), "casadi": casadi.__version__,
+            "control": _control_version(), "casadi": casadi.__version__,
             "python": platform.python_version(), "blas": blas_info()}
