@@ -66,6 +66,14 @@ def _save(fig, path):
     atomic_savefig(fig, path, dpi=100)
 
 
+def _panels_figure():
+    """The 1 x 2 figure of Figs. 3, 4, 6 and 7 with fixed margins (a constrained layout measures
+    every artist before drawing: 0.1-0.2 s a figure, twice the drawing itself)."""
+    fig = Figure(figsize=(11, 4.2))
+    fig.subplots_adjust(left=0.075, right=0.985, bottom=0.12, top=0.88, wspace=0.2)
+    return fig, fig.subplots(1, 2)
+
+
 def _lines(fig_axes, runs, panels):
     for i, (s, r) in enumerate(runs):
         st = _style(i, _label(s))
@@ -80,8 +88,7 @@ def _lines(fig_axes, runs, panels):
 def _two_panels(out, name, runs, panels, title, legend_ax=0, yscale=None, extra=None):
     """A 1x2 figure of signals of every run, overlaid; returns the file name."""
 
-    fig = Figure(figsize=(11, 4.2), layout="constrained")
-    axes = fig.subplots(1, 2)
+    fig, axes = _panels_figure()
     _lines(axes, runs, panels)
     if extra is not None:
         extra(axes)
@@ -110,8 +117,7 @@ def write_figures(out, summaries) -> list:
                                  f"Fig. 3 — {ctrl}: hub angle tracking",
                                  extra=lambda axes: axes[0].axhline(theta_d, color="0.5", ls=":", lw=1.5, label="θ_d")))
         # Fig 4: disturbances and their estimates
-        fig = Figure(figsize=(11, 4.2), layout="constrained")
-        axes = fig.subplots(1, 2)
+        fig, axes = _panels_figure()
         r0 = runs[0][1]
         for ax, (sig, hat, yl) in zip(axes, [("p1", "p1_hat", "hub disturbance p1 [N·m]"),
                                              ("p2", "p2_hat", "tip disturbance p2 [N]")]):
@@ -128,7 +134,8 @@ def write_figures(out, summaries) -> list:
         names.append(f"fig4_{ctrl}.png")
         _save(fig, os.path.join(out, names[-1]))
         # Fig 5: deformation surfaces
-        fig = Figure(figsize=(15, 8.5), layout="constrained")
+        fig = Figure(figsize=(15, 8.5))  # fixed margins: a constrained layout of 3-D axes took 0.4 s
+        fig.subplots_adjust(left=0.0, right=0.97, bottom=0.03, top=0.92, wspace=0.05, hspace=0.1)
         shaped = [(s, r) for s, r in runs if np.isfinite(r.field_y).all()]
         for k, (s, r) in enumerate(shaped[:6]):
             ax = fig.add_subplot(2, 3, k + 1, projection="3d")
