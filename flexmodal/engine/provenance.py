@@ -25,16 +25,11 @@ _BLAS_ENV = ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS")
 def _blas_static():
     """numpy's BLAS name, version and the loaded OpenBLAS's thread-count getter (found once)."""
     cfg = np.show_config(mode="dicts").get("Build Dependencies", {}).get("blas", {})
-    getter = None
-    for lib in glob.glob(os.path.join(os.path.dirname(np.__file__), os.pardir, "numpy.libs", "*openblas*")):
-        handle = ctypes.CDLL(lib)  # the already loaded library: dlopen returns the same handle
-        for sym in ("scipy_openblas_get_num_threads64_", "openblas_get_num_threads64_", "openblas_get_num_threads"):
-            getter = getattr(handle, sym, None)
-            if getter is not None:
-                break
-        if getter is not None:
-            break
-    return cfg.get("name"), cfg.get("version"), getter
+    libs = glob.glob(os.path.join(os.path.dirname(np.__file__), os.pardir, "numpy.libs", "*openblas*"))
+    handles = [ctypes.CDLL(lib) for lib in libs]  # the already loaded library: dlopen returns the same handle
+    getters = (getattr(h, sym, None) for h in handles
+               for sym in ("scipy_openblas_get_num_threads64_", "openblas_get_num_threads64_", "openblas_get_num_threads"))
+    return cfg.get("name"), cfg.get("version"), next((g for g in getters if g is not None), None)
 
 
 def blas_info() -> dict:
