@@ -118,7 +118,6 @@ class AdaptiveETD:
         self.split, self.dist, self.rtol = split, disturbance, float(rtol)
         self.mf = mf = modal or ModalForm(split)
         self.kept = km = KeptModes(mf)
-        self._used, self._partner = km.index, km.partner
         self.lam, self.Bm = km.lam, km.Bm
         self.n_used = len(km.index)
         self.rows = rows = km.rows  # rows C of the original coordinates on the kept modes
@@ -173,9 +172,9 @@ class AdaptiveETD:
     def full(self, w) -> np.ndarray:
         """All modal coordinates from the kept ones (partners conjugate)."""
         out = np.empty(self.mf.n, dtype=complex)
-        out[self._used] = w
-        rest = np.setdiff1d(np.arange(self.mf.n), self._used)
-        out[rest] = np.conj(out[self._partner[rest]])
+        out[self.kept.index] = w
+        rest = np.setdiff1d(np.arange(self.mf.n), self.kept.index)
+        out[rest] = np.conj(out[self.kept.partner[rest]])
         return out
 
     def state(self, w) -> np.ndarray:
@@ -223,7 +222,7 @@ class AdaptiveETD:
 
         Raises SimulationDiverged (naming the time and the signal) if a signal exceeds 1e12 or
         the step size collapses."""
-        w = self.mf.to_modal(np.asarray(z0, dtype=float))[self._used]
+        w = self.mf.to_modal(np.asarray(z0, dtype=float))[self.kept.index]
         t, T = 0.0, float(t_final)
         h = min(fixed_h or h0 or 1e-3, T)
         if self.h_max:

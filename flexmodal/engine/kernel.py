@@ -27,6 +27,7 @@ from flexmodal.engine.symbolic import cadd, cmul, forcing_function, interleave, 
 
 __all__ = ["StepKernel", "step_kernel", "CompiledRHS", "compiled_rhs"]
 
+
 def step_kernel(split, disturbance):
     """A :class:`StepKernel` for the split closed loop under ``disturbance``, or None when the
     disturbance or the reference has no symbolic form."""

@@ -68,7 +68,6 @@ _W = math.sqrt(2.0) / 4.0
 EMBEDDED = ((1.0 - _W) / 3.0, (3.0 * _W + 1.0) / 3.0, GAMMA / 6.0)
 #: Newton's tolerance: the last update at most NEWTON_TOL (1 + max|state|).
 NEWTON_TOL = 1e-10
-_GAMMA, (_C1, _C0), _B = GAMMA, STAGE2, EMBEDDED
 _SAFETY, _GROW, _SHRINK = 0.9, 4.0, 0.2
 _QUANT = 4  # step sizes h_ref 2^(j/_QUANT)
 _MAX_STEPS = 400_000
@@ -173,7 +172,7 @@ class AdaptiveTRBDF2:
 
     def _factors(self, j, h):
         if j not in self._cache:
-            self._cache[j] = self.lin.factor(_GAMMA * h / 2, self.P)
+            self._cache[j] = self.lin.factor(GAMMA * h / 2, self.P)
             self.n_factor += 1
         return self._cache[j]
 
@@ -219,21 +218,21 @@ class AdaptiveTRBDF2:
         return None if out is None else (out[0], out[1], (self.monitor @ out[2]).real, out[3])
 
     def _step(self, z, fz, t, h, fac, Jnu, scale):
-        a = _GAMMA * h / 2
-        tg, t1 = t + _GAMMA * h, t + h
+        a = GAMMA * h / 2
+        tg, t1 = t + GAMMA * h, t + h
         dg, d1 = self._d(tg), self._d(t1)
         solve = self._solver(fac, Jnu, a)
         r1 = z + a * fz
-        zg = self._newton(solve, a, r1, z + _GAMMA * h * fz, tg, dg, scale)
+        zg = self._newton(solve, a, r1, z + GAMMA * h * fz, tg, dg, scale)
         if zg is None:
             return None
         fg = (zg - r1) / a
-        r2 = _C1 * zg - _C0 * z
-        z1 = self._newton(solve, a, r2, zg + (1 - _GAMMA) * h * fg, t1, d1, scale)
+        r2 = STAGE2[0] * zg - STAGE2[1] * z
+        z1 = self._newton(solve, a, r2, zg + (1 - GAMMA) * h * fg, t1, d1, scale)
         if z1 is None:
             return None
         f1 = (z1 - r2) / a
-        est = h * (_B[0] * fz + _B[1] * fg + _B[2] * f1) - (z1 - z)
+        est = h * (EMBEDDED[0] * fz + EMBEDDED[1] * fg + EMBEDDED[2] * f1) - (z1 - z)
         return z1, f1, solve(est), d1  # the estimate filtered by Newton's matrix
 
     def _project(self, z):
