@@ -47,8 +47,10 @@ def main(argv=None) -> int:
     rows = []
     t, _ = best_of(lambda: exact_frequencies(PAPER, 50), r)
     rows.append(("exact_frequencies(PAPER, 50)", t, 0.1, None, None))
-    for label, build, target in (("fem_model(PAPER, 200) + 10 modes", lambda: fem_model(PAPER, 200), 0.5),
-                                 ("fd_model(PAPER, 400) + 10 modes", lambda: fd_model(PAPER, 400), None)):
+    for label, build, target in (
+        ("fem_model(PAPER, 200) + 10 modes", lambda: fem_model(PAPER, 200), 0.5),
+        ("fd_model(PAPER, 400) + 10 modes", lambda: fd_model(PAPER, 400), None),
+    ):
         s, t_model, t_dense, diff = model_case(build, r)
         rows.append((f"{label} [{s.n_dof} dof]", t_model, target, t_dense, diff))
 

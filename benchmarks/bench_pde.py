@@ -34,10 +34,14 @@ def main():
     t_fr = best_of(lambda: frequency_response(pde, omega))
     b_cl = best_of(lambda: closed_loop_poles(fem, law))
     b_fr = best_of(lambda: frequency_response(fem, omega, outputs=["theta", "lL", "yL", "lxxx_L", "lxx_0"]))
-    print(f"closed_loop_poles(pde, BoundaryPD(), n=40): {t_cl:.3f} s  (target < 1 s; fem:40 all poles {b_cl:.3f} s,"
-          f" ratio {t_cl / b_cl:.2f})")
-    print(f"frequency_response(pde, 1000 points, 4 inputs x 9 outputs): {t_fr:.4f} s  (target < 1 s; fem:40 "
-          f"{b_fr:.4f} s, ratio {t_fr / b_fr:.2f})")
+    print(
+        f"closed_loop_poles(pde, BoundaryPD(), n=40): {t_cl:.3f} s  (target < 1 s; fem:40 all poles {b_cl:.3f} s,"
+        f" ratio {t_cl / b_cl:.2f})"
+    )
+    print(
+        f"frequency_response(pde, 1000 points, 4 inputs x 9 outputs): {t_fr:.4f} s  (target < 1 s; fem:40 "
+        f"{b_fr:.4f} s, ratio {t_fr / b_fr:.2f})"
+    )
 
 
 if __name__ == "__main__":

@@ -19,6 +19,8 @@ import platform
 import warnings
 
 import numpy as np
+from bench_modes import best_of  # the same timing in every benchmark (script folder on sys.path)
+from pymor.core.logger import set_log_levels
 
 import flexmodal as fm
 from flexmodal.io import write_json
@@ -26,9 +28,6 @@ from flexmodal.lti import frequency_response
 from flexmodal.pymor_bridge import pymor_reduce
 from flexmodal.pymor_models import pymor_reductors
 from flexmodal.reductions.balancing import BalancedTruncation, modal_split
-from pymor.core.logger import set_log_levels
-
-from bench_modes import best_of  # the same timing in every benchmark (script folder on sys.path)
 
 SIZES = (4, 8, 12)
 METHODS = ("flexmodal balanced", "pyMOR BT", "pyMOR LQG-BT", "pyMOR IRKA", "pyMOR SOBT")
@@ -61,7 +60,7 @@ def sampled_hinf(full, roms):
 
 
 def unsplit_bt(model):
-    """pyMOR's BT on the model as it is: rigid double integrator, undamped elastic modes."""
+    """PyMOR's BT on the model as it is: rigid double integrator, undamped elastic modes."""
     bt = pymor_reductors()[0]
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
@@ -98,12 +97,20 @@ def main(argv=None):
     for r in SIZES:
         timed = {m: best_of(reducer(m, model, r), args.repeat) for m in METHODS}
         errs = sampled_hinf(full, [elastic(timed[m][1]) for m in METHODS])
-        for (m, (t, rom)), e in zip(timed.items(), errs):
+        for (m, (t, rom)), e in zip(timed.items(), errs, strict=True):
             assert np.array_equal(rom.A[:2, :2], split.A_rigid)  # the rigid pair, exactly
             w = rom.natural_frequencies(3)
-            rows.append({"r": r, "method": m, "hinf": e, "time_s": t, "omega": w.tolist(),
-                         "omega_rel_err": ((w - w_full[: len(w)]) / w_full[: len(w)]).tolist(),
-                         "max_re": float(np.linalg.eigvals(rom.A[2:, 2:]).real.max())})
+            rows.append(
+                {
+                    "r": r,
+                    "method": m,
+                    "hinf": e,
+                    "time_s": t,
+                    "omega": w.tolist(),
+                    "omega_rel_err": ((w - w_full[: len(w)]) / w_full[: len(w)]).tolist(),
+                    "max_re": float(np.linalg.eigvals(rom.A[2:, 2:]).real.max()),
+                }
+            )
     unsplit, unsplit_warn = unsplit_bt(model)
     machine = f"{platform.machine()}, {cpu_name()}, {len(os.sched_getaffinity(0))} cores"
     print(f"fem:40 (81 dof, {2 * model.n_dof - 2} elastic states), zeta = {ZETA}; machine: {machine}")
@@ -112,11 +119,14 @@ def main(argv=None):
     print("|---|---|---|---|---|---|")
     t_ours = {row["r"]: row["time_s"] for row in rows if row["method"] == METHODS[0]}
     for row in rows:
-        ws = ", ".join(f"{x:.4f} ({e:+.1e})" for x, e in zip(row["omega"], row["omega_rel_err"]))
+        ws = ", ".join(f"{x:.4f} ({e:+.1e})" for x, e in zip(row["omega"], row["omega_rel_err"], strict=True))
         bound = f"{bt.error_bound(row['r']):.3e}" if row["method"] in METHODS[:2] else ""
         ratio = row["time_s"] / t_ours[row["r"]]
-        print(f"| {row['r']} | {row['method']} | {row['hinf']:.3e} | {bound} | {ws} | "
-              f"{row['time_s']:.3f} ({ratio:.2f}x) |" + ("" if row["max_re"] < 0 else f" unstable: max Re {row['max_re']:.3g}"))
+        print(
+            f"| {row['r']} | {row['method']} | {row['hinf']:.3e} | {bound} | {ws} | "
+            f"{row['time_s']:.3f} ({ratio:.2f}x) |"
+            + ("" if row["max_re"] < 0 else f" unstable: max Re {row['max_re']:.3g}")
+        )
     print(f"pyMOR BT on fem:40 unsplit (rigid mode, no damping): {unsplit}")
     for w in unsplit_warn:
         print(f"  warning: {w}")

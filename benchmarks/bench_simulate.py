@@ -34,22 +34,22 @@ import os
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 os.environ.setdefault("OMP_NUM_THREADS", "1")
 
-import argparse  # noqa: E402
-import cProfile  # noqa: E402
-import io  # noqa: E402
-import math  # noqa: E402
-import pstats  # noqa: E402
-import time  # noqa: E402
+import argparse
+import cProfile
+import io
+import math
+import pstats
+import time
 
-import numpy as np  # noqa: E402
-import scipy.sparse as sp  # noqa: E402
-from scipy.integrate import solve_ivp  # noqa: E402
-from scipy.sparse import _sparsetools  # noqa: E402
+import numpy as np
+import scipy.sparse as sp
+from scipy.integrate import solve_ivp
+from scipy.sparse import _sparsetools
 
-import flexmodal as fm  # noqa: E402
-from flexmodal.controllers import RBF_CENTRES, AdaptiveBoundary, BoundaryPD, BoundaryPDRBF  # noqa: E402
-from flexmodal.disturbances import as_disturbance  # noqa: E402
-from flexmodal.engine.integrate import explicit_step_limit  # noqa: E402
+import flexmodal as fm
+from flexmodal.controllers import RBF_CENTRES, AdaptiveBoundary, BoundaryPD, BoundaryPDRBF
+from flexmodal.disturbances import as_disturbance
+from flexmodal.engine.integrate import explicit_step_limit
 
 P = fm.PAPER
 DT = 5e-4
@@ -118,21 +118,21 @@ class Leapfrog:
         Bm = np.zeros((n, 2))
         Bm[0, 0], Bm[N, 1] = 1 / self.m_diag[0], 1 / self.m_diag[N]
         I = np.eye(n)
-        return np.block([[2 * I - h * h * self.MiK.toarray() + h * h * Bm @ Gq, -I + h * h * Bm @ Gp],
-                         [I, np.zeros((n, n))]])
+        return np.block(
+            [[2 * I - h * h * self.MiK.toarray() + h * h * Bm @ Gq, -I + h * h * Bm @ Gp], [I, np.zeros((n, n))]]
+        )
 
     def stable_limit(self, lo=1e-8, hi=None):
         hi = hi or 2.0 / math.sqrt(np.abs(np.linalg.eigvals(self.MiK.toarray())).max())
-        rho = lambda h: np.abs(np.linalg.eigvals(self.step_matrix(h))).max()  # noqa: E731
+        rho = lambda h: np.abs(np.linalg.eigvals(self.step_matrix(h))).max()
         assert rho(lo) <= 1 + 1e-9
         for _ in range(40):
             mid = 0.5 * (lo + hi)
             lo, hi = (mid, hi) if rho(mid) <= 1 + 1e-9 else (lo, mid)
         return lo, 2.0 / math.sqrt(np.abs(np.linalg.eigvals(self.MiK.toarray())).max())
 
-    def run(self, h, n_steps, every, p1=0.5, p2=-0.5, thd=TH_D, kp=60.0, kd=30.0, k=20.0, lam=200.0,
-            sig=0.01, b=0.5):
-        """theta every ``every`` steps. The law as BoundaryPDRBF (consistent sign), weights by Euler."""
+    def run(self, h, n_steps, every, p1=0.5, p2=-0.5, thd=TH_D, kp=60.0, kd=30.0, k=20.0, lam=200.0, sig=0.01, b=0.5):
+        """Theta every ``every`` steps. The law as BoundaryPDRBF (consistent sign), weights by Euler."""
         N, n = self.N, self.N + 1
         C = RBF_CENTRES
         cfix = (thd - C[2]) ** 2 + C[3] ** 2 + C[4] ** 2  # theta_d, 0, 0 inputs of the network
@@ -183,12 +183,21 @@ class Leapfrog:
 # ------------------------------------------------------------------------------------------------
 def radau(model, span, rtol):
     """Signals theta, y(L), F on the output grid from Radau on ClosedLoop.rhs (closed loop built
-    inside the timing)."""
+    inside the timing).
+    """
     cl = fm.ClosedLoop(model, law(), TH_D)
     d = as_disturbance(DIST)(0.0)  # constant
-    tg = np.arange(int(round(span / DT)) + 1) * DT
-    sol = solve_ivp(lambda t, z: cl.rhs(z, d), (0.0, span), cl.initial_state(), method="Radau",
-                    jac=lambda t, z: cl.jacobian(z, d), rtol=rtol, atol=1e-3 * rtol, t_eval=tg)
+    tg = np.arange(round(span / DT) + 1) * DT
+    sol = solve_ivp(
+        lambda t, z: cl.rhs(z, d),
+        (0.0, span),
+        cl.initial_state(),
+        method="Radau",
+        jac=lambda t, z: cl.jacobian(z, d),
+        rtol=rtol,
+        atol=1e-3 * rtol,
+        t_eval=tg,
+    )
     if sol.status != 0:
         raise RuntimeError(sol.message)
     _, sig = cl.evaluate(sol.y, np.repeat(d[:, None], len(tg), axis=1))
@@ -197,18 +206,19 @@ def radau(model, span, rtol):
 
 def explicit_limit(model, safety=1e-9):
     """Closed-loop stability limit of simulate(method="explicit") (leapfrog on q, backward-difference
-    rates, Euler on the other states), law linearized with the weights frozen (BoundaryPD gains)."""
+    rates, Euler on the other states), law linearized with the weights frozen (BoundaryPD gains).
+    """
     cl = fm.ClosedLoop(model, BoundaryPD(), TH_D)
     J, n, nz = cl.jacobian(cl.equilibrium()), model.n_dof, cl.n_z
 
     def rho(h):  # map of (z^n, q^{n-1})
         M = np.zeros((nz + n, nz + n))
-        a = J[n:2 * n]  # accelerations
+        a = J[n : 2 * n]  # accelerations
         M[:n, :n] += 2 * np.eye(n)
         M[:n, nz:] -= np.eye(n)
         M[:n, :nz] += h * h * a
-        M[n:2 * n] = (M[:n] - np.hstack([np.eye(n), np.zeros((n, nz))])) / h
-        M[2 * n:nz, :nz] = np.eye(nz)[2 * n:] + h * J[2 * n:]
+        M[n : 2 * n] = (M[:n] - np.hstack([np.eye(n), np.zeros((n, nz))])) / h
+        M[2 * n : nz, :nz] = np.eye(nz)[2 * n :] + h * J[2 * n :]
         M[nz:, :n] = np.eye(n)
         return np.abs(np.linalg.eigvals(M)).max()
 
@@ -233,22 +243,29 @@ def model_table(model, T, quick, rtols, leap=None):
         walls.append(timed(lambda: sim(model, T)))
         radau4.append(timed(lambda: radau(model, T, 1e-4)))
     wall, r = min(walls, key=lambda x: x[0])
-    rows.append((f"simulate auto -> {r.meta['method']} (rtol {r.meta.get('rtol', '-')}, {r.meta.get('steps', '-')} steps)",
-                 wall, *errors(r, ref)))
+    rows.append(
+        (
+            f"simulate auto -> {r.meta['method']} (rtol {r.meta.get('rtol', '-')}, {r.meta.get('steps', '-')} steps)",
+            wall,
+            *errors(r, ref),
+        )
+    )
     for rt in rtols:
-        w, rr = timed(lambda: sim(model, T, method="etdrk4", rtol=rt))
+        w, rr = timed(lambda rt=rt: sim(model, T, method="etdrk4", rtol=rt))
         rows.append((f"simulate etdrk4 rtol {rt:g} ({rr.meta['steps']} steps)", w, *errors(rr, ref)))
     methods = ("etd2",) if quick else ("etd2", "trbdf2", "trapezoidal")
     for mth in methods:
         try:
-            w, rr = timed(lambda: sim(model, T, method=mth))
+            w, rr = timed(lambda mth=mth: sim(model, T, method=mth))
             rows.append((f"simulate {mth} (dt = 5e-4)", w, *errors(rr, ref)))
         except Exception as exc:  # e.g. etd2's folded split is not accurate: reported, not hidden
             rows.append((f"simulate {mth}: {type(exc).__name__}: {exc}"[:90], float("nan"), *([float("nan")] * 3)))
-    rows.append(("simulate exact: linear laws only (ValueError for BoundaryPDRBF)", float("nan"), *([float("nan")] * 3)))
+    rows.append(
+        ("simulate exact: linear laws only (ValueError for BoundaryPDRBF)", float("nan"), *([float("nan")] * 3))
+    )
     radau_walls = {}
     for rt in (1e-3, 1e-4, 1e-5, 1e-6):
-        w, (sig, sol) = min(radau4, key=lambda x: x[0]) if rt == 1e-4 else timed(lambda: radau(model, T, rt))
+        w, (sig, sol) = min(radau4, key=lambda x: x[0]) if rt == 1e-4 else timed(lambda rt=rt: radau(model, T, rt))
         radau_walls[rt] = w
         rows.append((f"scipy Radau rtol {rt:g} (nfev {sol.nfev}, nlu {sol.nlu})", w, *errors(sig, ref)))
         if rt == 1e-6:
@@ -257,7 +274,7 @@ def model_table(model, T, quick, rtols, leap=None):
     chk = errors(radau6, ref)
     span = min(1.0, T)
     e2 = fm.simulate(model, law(), span, dt=DT / 8, theta_d=TH_D, disturbance=DIST, method="etd2")
-    n1 = int(round(span / DT)) + 1
+    n1 = round(span / DT) + 1
     chk2 = [float(np.abs(e2[nm][::8] - ref[nm][:n1]).max()) for nm in SIGNALS]
     # explicit leapfrog at its closed-loop limit, extrapolated
     what = "extrapolated"
@@ -265,23 +282,28 @@ def model_table(model, T, quick, rtols, leap=None):
         leap_wall = leap
     else:
         h_lim = explicit_limit(model)
-        every = int(math.ceil(DT / (0.95 * h_lim)))
+        every = math.ceil(DT / (0.95 * h_lim))
         h = DT / every
         # at least 0.05 s and 40 000 steps (or the whole run): the fixed cost of a run (the closed
         # loop, the compiled right-hand side) must not be extrapolated with the steps
-        n_all = int(round(T / h))
-        n_e = min(n_all, max(int(round(0.05 / h)), 40_000))
-        w_e, _ = timed(lambda: fm.simulate(model, law(), n_e * h, dt=h, theta_d=TH_D, disturbance=DIST,
-                                           method="explicit"))
+        n_all = round(T / h)
+        n_e = min(n_all, max(round(0.05 / h), 40_000))
+        w_e, _ = timed(
+            lambda: fm.simulate(model, law(), n_e * h, dt=h, theta_d=TH_D, disturbance=DIST, method="explicit")
+        )
         leap_wall = w_e * n_all / n_e
         what = "the whole run" if n_e == n_all else "extrapolated"
-        print(f"    {name}: simulate(method='explicit') closed-loop limit {h_lim:.4g} s, run at {h:.4g} s; "
-              f"timed {n_e} steps: {w_e:.2f} s, {what}: {leap_wall:.0f} s")
+        print(
+            f"    {name}: simulate(method='explicit') closed-loop limit {h_lim:.4g} s, run at {h:.4g} s; "
+            f"timed {n_e} steps: {w_e:.2f} s, {what}: {leap_wall:.0f} s"
+        )
     rows.append((f"explicit leapfrog at 0.95 x its limit [{what}]", leap_wall, *([float("nan")] * 3)))
-    print(f"\n{name}, {T:g} s, reference etdrk4 rtol 1e-10 ({ref_r.meta['steps']} steps); reference vs "
-          f"Radau rtol 1e-6: theta {chk[0]:.1e}, y(L) {chk[1]:.1e}, F {chk[2]:.1e}; vs ETD2 at dt/8 over "
-          f"{span:g} s: {chk2[0]:.1e}, {chk2[1]:.1e}, {chk2[2]:.1e}; max|F_ref| = {np.abs(ref['F']).max():.3f} N")
-    print(f"| method | wall [s] | err θ [rad] | err y(L) [m] | err F [N] |\n|---|---|---|---|---|")
+    print(
+        f"\n{name}, {T:g} s, reference etdrk4 rtol 1e-10 ({ref_r.meta['steps']} steps); reference vs "
+        f"Radau rtol 1e-6: theta {chk[0]:.1e}, y(L) {chk[1]:.1e}, F {chk[2]:.1e}; vs ETD2 at dt/8 over "
+        f"{span:g} s: {chk2[0]:.1e}, {chk2[1]:.1e}, {chk2[2]:.1e}; max|F_ref| = {np.abs(ref['F']).max():.3f} N"
+    )
+    print("| method | wall [s] | err θ [rad] | err y(L) [m] | err F [N] |\n|---|---|---|---|---|")
     for lab, w, *e in rows:
         es = " | ".join("–" if not math.isfinite(x) else f"{x:.1e}" for x in e)
         print(f"| {lab} | {'–' if not math.isfinite(w) else f'{w:.3g}'} | {es} |")
@@ -291,54 +313,69 @@ def model_table(model, T, quick, rtols, leap=None):
 def fd_leapfrog(fd, T, args, ref_theta):
     lf = Leapfrog(fd)
     t_lim, (limit, open_limit) = timed(lf.stable_limit)
-    every = int(math.ceil(DT / (args.explicit_safety * limit)))
+    every = math.ceil(DT / (args.explicit_safety * limit))
     h = DT / every
     span = min(args.explicit_span, T)
-    n_blocks = int(round(span / DT))
+    n_blocks = round(span / DT)
     n_steps = n_blocks * every
     n_chk = 20 * every
     chk = fm.simulate(fd, law(), n_chk * h, dt=h, theta_d=TH_D, disturbance=DIST, method="explicit")
     d_chk = np.abs(lf.run(h, n_chk, every) - chk["theta"][::every]).max()
     wall_lf, th_lf = min((timed(lambda: lf.run(h, n_steps, every)) for _ in range(2)), key=lambda x: x[0])
-    full_steps = int(round(T / h))
+    full_steps = round(T / h)
     wall_full = wall_lf * full_steps / n_steps
     err_lf = np.abs(th_lf - ref_theta[: n_blocks + 1]).max()
-    print(f"    {fd.name}: leapfrog loop, closed-loop stable step {limit:.4g} s (open loop {open_limit:.4g} s; "
-          f"bisection {t_lim:.1f} s), run at {h:.4g} s (5e-4/{every}); agrees with simulate(method='explicit') "
-          f"to {d_chk:.1e} rad over {n_chk} steps; timed {span:g} s = {n_steps} steps: {wall_lf:.2f} s "
-          f"({1e6 * wall_lf / n_steps:.1f} us/step), EXTRAPOLATED to {T:g} s: {wall_full:.0f} s; "
-          f"max|theta - ref| over the span {err_lf:.1e} rad")
+    print(
+        f"    {fd.name}: leapfrog loop, closed-loop stable step {limit:.4g} s (open loop {open_limit:.4g} s; "
+        f"bisection {t_lim:.1f} s), run at {h:.4g} s (5e-4/{every}); agrees with simulate(method='explicit') "
+        f"to {d_chk:.1e} rad over {n_chk} steps; timed {span:g} s = {n_steps} steps: {wall_lf:.2f} s "
+        f"({1e6 * wall_lf / n_steps:.1f} us/step), EXTRAPOLATED to {T:g} s: {wall_full:.0f} s; "
+        f"max|theta - ref| over the span {err_lf:.1e} rad"
+    )
     return wall_full
 
 
-def adaptive_law_table(T, spec="fd:100"):
+def adaptive_law_table(T, spec="fd:100/node"):
     """AdaptiveBoundary (the adaptive payload estimate, its m_hat l_xxxt(L) stiff): the fixed-step
     TR-BDF2 at dt = 5e-4 against the adaptive ``trbdf2a`` (default and other rtol), errors in theta,
     y(L), F against two references: ``trbdf2a`` at rtol = 1e-8 over the whole run and the
-    fixed-step TR-BDF2 at dt/8 over the first 2 s (a different projection discretization)."""
+    fixed-step TR-BDF2 at dt/8 over the first 2 s (a different projection discretization).
+    """
     model = fm.build_model(spec, P)
     ab = AdaptiveBoundary()
     run = lambda **kw: fm.simulate(model, ab, T, dt=DT, theta_d=TH_D, disturbance=DIST, **kw)
     ref = run(method="trbdf2a", rtol=1e-8)
     t8 = min(T, 2.0)
     r8 = fm.simulate(model, ab, t8, dt=DT / 8, theta_d=TH_D, disturbance=DIST, method="trbdf2")
-    n8 = int(round(t8 / DT)) + 1
+    n8 = round(t8 / DT) + 1
     ref8 = {nm: r8[nm][::8] for nm in ("theta", "yL", "F")}
-    print(f"\nAdaptiveBoundary on {model.name}, {T:g} s (max |F_ref| = {np.abs(ref['F']).max():.3f} N); errors: "
-          f"vs trbdf2a rtol 1e-8 (whole run) | vs trbdf2 dt/8 (first {t8:g} s)")
-    print(f"    references differ by theta {np.abs(ref['theta'][:n8] - ref8['theta']).max():.1e}, "
-          f"y(L) {np.abs(ref['yL'][:n8] - ref8['yL']).max():.1e}, F {np.abs(ref['F'][:n8] - ref8['F']).max():.1e}")
+    print(
+        f"\nAdaptiveBoundary on {model.name}, {T:g} s (max |F_ref| = {np.abs(ref['F']).max():.3f} N); errors: "
+        f"vs trbdf2a rtol 1e-8 (whole run) | vs trbdf2 dt/8 (first {t8:g} s)"
+    )
+    print(
+        f"    references differ by theta {np.abs(ref['theta'][:n8] - ref8['theta']).max():.1e}, "
+        f"y(L) {np.abs(ref['yL'][:n8] - ref8['yL']).max():.1e}, F {np.abs(ref['F'][:n8] - ref8['F']).max():.1e}"
+    )
     rows = [("trbdf2 (dt = 5e-4)", dict(method="trbdf2"))]
-    rows += [(f"trbdf2a rtol {rt:g}{' (default)' if rt == 5e-7 else ''}", dict(method="trbdf2a", rtol=rt))
-             for rt in (1e-5, 1e-6, 5e-7, 3e-7)]
-    print(f"    {'method':32s} {'time [s]':>9s} {'steps':>6s}  {'theta':>8s} {'y(L)':>8s} {'F':>8s} | "
-          f"{'theta':>8s} {'y(L)':>8s} {'F':>8s}")
+    rows += [
+        (f"trbdf2a rtol {rt:g}{' (default)' if rt == 5e-7 else ''}", dict(method="trbdf2a", rtol=rt))
+        for rt in (1e-5, 1e-6, 5e-7, 3e-7)
+    ]
+    print(
+        f"    {'method':32s} {'time [s]':>9s} {'steps':>6s}  {'theta':>8s} {'y(L)':>8s} {'F':>8s} | "
+        f"{'theta':>8s} {'y(L)':>8s} {'F':>8s}"
+    )
     for name, kw in rows:
-        w, r = timed(lambda: run(**kw))
+        w, r = timed(lambda kw=kw: run(**kw))
         e1 = [np.abs(r[nm] - ref[nm]).max() for nm in ("theta", "yL", "F")]
         e2 = [np.abs(r[nm][:n8] - ref8[nm]).max() for nm in ("theta", "yL", "F")]
-        print(f"    {name:32s} {w:9.2f} {r.meta.get('steps', len(r.t) - 1):6d}  " + " ".join(f"{e:8.1e}" for e in e1)
-              + " | " + " ".join(f"{e:8.1e}" for e in e2))
+        print(
+            f"    {name:32s} {w:9.2f} {r.meta.get('steps', len(r.t) - 1):6d}  "
+            + " ".join(f"{e:8.1e}" for e in e1)
+            + " | "
+            + " ".join(f"{e:8.1e}" for e in e2)
+        )
 
 
 def main(argv=None) -> int:
@@ -346,21 +383,24 @@ def main(argv=None) -> int:
     ap.add_argument("--t-final", type=float, default=20.0, help="scenario length [s] (default 20)")
     ap.add_argument("--explicit-span", type=float, default=0.2, help="span timed for the FD leapfrog loop [s]")
     ap.add_argument("--explicit-safety", type=float, default=0.95, help="leapfrog step / stability limit")
-    ap.add_argument("--models", default="fd:100,fem:20,galerkin:6")
+    ap.add_argument("--models", default="fd:100/node,fem:20,galerkin:6")
     ap.add_argument("--quick", action="store_true", help="2 s, fewer methods")
     ap.add_argument("--profile", action="store_true", help="cProfile the FD-100 default run")
-    ap.add_argument("--adaptive-law", action="store_true",
-                    help="only the AdaptiveBoundary table (trbdf2 against trbdf2a on FD-100)")
+    ap.add_argument(
+        "--adaptive-law", action="store_true", help="only the AdaptiveBoundary table (trbdf2 against trbdf2a on FD-100)"
+    )
     args = ap.parse_args(argv)
     if args.adaptive_law:
-        fm.simulate(fm.fd_model(P, 10), AdaptiveBoundary(), 0.01, dt=1e-3)  # warm-up
+        fm.simulate(fm.fd_model(P, 10, tip_shear="node"), AdaptiveBoundary(), 0.01, dt=1e-3)  # warm-up
         adaptive_law_table(2.0 if args.quick else args.t_final)
         return 0
     T = 2.0 if args.quick else args.t_final
-    print(f"scenario: BoundaryPDRBF, theta_d = {TH_D}, disturbance {DIST!r}, {T:g} s, output grid dt = {DT:g} s; "
-          f"{os.cpu_count()} CPUs, single-threaded BLAS")
-    fm.simulate(fm.fd_model(P, 10), law(), 0.01, dt=1e-3)  # warm-up: imports, casadi, first calls
-    fm.simulate(fm.fd_model(P, 10), law(), 0.01, dt=1e-3, method="trbdf2")
+    print(
+        f"scenario: BoundaryPDRBF, theta_d = {TH_D}, disturbance {DIST!r}, {T:g} s, output grid dt = {DT:g} s; "
+        f"{os.cpu_count()} CPUs, single-threaded BLAS"
+    )
+    fm.simulate(fm.fd_model(P, 10, tip_shear="node"), law(), 0.01, dt=1e-3)  # warm-up: imports, casadi, first calls
+    fm.simulate(fm.fd_model(P, 10, tip_shear="node"), law(), 0.01, dt=1e-3, method="trbdf2")
     summary = []
     for spec in args.models.split(","):
         model = fm.build_model(spec, P)
@@ -368,18 +408,22 @@ def main(argv=None) -> int:
         if spec.startswith("fd:"):
             ref_theta = sim(model, min(T, args.explicit_span) + DT, rtol=1e-10)["theta"]
             leap = fd_leapfrog(model, T, args, ref_theta)
-        rows, w, w_r4, w_lf, ref, r = model_table(model, T, args.quick, (1e-5, 1e-6, 1e-8), leap)
+        _rows, w, w_r4, w_lf, _ref, r = model_table(model, T, args.quick, (1e-5, 1e-6, 1e-8), leap)
         summary.append((model.name, w, w_r4, w_lf, r))
-    print("\nratios (the issue's targets: >= 10x faster than Radau(rtol = 1e-4) at no worse error in theta and "
-          "y(L), F within 1e-3 max|F|; >= 1000x faster than the leapfrog)")
+    print(
+        "\nratios (the issue's targets: >= 10x faster than Radau(rtol = 1e-4) at no worse error in theta and "
+        "y(L), F within 1e-3 max|F|; >= 1000x faster than the leapfrog)"
+    )
     for name, w, w_r4, w_lf, r in summary:
-        print(f"    {name:12s} simulate {w:.3f} s ({r.meta['method']}): Radau 1e-4 {w_r4:.2f} s -> {w_r4 / w:.1f}x "
-              f"[{'met' if w_r4 / w >= 10 else 'NOT met'}]; leapfrog {w_lf:.0f} s -> {w_lf / w:.0f}x "
-              f"[{'met' if w_lf / w >= 1000 else 'NOT met'}]")
+        print(
+            f"    {name:12s} simulate {w:.3f} s ({r.meta['method']}): Radau 1e-4 {w_r4:.2f} s -> {w_r4 / w:.1f}x "
+            f"[{'met' if w_r4 / w >= 10 else 'NOT met'}]; leapfrog {w_lf:.0f} s -> {w_lf / w:.0f}x "
+            f"[{'met' if w_lf / w >= 1000 else 'NOT met'}]"
+        )
     if args.profile:
         prof = cProfile.Profile()
         prof.enable()
-        sim(fm.fd_model(P, 100), T)
+        sim(fm.fd_model(P, 100, tip_shear="node"), T)
         prof.disable()
         s = io.StringIO()
         pstats.Stats(prof, stream=s).sort_stats("tottime").print_stats(15)

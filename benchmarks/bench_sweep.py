@@ -17,9 +17,9 @@ import time
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")  # one BLAS thread per process: workers do not contend
 os.environ.setdefault("OMP_NUM_THREADS", "1")
 
-import numpy as np  # noqa: E402
+import numpy as np
 
-from flexmodal import spillover  # noqa: E402
+from flexmodal import spillover
 
 SPEC = "fem:20"
 KPS = np.linspace(5.0, 200.0, 40)
@@ -52,17 +52,20 @@ def main(argv=None) -> int:
     mr_s = np.array([r["max_real"] for r in serial])
     mr_p = np.array([r["max_real"] for r in par])
     equal = same_points and np.array_equal(mr_s, mr_p) and [r["stable"] for r in serial] == [r["stable"] for r in par]
-    print(f"{n}-point (kp, kd) sweep of BoundaryPD closed-loop poles on {SPEC}, best of {args.repeat} "
-          f"(os.cpu_count() = {os.cpu_count()}, 1-min load average before / after: {load0:.2f} / "
-          f"{os.getloadavg()[0]:.2f})")
+    print(
+        f"{n}-point (kp, kd) sweep of BoundaryPD closed-loop poles on {SPEC}, best of {args.repeat} "
+        f"(os.cpu_count() = {os.cpu_count()}, 1-min load average before / after: {load0:.2f} / "
+        f"{os.getloadavg()[0]:.2f})"
+    )
     if load0 > 0.5:
-        print("warning: the machine was busy before the benchmark started; the parallel timing is not "
-              "representative")
+        print("warning: the machine was busy before the benchmark started; the parallel timing is not representative")
     print(f"{'serial':<22} {t_serial:8.3f} s   {1e3 * t_serial / n:6.2f} ms/point")
     print(f"{f'{args.workers} workers':<22} {t_par:8.3f} s   {1e3 * t_par / n:6.2f} ms/point")
     print(f"{'speed-up serial/parallel':<22} {t_serial / t_par:8.2f}x")
-    print(f"stable points: {int(sum(r['stable'] for r in serial))}/{n}; max Re range "
-          f"[{mr_s.min():.4g}, {mr_s.max():.4g}] 1/s")
+    print(
+        f"stable points: {int(sum(r['stable'] for r in serial))}/{n}; max Re range "
+        f"[{mr_s.min():.4g}, {mr_s.max():.4g}] 1/s"
+    )
     if equal:
         print("tables equal: yes (same points, identical max Re and verdicts)")
     else:

@@ -15,17 +15,41 @@ from flexmodal import controllers, disturbances, reference
 from flexmodal._version import __version__
 from flexmodal.engine import ClosedLoop, Result, SimulationDiverged, load_result, simulate
 from flexmodal.iosys import to_iosystem
-from flexmodal.pymor_bridge import from_pymor, pymor_reduce
 from flexmodal.params import PAPER, Manipulator
 from flexmodal.pde import ExactModes, PDEModel, exact_frequencies, exact_modes, fd_model, fem_model, pde_model
+from flexmodal.pymor_bridge import from_pymor, pymor_reduce
 from flexmodal.reductions import assumed_modes, balanced, galerkin
 from flexmodal.specs import build_model
 from flexmodal.system import INPUTS, MEASUREMENTS, FirstOrderSystem, SecondOrderSystem
 
 __all__ = [
-    "Manipulator", "PAPER", "exact_frequencies", "exact_modes", "ExactModes", "fd_model", "fem_model",
-    "SecondOrderSystem", "FirstOrderSystem", "INPUTS", "MEASUREMENTS", "build_model", "__version__",
-    "assumed_modes", "galerkin", "balanced", "simulate", "Result", "load_result", "ClosedLoop", "SimulationDiverged", "controllers", "disturbances", "reference",
-    "pde_model", "PDEModel",
-    "to_iosystem", "from_pymor", "pymor_reduce",
+    "INPUTS",
+    "MEASUREMENTS",
+    "PAPER",
+    "ClosedLoop",
+    "ExactModes",
+    "FirstOrderSystem",
+    "Manipulator",
+    "PDEModel",
+    "Result",
+    "SecondOrderSystem",
+    "SimulationDiverged",
+    "__version__",
+    "assumed_modes",
+    "balanced",
+    "build_model",
+    "controllers",
+    "disturbances",
+    "exact_frequencies",
+    "exact_modes",
+    "fd_model",
+    "fem_model",
+    "from_pymor",
+    "galerkin",
+    "load_result",
+    "pde_model",
+    "pymor_reduce",
+    "reference",
+    "simulate",
+    "to_iosystem",
 ]

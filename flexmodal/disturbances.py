@@ -10,15 +10,15 @@ Presets (both guesses; the paper does not give its disturbances):
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Callable
 
 import casadi as ca
 import numpy as np
 
 from flexmodal.params import check_finite
 
-__all__ = ["Disturbance", "Constant", "Sinusoidal", "FromCallable", "as_disturbance", "PRESETS"]
+__all__ = ["PRESETS", "Constant", "Disturbance", "FromCallable", "Sinusoidal", "as_disturbance"]
 
 
 class Disturbance:
@@ -32,7 +32,8 @@ class Disturbance:
 
     def symbolic(self, t):
         """(p1, p2) as a casadi expression of the symbol t, or None if there is none (the
-        adaptive integrator then runs its numpy path, docs/simulation.md §3)."""
+        adaptive integrator then runs its numpy path, docs/simulation.md §3).
+        """
         return None
 
 

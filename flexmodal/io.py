@@ -1,5 +1,6 @@
 """Files written whole or not at all (a temporary file in the target folder, renamed into place), and
-the one JSON policy for non-finite numbers."""
+the one JSON policy for non-finite numbers.
+"""
 
 from __future__ import annotations
 
@@ -15,8 +16,20 @@ import zlib
 
 import numpy as np
 
-__all__ = ["atomic_write", "atomic_savefig", "file_mode", "to_jsonable", "from_jsonable_float", "write_json",
-           "write_text", "write_table", "write_npz", "check_out_dir", "remove_temporaries", "TEMP_PREFIX"]
+__all__ = [
+    "TEMP_PREFIX",
+    "atomic_savefig",
+    "atomic_write",
+    "check_out_dir",
+    "file_mode",
+    "from_jsonable_float",
+    "remove_temporaries",
+    "to_jsonable",
+    "write_json",
+    "write_npz",
+    "write_table",
+    "write_text",
+]
 
 #: Prefix of every temporary file of :func:`atomic_write` (``<prefix>XXXXXXXX<suffix>``).
 TEMP_PREFIX = ".flexmodal-"
@@ -39,7 +52,7 @@ def atomic_write(path, write, binary=False, suffix=".tmp") -> str:
     os.makedirs(d, exist_ok=True)
     fd, tmp = tempfile.mkstemp(dir=d, prefix=TEMP_PREFIX, suffix=suffix)
     try:
-        with os.fdopen(fd, "wb" if binary else "w", **({} if binary else {"newline": ""})) as fh:
+        with os.fdopen(fd, "wb") if binary else os.fdopen(fd, "w", newline="") as fh:
             write(fh)
         os.chmod(tmp, file_mode())
         os.replace(tmp, path)
@@ -52,7 +65,8 @@ def atomic_write(path, write, binary=False, suffix=".tmp") -> str:
 
 def remove_temporaries(folder, since: float | None = None) -> list:
     """Remove :func:`atomic_write` temporaries in ``folder`` (modified at or after ``since``, a
-    ``time.time()`` value), e.g. those a killed worker process could not remove; returns them."""
+    ``time.time()`` value), e.g. those a killed worker process could not remove; returns them.
+    """
     gone = []
     for f in glob.glob(os.path.join(os.fspath(folder), glob.escape(TEMP_PREFIX) + "*")):
         try:
@@ -66,7 +80,8 @@ def remove_temporaries(folder, since: float | None = None) -> list:
 
 def check_out_dir(path, name: str = "--out") -> str:
     """``path`` if it is a folder or can be created as one, else ``ValueError`` (it or one of its
-    parents is a file)."""
+    parents is a file).
+    """
     path = os.fspath(path)
     probe = os.path.abspath(path)
     while True:
@@ -85,7 +100,8 @@ def write_npz(fh, arrays: dict) -> None:
     """Write ``arrays`` to the open binary file ``fh`` as an ``.npz`` archive (``numpy.load``
     reads it): each array deflated (level 1) if its first 8 kB shrink below half (time grids,
     constant signals), else stored (simulated signals hardly compress: 7.3 against 10.0 MB for a
-    paper run, at 20 times the time)."""
+    paper run, at 20 times the time).
+    """
     with zipfile.ZipFile(fh, "w", compression=zipfile.ZIP_STORED, allowZip64=True) as z:
         for name, value in arrays.items():
             a = np.asanyarray(value)
@@ -95,8 +111,12 @@ def write_npz(fh, arrays: dict) -> None:
             sample = data[:8192]
             packed = len(zlib.compress(sample, 1)) < 0.5 * len(sample)
             info = zipfile.ZipInfo(name + ".npy", date_time=(1980, 1, 1, 0, 0, 0))
-            z.writestr(info, data, compress_type=zipfile.ZIP_DEFLATED if packed else zipfile.ZIP_STORED,
-                       compresslevel=1 if packed else None)
+            z.writestr(
+                info,
+                data,
+                compress_type=zipfile.ZIP_DEFLATED if packed else zipfile.ZIP_STORED,
+                compresslevel=1 if packed else None,
+            )
 
 
 def atomic_savefig(fig, path, dpi=110) -> str:
@@ -154,7 +174,8 @@ def write_text(path, text: str) -> str:
 
 def write_table(records: list, path_base: str) -> tuple[str, str]:
     """Write ``records`` (a list of flat dicts) as ``path_base.csv`` and ``path_base.json``, atomically.
-    Non-scalar fields go to the JSON only; non-finite numbers follow :func:`to_jsonable`."""
+    Non-scalar fields go to the JSON only; non-finite numbers follow :func:`to_jsonable`.
+    """
     records = to_jsonable(records)
     scalar = lambda v: isinstance(v, (int, float, str, bool)) or v is None
     keys = [k for k in (records[0] if records else {}) if all(scalar(r.get(k)) for r in records)]

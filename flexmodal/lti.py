@@ -12,7 +12,40 @@ import scipy.linalg as sla
 from flexmodal.params import check_array, check_finite, check_model, check_names
 from flexmodal.system import INPUTS
 
-__all__ = ["frequency_response", "transmission_zeros", "sort_complex", "abcd", "equilibrate"]
+__all__ = ["abcd", "check_omega", "equilibrate", "frequency_response", "sort_complex", "transmission_zeros"]
+
+
+def check_omega(omega, name: str = "omega") -> np.ndarray:
+    """Frequencies [rad/s]: a real scalar or a non-empty 1-D array of finite reals, as a 1-D float array.
+
+    Raises
+    ------
+    TypeError
+        For complex values (give the real part as ``sigma``), booleans, strings and other
+        non-numbers.
+    ValueError
+        For an empty array, more than one dimension, or a NaN or infinite entry.
+    """
+    try:
+        a = np.asarray(omega)
+    except (TypeError, ValueError):
+        raise TypeError(f"{name} must be real frequencies [rad/s], got {type(omega).__name__}") from None
+    if a.dtype == bool or a.dtype.kind not in "iuf":
+        if a.dtype.kind == "c":
+            raise TypeError(
+                f"{name} must be real frequencies [rad/s], got complex values; s = sigma + j omega takes "
+                "its real part from the argument sigma"
+            )
+        raise TypeError(f"{name} must be real frequencies [rad/s] (numbers), got {a.dtype} values")
+    if a.ndim > 1:
+        raise ValueError(f"{name} must be a scalar or a 1-D array, got shape {a.shape}")
+    a = np.atleast_1d(a).astype(float)
+    if a.size == 0:
+        raise ValueError(f"{name} is empty; give at least one frequency [rad/s]")
+    bad = np.flatnonzero(~np.isfinite(a))
+    if bad.size:
+        raise ValueError(f"{name} must be finite; entry {int(bad[0])} is {float(a[bad[0]])!r}")
+    return a
 
 
 def sort_complex(z: np.ndarray) -> np.ndarray:
@@ -29,7 +62,7 @@ def transmission_zeros(A, B, C, D) -> np.ndarray:
     pair comes out as -41.30/+42.27 without it and ±42.28 with it). An eigenvalue
     :math:`\alpha/\beta` counts as infinite when :math:`|\beta| \le 100\,\epsilon|\alpha|`.
     """
-    A, B, C, D = (np.atleast_2d(np.asarray(a, dtype=float)) for a in (A, B, C, D))
+    A, B, C, D = _matrices((A, B, C, D))
     if B.shape[1] != C.shape[0]:
         raise ValueError(f"transmission zeros need as many inputs as outputs, got {B.shape[1]} and {C.shape[0]}")
     A, B, C = equilibrate(A, B, C)
@@ -41,11 +74,28 @@ def transmission_zeros(A, B, C, D) -> np.ndarray:
     return sort_complex(alpha[finite] / beta[finite])
 
 
+def _matrices(system) -> tuple:
+    """(A, B, C, D) as finite 2-D float arrays of consistent shapes, else ``ValueError``."""
+    if len(system) != 4:
+        raise ValueError(f"system as a tuple must be (A, B, C, D), got {len(system)} entries")
+    A, B, C, D = (np.atleast_2d(check_array(f"system's {nm}", a)) for nm, a in zip("ABCD", system, strict=True))
+    n = A.shape[0]
+    if A.ndim != 2 or A.shape != (n, n) or B.shape[0] != n or C.shape[1] != n or D.shape != (C.shape[0], B.shape[1]):
+        raise ValueError(
+            f"system (A, B, C, D) has shapes {A.shape}, {B.shape}, {C.shape}, {D.shape}; they must be "
+            "n x n, n x m, p x n and p x m"
+        )
+    return A, B, C, D
+
+
 def abcd(system, inputs=None, outputs=None):
-    """(A, B, C, D) of a model's first-order form on the named channels, or of a tuple."""
+    """(A, B, C, D) of a model's first-order form on the named channels, or of a tuple (checked:
+    finite, consistent shapes; a tuple has no channel names, so ``inputs``/``outputs`` must be None).
+    """
     if isinstance(system, tuple):
-        A, B, C, D = (np.atleast_2d(np.asarray(a, dtype=float)) for a in system)
-        return A, B, C, D
+        if inputs is not None or outputs is not None:
+            raise ValueError("inputs and outputs name a model's channels; a tuple (A, B, C, D) has none")
+        return _matrices(system)
     fo = check_model(system, "system").first_order()
     iu = [INPUTS.index(nm) for nm in (INPUTS if inputs is None else check_names("inputs", inputs, INPUTS, "input"))]
     iy = [fo.index(nm) for nm in (fo.output_names if outputs is None else check_names("outputs", outputs, None))]
@@ -80,8 +130,14 @@ def frequency_response(system, omega, inputs=None, outputs=None, sigma: float = 
     -------
     numpy.ndarray
         Complex, shape (n_outputs, n_inputs, len(omega)).
+
+    Raises
+    ------
+    ValueError
+        For frequencies that are not finite reals (:func:`check_omega`), and where s is a pole of
+        the model (e.g. s = 0, the rigid body's), at which H is not finite.
     """
-    omega = np.atleast_1d(check_array("omega", omega))
+    omega = check_omega(omega)
     sigma = check_finite("sigma", sigma)
     A, B, C, D = abcd(system, inputs, outputs)
     A, B, C = equilibrate(A, B, C)
@@ -92,10 +148,16 @@ def frequency_response(system, omega, inputs=None, outputs=None, sigma: float = 
     # (few large BLAS calls instead of one small solve per frequency)
     rhs = Z.conj().T @ B  # (n, m)
     Y = np.empty((n, omega.size, m), dtype=complex)
-    for i in range(n - 1, -1, -1):
-        acc = rhs[i][None, :] + np.tensordot(T[i, i + 1:], Y[i + 1:], axes=(0, 0))
-        Y[i] = acc / (s - T[i, i])[:, None]
-    H = np.tensordot(C @ Z, Y, axes=(1, 0))  # (p, n_w, m)
-    return np.transpose(H, (0, 2, 1)) + D[:, :, None]
-
-
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+        for i in range(n - 1, -1, -1):
+            acc = rhs[i][None, :] + np.tensordot(T[i, i + 1 :], Y[i + 1 :], axes=(0, 0))
+            Y[i] = acc / (s - T[i, i])[:, None]
+        H = np.transpose(np.tensordot(C @ Z, Y, axes=(1, 0)), (0, 2, 1)) + D[:, :, None]  # (p, m, n_w)
+    bad = np.flatnonzero(~np.all(np.isfinite(H), axis=(0, 1)))
+    if bad.size:
+        k = int(bad[0])
+        raise ValueError(
+            f"the frequency response is not finite at omega[{k}] = {float(omega[k])!r} rad/s (sigma = {sigma!r}): "
+            "s = sigma + j omega is a pole of the model there (s = 0: the rigid body's); move omega or sigma"
+        )
+    return H

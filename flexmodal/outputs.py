@@ -11,11 +11,18 @@ import numpy as np
 from flexmodal.params import Manipulator
 from flexmodal.system import INPUTS, Output
 
-__all__ = ["mechanical_outputs", "payload_balance_outputs", "input_matrix"]
+__all__ = ["input_matrix", "mechanical_outputs", "payload_balance_outputs"]
 
 
-def mechanical_outputs(n: int, theta: np.ndarray, yL: np.ndarray, lxxx: np.ndarray | None,
-                       lxx0: np.ndarray, L: float, shear_balance: dict | None = None) -> dict:
+def mechanical_outputs(
+    n: int,
+    theta: np.ndarray,
+    yL: np.ndarray,
+    lxxx: np.ndarray | None,
+    lxx0: np.ndarray,
+    L: float,
+    shear_balance: dict | None = None,
+) -> dict:
     """The standard measurement set from the rows of theta, y(L), the shear and the hub curvature.
 
     ``lxxx`` is a configuration row (lxxx_L = lxxx @ q, lxxx_L_t = lxxx @ qdot). Alternatively
@@ -33,6 +40,8 @@ def mechanical_outputs(n: int, theta: np.ndarray, yL: np.ndarray, lxxx: np.ndarr
         "lL_t": Output(z, lL),
     }
     if shear_balance is None:
+        if lxxx is None:
+            raise ValueError("mechanical_outputs needs the shear row lxxx or a shear_balance")
         out["lxxx_L"] = Output(lxxx, z)
         out["lxxx_L_t"] = Output(z, lxxx)
     else:
@@ -41,10 +50,12 @@ def mechanical_outputs(n: int, theta: np.ndarray, yL: np.ndarray, lxxx: np.ndarr
     return out
 
 
-def payload_balance_outputs(n: int, theta: np.ndarray, yL: np.ndarray, lxx0: np.ndarray, p: Manipulator,
-                            lL: np.ndarray) -> dict:
+def payload_balance_outputs(
+    n: int, theta: np.ndarray, yL: np.ndarray, lxx0: np.ndarray, p: Manipulator, lL: np.ndarray
+) -> dict:
     r""":func:`mechanical_outputs` with the tip shear of the payload's force balance
-    :math:`EI\,l_{xxx}(L) = m\,\ddot l(L) - F - p_2` (docs/model.md (D5), (E3))."""
+    :math:`EI\,l_{xxx}(L) = m\,\ddot l(L) - F - p_2` (docs/model.md (D5), (E3)).
+    """
     du = np.zeros(len(INPUTS))
     du[INPUTS.index("F")] = du[INPUTS.index("p2")] = -1.0 / p.EI
     return mechanical_outputs(n, theta, yL, None, lxx0, p.L, shear_balance={"ca": p.m * lL / p.EI, "du": du})

@@ -11,9 +11,28 @@ import numpy as np
 
 from flexmodal.io import write_text
 
-__all__ = ["Manipulator", "PAPER", "check_positive", "check_finite", "check_count", "check_choice", "check_hub",
-           "HUBS", "check_range", "check_bool", "check_names", "check_size", "check_array", "check_manipulator",
-           "scaled_ratio", "check_model", "check_positions"]
+__all__ = [
+    "HUBS",
+    "PAPER",
+    "Manipulator",
+    "check_analysable",
+    "check_array",
+    "check_bool",
+    "check_callable",
+    "check_choice",
+    "check_count",
+    "check_finite",
+    "check_hub",
+    "check_interval",
+    "check_manipulator",
+    "check_model",
+    "check_names",
+    "check_positions",
+    "check_positive",
+    "check_range",
+    "check_size",
+    "scaled_ratio",
+]
 
 #: Hub conditions of the exact modes: a free hub (inertia Im) or a clamped one.
 HUBS = ("free", "clamped")
@@ -45,7 +64,8 @@ def check_positive(name: str, value, allow_zero: bool = False) -> float:
 def check_count(name: str, value, minimum: int = 1) -> int:
     """Return ``int(value)`` for an integer (Python or numpy, not bool) >= ``minimum``, else raise
     ``ValueError`` naming the argument. Integral floats such as ``3.0`` are refused too: a count
-    is an integer."""
+    is an integer.
+    """
     if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < minimum:
         raise ValueError(f"{name} must be an integer >= {minimum}, got {value!r}")
     return int(value)
@@ -67,7 +87,8 @@ def check_hub(hub) -> str:
 
 def check_range(name: str, value, lo=None, hi=None, lo_open=False, hi_open=False) -> float:
     """Return ``float(value)`` if finite and within ``[lo, hi]`` (ends open on request), else raise
-    ``ValueError`` stating the allowed range; ``None`` leaves an end unbounded."""
+    ``ValueError`` stating the allowed range; ``None`` leaves an end unbounded.
+    """
     v = check_finite(name, value)
     low_bad = lo is not None and (v <= lo if lo_open else v < lo)
     high_bad = hi is not None and (v >= hi if hi_open else v > hi)
@@ -78,9 +99,32 @@ def check_range(name: str, value, lo=None, hi=None, lo_open=False, hi_open=False
     return v
 
 
+def check_interval(name: str, value, lo=None, hi=None, lo_open=False, hi_open=False) -> tuple[float, float]:
+    """Return ``(low, high)`` for a pair of numbers, each as in :func:`check_range`, with
+    ``low < high``; else ``ValueError`` naming the argument (``name[0]``, ``name[1]`` for an end).
+    """
+    if isinstance(value, (str, bytes)) or np.ndim(value) != 1 or len(value) != 2:
+        raise ValueError(f"{name} must be a pair (low, high), got {value!r}")
+    a = check_range(f"{name}[0]", value[0], lo, hi, lo_open, hi_open)
+    b = check_range(f"{name}[1]", value[1], lo, hi, lo_open, hi_open)
+    if not a < b:
+        raise ValueError(f"{name} must be (low, high) with low < high, got {value!r}")
+    return a, b
+
+
+def check_callable(name: str, value, what: str = "a function"):
+    """Return ``value`` if it is callable, else ``TypeError`` naming the argument and ``what`` it
+    must be.
+    """
+    if not callable(value):
+        raise TypeError(f"{name} must be {what}, got {type(value).__name__}")
+    return value
+
+
 def check_bool(name: str, value) -> bool:
     """Return ``value`` if it is a bool (Python or numpy), else raise ``TypeError``: no truthy
-    strings or numbers (``"False"`` is not False)."""
+    strings or numbers (``"False"`` is not False).
+    """
     if not isinstance(value, (bool, np.bool_)):
         raise TypeError(f"{name} must be True or False, got {value!r}")
     return bool(value)
@@ -89,7 +133,8 @@ def check_bool(name: str, value) -> bool:
 def check_names(name: str, value, allowed, what: str = "signal") -> tuple:
     """Validate names of signals: a single string is one name, otherwise a non-empty sequence of
     distinct strings, each in ``allowed`` (``None``: membership is left to the caller). Returns a
-    tuple."""
+    tuple.
+    """
     allowed = None if allowed is None else tuple(allowed)
     if isinstance(value, str):
         value = (value,)
@@ -112,7 +157,8 @@ def check_names(name: str, value, allowed, what: str = "signal") -> tuple:
 
 def check_size(name: str, value, limit: int, minimum: int = 1, why: str = "") -> int:
     """A count with an upper limit for sizes whose cost grows steeply (the message states the
-    limit and, in ``why``, what the cost is)."""
+    limit and, in ``why``, what the cost is).
+    """
     v = check_count(name, value, minimum)
     if v > limit:
         raise ValueError(f"{name} = {v} exceeds the limit {limit}" + (f" ({why})" if why else ""))
@@ -133,9 +179,10 @@ def check_array(name: str, value, shape=None) -> np.ndarray:
     return a
 
 
-def check_manipulator(p, name: str = "p") -> "Manipulator":
+def check_manipulator(p, name: str = "p") -> Manipulator:
     """Return ``p`` if it is a :class:`Manipulator`, else ``TypeError`` (a dict is not one:
-    use ``Manipulator(**d)``)."""
+    use ``Manipulator(**d)``).
+    """
     if not isinstance(p, Manipulator):
         hint = "; build one with Manipulator(**d)" if isinstance(p, dict) else ""
         raise TypeError(f"{name} must be a flexmodal Manipulator, got {type(p).__name__}{hint}")
@@ -143,11 +190,32 @@ def check_manipulator(p, name: str = "p") -> "Manipulator":
 
 
 def check_model(model, name: str = "model"):
-    """``model`` if it is a flexmodal system (it has ``first_order()``), else ``TypeError``."""
+    """``model`` if it is a simulable flexmodal system (it has ``first_order()``), else ``TypeError``.
+
+    The PDE model (``pde_model``) is analysable only and is refused with a message that says so.
+    """
+    if callable(getattr(model, "closed_loop_poles", None)) and not callable(getattr(model, "first_order", None)):
+        raise TypeError(
+            f"{name} is the PDE itself ({getattr(model, 'name', 'pde')}): it is analysed exactly "
+            "(closed_loop_poles, frequency_response, transmission_zeros) but has no finite state to "
+            "simulate or linearize; use a discretization, e.g. build_model('fd:100', p) or fem_model(p, 40)"
+        )
     if not callable(getattr(model, "first_order", None)):
-        raise TypeError(f"{name} must be a flexmodal system (fd_model, fem_model, assumed_modes, galerkin, "
-                        f"balanced, build_model), got {type(model).__name__}")
+        raise TypeError(
+            f"{name} must be a flexmodal system (fd_model, fem_model, assumed_modes, galerkin, "
+            f"balanced, build_model), got {type(model).__name__}"
+        )
     return model
+
+
+def check_analysable(model, name: str = "model"):
+    """``model`` if it is a flexmodal system or the PDE model (``pde_model``, which the analyses
+    answer exactly: frequencies, frequency responses, closed-loop poles), else ``TypeError`` as
+    :func:`check_model`.
+    """
+    if callable(getattr(model, "closed_loop_poles", None)) and callable(getattr(model, "natural_frequencies", None)):
+        return model
+    return check_model(model, name)
 
 
 def check_positions(name: str, x, L: float) -> np.ndarray:
@@ -163,7 +231,8 @@ def check_positions(name: str, x, L: float) -> np.ndarray:
 def scaled_ratio(num: float, *factors) -> float:
     """``num / prod(base**power)`` for positive ``(base, power)`` factors, evaluated with logarithms
     so that no intermediate product overflows or underflows; ``inf`` if the ratio itself exceeds
-    double precision, 0 if it underflows or ``num`` is 0."""
+    double precision, 0 if it underflows or ``num`` is 0.
+    """
     if num == 0.0:
         return 0.0
     e = math.log(num) - sum(power * math.log(base) for base, power in factors)
@@ -234,10 +303,10 @@ class Manipulator:
 
     @property
     def wave_speed(self) -> float:
-        """c = sqrt(EI/rho) [m^2/s], the coefficient of the beam's dispersion omega = c k^2."""
+        """C = sqrt(EI/rho) [m^2/s], the coefficient of the beam's dispersion omega = c k^2."""
         return math.sqrt(self.EI / self.rho)
 
-    def with_(self, **changes) -> "Manipulator":
+    def with_(self, **changes) -> Manipulator:
         """Return a validated copy with some fields changed (pyMOR style)."""
         return dataclasses.replace(self, **changes)
 
@@ -245,7 +314,7 @@ class Manipulator:
         return dataclasses.asdict(self)
 
     @classmethod
-    def from_file(cls, path) -> "Manipulator":
+    def from_file(cls, path) -> Manipulator:
         """Read the five parameters from a TOML file (the format :meth:`to_file` writes).
 
         The file holds exactly the keys ``EI, rho, L, Im, m`` (SI units) at its top level, e.g.
@@ -254,13 +323,18 @@ class Manipulator:
         Raises
         ------
         ValueError
-            Naming the file and the unknown or missing keys, a value that is not a number, or
-            a TOML syntax error.
+            Naming the file and the unknown or missing keys, a value that is not a number, a
+            TOML syntax error, or bytes that are not UTF-8 (TOML's encoding).
         """
         names = [f.name for f in dataclasses.fields(cls)]
         with open(path, "rb") as fh:
             try:
                 data = tomllib.load(fh)
+            except UnicodeDecodeError as exc:
+                raise ValueError(
+                    f"{path}: not a UTF-8 text file (TOML is UTF-8): byte {exc.object[exc.start]:#04x} at "
+                    f"position {exc.start} {exc.reason}"
+                ) from None
             except tomllib.TOMLDecodeError as exc:
                 raise ValueError(f"{path}: not a TOML file ({exc})") from None
         unknown = sorted(set(data) - set(names))

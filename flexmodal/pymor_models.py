@@ -9,12 +9,14 @@ r"""pyMOR's I/O models from flexmodal's matrices; the one place that imports pyM
 and :meth:`FirstOrderSystem.to_pymor <flexmodal.system.FirstOrderSystem.to_pymor>` an
 ``LTIModel`` :math:`\dot x = Ax + Bu`, :math:`y = Cx + Du` (docs/reductions.md §8). Inputs are
 :data:`flexmodal.INPUTS` in order, outputs the model's measurements in its ``output_names``
-order; :func:`flexmodal.from_pymor` restores the names.
+order; :func:`flexmodal.from_pymor` restores the names. The pyMOR model bears the flexmodal
+model's name, which pyMOR keeps through ``to_lti()`` and its reductors (appending
+``_first_order``, ``_reduced``), and :func:`flexmodal.from_pymor` checks it against ``like``.
 """
 
 from __future__ import annotations
 
-__all__ = ["pymor_iosys", "pymor_reductors", "second_order_model", "lti_model"]
+__all__ = ["lti_model", "pymor_iosys", "pymor_reductors", "second_order_model"]
 
 
 def pymor_iosys():
@@ -42,4 +44,5 @@ def pymor_reductors():
     from pymor.reductors.bt import BTReductor, LQGBTReductor
     from pymor.reductors.h2 import IRKAReductor
     from pymor.reductors.sobt import SOBTReductor
+
     return BTReductor, LQGBTReductor, IRKAReductor, SOBTReductor

@@ -9,7 +9,10 @@ reference is any object with
   rad/s, rad/s²], and
 * ``final`` → the set-point it settles at [rad] (linearizations and closed-loop poles are taken
   there), and ``settle_time`` → the time from which it equals ``final`` [s] (``0`` for a step,
-  ``inf`` for an exponential filter).
+  ``inf`` for an exponential filter), and optionally
+* ``transition_time`` → the time scale of its motion [s] (``0`` for a step, the duration of a
+  quintic, the time constant of a filter): ``simulate`` starts the adaptive methods with a step
+  below it and warns when a fixed step is too coarse to sample it.
 
 The three shapes here also have ``symbolic(t)``: the same triple as casadi expressions of a
 symbol ``t`` (the same formulas, on the casadi backend of :mod:`flexmodal.controllers.backend`),
@@ -38,8 +41,17 @@ import numpy as np
 from flexmodal.controllers.backend import CASADI, NUMPY
 from flexmodal.params import check_count, check_finite, check_positive
 
-__all__ = ["Step", "Quintic", "Filtered", "step", "quintic", "filtered", "as_reference", "parse_reference",
-           "REFERENCE_KINDS"]
+__all__ = [
+    "REFERENCE_KINDS",
+    "Filtered",
+    "Quintic",
+    "Step",
+    "as_reference",
+    "filtered",
+    "parse_reference",
+    "quintic",
+    "step",
+]
 
 #: The shapes accepted by :func:`parse_reference` (``flexmodal reproduce --reference``).
 REFERENCE_KINDS = ("step", "quintic", "filtered")
@@ -51,7 +63,7 @@ def _t(t) -> np.ndarray:
 
 @dataclass(frozen=True)
 class Step:
-    """A constant set-point reached at t = 0: :math:`\\theta_d = \\theta_f`, both derivatives zero."""
+    r"""A constant set-point reached at t = 0: :math:`\\theta_d = \\theta_f`, both derivatives zero."""
 
     final: float
 
@@ -59,6 +71,7 @@ class Step:
         object.__setattr__(self, "final", check_finite("theta_d", self.final))
 
     settle_time = 0.0
+    transition_time = 0.0
 
     def __call__(self, t):
         t = _t(t)
@@ -76,7 +89,8 @@ class Step:
 @dataclass(frozen=True)
 class Quintic:
     """Rest-to-rest quintic from 0 to ``final`` over ``duration`` seconds (eq. (C8b)); zero velocity
-    and acceleration at both ends."""
+    and acceleration at both ends.
+    """
 
     final: float
     duration: float
@@ -87,6 +101,10 @@ class Quintic:
 
     @property
     def settle_time(self) -> float:
+        return self.duration
+
+    @property
+    def transition_time(self) -> float:
         return self.duration
 
     def __call__(self, t):
@@ -111,8 +129,9 @@ class Quintic:
 
 @dataclass(frozen=True)
 class Filtered:
-    """Step through the filter :math:`1/(T s + 1)^n` (eq. (C8c)); ``order`` >= 2 keeps
-    :math:`\\dot\\theta_d` continuous at t = 0."""
+    r"""Step through the filter :math:`1/(T s + 1)^n` (eq. (C8c)); ``order`` >= 2 keeps
+    :math:`\\dot\\theta_d` continuous at t = 0.
+    """
 
     final: float
     time_constant: float
@@ -124,6 +143,10 @@ class Filtered:
         object.__setattr__(self, "order", check_count("order", self.order, 2))
 
     settle_time = math.inf
+
+    @property
+    def transition_time(self) -> float:
+        return self.time_constant
 
     def __call__(self, t):
         return self._shape(_t(t), NUMPY)
@@ -171,8 +194,10 @@ def as_reference(theta_d):
         check_finite("theta_d.final", theta_d.final)
         return theta_d
     if callable(theta_d):
-        raise ValueError("a reference trajectory must give (theta_d, theta_d_t, theta_d_tt) at t and have a "
-                         "'final' set-point; use flexmodal.reference.step/quintic/filtered")
+        raise ValueError(
+            "a reference trajectory must give (theta_d, theta_d_t, theta_d_tt) at t and have a "
+            "'final' set-point; use flexmodal.reference.step/quintic/filtered"
+        )
     return Step(theta_d)
 
 

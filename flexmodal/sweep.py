@@ -1,5 +1,6 @@
 """Parallel parameter sweeps: local processes by default, a Dask cluster on request
-(docs/spillover.md §5)."""
+(docs/spillover.md §5).
+"""
 
 from __future__ import annotations
 
@@ -12,18 +13,37 @@ import threading
 import time
 
 from flexmodal.controllers import Controller
-from flexmodal.engine.run import simulate
-from flexmodal.params import PAPER, Manipulator, check_count
+from flexmodal.disturbances import as_disturbance
+from flexmodal.engine.adaptive import check_rtol
+from flexmodal.engine.closed_loop import ClosedLoop
+from flexmodal.engine.integrate import METHODS
+from flexmodal.engine.run import MAX_THETA_D, simulate
+from flexmodal.params import PAPER, Manipulator, check_callable, check_choice, check_count, check_positive, check_range
+from flexmodal.reference import as_reference
 from flexmodal.specs import build_model
 
-__all__ = ["run_sweep", "simulate_many", "Interrupted", "interruptible"]
+__all__ = ["Interrupted", "SweepFailed", "interruptible", "run_sweep", "simulate_many"]
+
+
+class SweepFailed(RuntimeError):
+    """Every point of a sweep failed; the message groups the errors, ``results`` holds the records."""
+
+    def __init__(self, what: str, results: list):
+        errors: dict = {}
+        for r in results:
+            errors[r["error"]] = errors.get(r["error"], 0) + 1
+        listed = "; ".join(f"{msg} ({n} of {len(results)})" for msg, n in list(errors.items())[:3])
+        more = f"; and {len(errors) - 3} other errors" if len(errors) > 3 else ""
+        super().__init__(f"every run of {what} failed: {listed}{more}")
+        self.results = results
 
 
 class Interrupted(KeyboardInterrupt):
     """SIGINT or SIGTERM arrived; ``signum`` is the signal (exit status 128 + signum).
 
     A ``KeyboardInterrupt``, so ``except Exception`` does not swallow it and the atomic writers
-    remove their temporary files on the way out."""
+    remove their temporary files on the way out.
+    """
 
     def __init__(self, signum: int):
         super().__init__(f"interrupted by {signal.Signals(signum).name}")
@@ -45,7 +65,8 @@ def _raise_interrupted(signum, frame):
 @contextlib.contextmanager
 def interruptible():
     """Turn SIGINT and SIGTERM into :class:`Interrupted` inside the block (main thread only;
-    elsewhere a no-op); the previous handlers are restored afterwards."""
+    elsewhere a no-op); the previous handlers are restored afterwards.
+    """
     if threading.current_thread() is not threading.main_thread():
         yield
         return
@@ -90,7 +111,6 @@ def _indexed(args):
             os._exit(128 + _received[0])  # finalizer): stop rather than wait for the next task
 
 
-
 def run_sweep(func, points, workers=None, scheduler=None, chunksize=None, on_result=None, order=None) -> list:
     """Evaluate ``func(point)`` for every point; the results come back in the order of ``points``.
 
@@ -119,11 +139,28 @@ def run_sweep(func, points, workers=None, scheduler=None, chunksize=None, on_res
         for progress lines.
     order : sequence of int, optional
         Submission order (e.g. slowest points first); the returned list keeps the order of ``points``.
+
+    Raises
+    ------
+    TypeError, ValueError
+        For a ``func`` or ``on_result`` that is not callable, ``points`` that are not a sequence,
+        ``workers`` and ``scheduler`` given together, or a bad count or order (before any point
+        runs). The first exception a point raises ends the sweep and propagates (the other
+        points are stopped).
     """
+    check_callable("func", func, "a function of one point")
+    if on_result is not None:
+        check_callable("on_result", on_result, "a function (k, i, result) or None")
+    if points is None or isinstance(points, (str, bytes)):
+        raise TypeError(f"points must be a sequence of points, got {type(points).__name__}")
     points = list(points)
     if workers is not None:
         workers = check_count("workers", workers, 1)
-    idx = list(range(len(points))) if order is None else [int(i) for i in order]
+    if workers is not None and scheduler is not None:
+        raise ValueError("give workers (local processes) or scheduler (a Dask cluster), not both")
+    if chunksize is not None:
+        chunksize = check_count("chunksize", chunksize, 1)
+    idx = list(range(len(points))) if order is None else [check_count(f"order[{k}]", i, 0) for k, i in enumerate(order)]
     if sorted(idx) != list(range(len(points))):
         raise ValueError("order must be a permutation of the point indices")
     if scheduler is not None:
@@ -157,7 +194,6 @@ def run_sweep(func, points, workers=None, scheduler=None, chunksize=None, on_res
     os.environ.setdefault("OMP_NUM_THREADS", "1")
     if chunksize is None:
         chunksize = max(1, len(points) // (4 * workers)) if on_result is None else 1
-    chunksize = check_count("chunksize", chunksize, 1)
     pool = mp.get_context("spawn").Pool(min(workers, len(points)), initializer=_worker_init)
     try:
         with interruptible():
@@ -190,9 +226,21 @@ def _simulate_point(job):
     return out
 
 
-def simulate_many(model_spec, controller, params_list=None, gains_list=None, workers=None, scheduler=None,
-                  t_final=20.0, dt=2e-3, theta_d=0.5, disturbance="constant", method="auto", rtol=None,
-                  on_result=None) -> list:
+def simulate_many(
+    model_spec,
+    controller,
+    params_list=None,
+    gains_list=None,
+    workers=None,
+    scheduler=None,
+    t_final=20.0,
+    dt=2e-3,
+    theta_d=0.5,
+    disturbance="constant",
+    method="auto",
+    rtol=None,
+    on_result=None,
+) -> list:
     """Run one law on many plants (or many gain sets) through :func:`run_sweep`; per-run metrics.
 
     Parameters
@@ -217,27 +265,85 @@ def simulate_many(model_spec, controller, params_list=None, gains_list=None, wor
         Per run, in order: the metrics of :meth:`Result.metrics` (``response_time``,
         ``peak_tip_deflection``, ...), ``method``, ``steps``, ``wall_time``, the run's ``params``
         and ``gains``; or ``error`` (a message) where the run failed.
+
+    Raises
+    ------
+    TypeError, ValueError
+        Before the first run: a ``model_spec`` that is not a spec string or does not build, a
+        ``controller`` that is not a law, empty or mismatched lists, an unknown parameter or
+        law field, a bad value of a field, and bad run arguments (``t_final``, ``dt``,
+        ``method``, ``rtol``, ``disturbance``, ``theta_d``).
+    SweepFailed
+        When every run failed; its message groups the errors, its ``results`` holds the records.
     """
+    if not isinstance(model_spec, str):
+        raise TypeError(f"model_spec must be a model spec string such as 'fd:100', got {type(model_spec).__name__}")
     if not isinstance(controller, Controller):
         raise TypeError(f"controller must be a flexmodal Controller, got {type(controller).__name__}")
     if params_list is None and gains_list is None:
         raise ValueError("give params_list (plants) or gains_list (controller gains), or both")
-    plants = [_params(p) for p in params_list] if params_list is not None else None
-    gains = [dict(g) for g in gains_list] if gains_list is not None else None
+    plants = (
+        None
+        if params_list is None
+        else [_params(f"params_list[{i}]", p) for i, p in enumerate(_items("params_list", params_list))]
+    )
+    gains = (
+        None
+        if gains_list is None
+        else [_gains(f"gains_list[{i}]", g, controller) for i, g in enumerate(_items("gains_list", gains_list))]
+    )
     if plants is not None and gains is not None and len(plants) != len(gains):
         raise ValueError(f"params_list ({len(plants)}) and gains_list ({len(gains)}) must have the same length")
     n = len(plants if plants is not None else gains)
     plants = plants or [PAPER.to_dict()] * n
     gains = gains or [{}] * n
+    # the run's own arguments, with the engine's validators, before the first run
+    check_positive("t_final", t_final)
+    check_positive("dt", dt)
+    check_choice("method", method, METHODS)
+    if rtol is not None:
+        check_rtol(rtol)
+    as_disturbance(disturbance)
+    check_range("theta_d", as_reference(theta_d).final, -MAX_THETA_D, MAX_THETA_D)
+    model = build_model(model_spec, Manipulator(**plants[0]))  # a bad spec fails here, not in every worker
+    ClosedLoop(model, controller, theta_d)  # a law reading what the model lacks, a reference it cannot take
     kw = dict(t_final=t_final, dt=dt, theta_d=theta_d, disturbance=disturbance, method=method, rtol=rtol)
-    build_model(model_spec, Manipulator(**plants[0]))  # a bad spec fails here, not in every worker
-    jobs = [(model_spec, controller, p, g, kw) for p, g in zip(plants, gains)]
-    return run_sweep(_simulate_point, jobs, workers=workers, scheduler=scheduler, on_result=on_result)
+    jobs = [(model_spec, controller, p, g, kw) for p, g in zip(plants, gains, strict=True)]
+    out = run_sweep(_simulate_point, jobs, workers=workers, scheduler=scheduler, on_result=on_result)
+    if all("error" in r for r in out):
+        raise SweepFailed("simulate_many", out)
+    return out
 
 
-def _params(p) -> dict:
+def _items(name: str, value) -> list:
+    """A non-empty list from a sequence argument (``TypeError``/``ValueError`` naming it)."""
+    if isinstance(value, (str, bytes, dict)) or not hasattr(value, "__iter__"):
+        raise TypeError(f"{name} must be a sequence, got {type(value).__name__}")
+    items = list(value)
+    if not items:
+        raise ValueError(f"{name} is empty: give at least one entry, or leave it out (None)")
+    return items
+
+
+def _params(name: str, p) -> dict:
     if isinstance(p, Manipulator):
         return p.to_dict()
     if isinstance(p, dict):
+        unknown = sorted(set(p) - set(PAPER.to_dict()))
+        if unknown:
+            raise ValueError(f"{name} has unknown parameter(s) {unknown}; the keys are {list(PAPER.to_dict())}")
         return PAPER.with_(**p).to_dict()
-    raise TypeError(f"params_list items must be Manipulator or dict, got {type(p).__name__}")
+    raise TypeError(f"{name} must be a Manipulator or a dict, got {type(p).__name__}")
+
+
+def _gains(name: str, g, controller) -> dict:
+    if not isinstance(g, dict):
+        raise TypeError(f"{name} must be a dict of the law's fields, got {type(g).__name__}")
+    fields = [f.name for f in dataclasses.fields(controller) if f.init]
+    unknown = sorted(set(g) - set(fields))
+    if unknown:
+        raise ValueError(
+            f"{name} has unknown field(s) {unknown} of {type(controller).__name__}; its fields are {fields}"
+        )
+    dataclasses.replace(controller, **g)  # each value checked by the law
+    return dict(g)

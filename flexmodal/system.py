@@ -20,8 +20,10 @@ polynomial (FD nodes, FE element ends), so that quadratures can be exact.
 
 from __future__ import annotations
 
+from abc import ABC, abstractmethod
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
-from typing import Callable, Mapping
+from typing import TYPE_CHECKING, Any, Protocol, runtime_checkable
 
 import numpy as np
 import scipy.linalg as sla
@@ -37,13 +39,14 @@ control = deferred("control")  # python-control: imported on first use (flexmoda
 __all__ = [
     "INPUTS",
     "MEASUREMENTS",
-    "Output",
-    "FieldMap",
     "DerivedField",
-    "PlainField",
-    "as_field_map",
-    "SecondOrderSystem",
+    "FieldMap",
     "FirstOrderSystem",
+    "Model",
+    "Output",
+    "PlainField",
+    "SecondOrderSystem",
+    "as_field_map",
 ]
 
 #: Named inputs, in this order in every B matrix.
@@ -97,8 +100,10 @@ class FieldMap:
         """Rows (len(x), n) of the ``derivative``-th x-derivative of y at the positions ``x`` [m]."""
         d = check_count("derivative", derivative, 0)
         if d > self.max_derivative:
-            raise ValueError(f"derivative must be <= {self.max_derivative} for the field map "
-                             f"{type(self).__name__}, got {derivative!r}")
+            raise ValueError(
+                f"derivative must be <= {self.max_derivative} for the field map "
+                f"{type(self).__name__}, got {derivative!r}"
+            )
         return self.evaluate(np.atleast_1d(np.asarray(x, dtype=float)), d)
 
 
@@ -116,8 +121,11 @@ class PlainField(FieldMap):
 class DerivedField(FieldMap):
     """A field map built on another one, ``self.fmap``: it has the same derivatives and nodes."""
 
+    fmap: FieldMap
+
+    # a derived map's bound is its base map's, not a class constant
     @property
-    def max_derivative(self) -> int:
+    def max_derivative(self) -> int:  # type: ignore[override]
         return self.fmap.max_derivative
 
     @property
@@ -138,19 +146,55 @@ def _dense(a) -> np.ndarray:
     return a.toarray() if sp.issparse(a) else np.asarray(a, dtype=float)
 
 
-class _Signals:
+@runtime_checkable
+class Model(Protocol):
+    """What every simulable model offers (both system types below; docs/architecture.md).
+
+    A model has parameters ``p``, a ``name``, the named ``inputs`` and measurements
+    (``output_names``), a first-order form (what simulations and analyses consume), a
+    python-control export and its natural frequencies. The PDE itself
+    (:class:`flexmodal.PDEModel`) is not one: it is analysed exactly (closed-loop roots,
+    frequency responses, zeros) but has no finite state to integrate, and ``simulate`` refuses it.
+    """
+
+    p: Manipulator
+    name: str
+    inputs: tuple
+
+    @property
+    def output_names(self) -> tuple: ...
+
+    def first_order(self) -> FirstOrderSystem: ...
+
+    def has(self, name: str) -> bool: ...
+
+    def statespace(self, inputs=None, outputs=None): ...
+
+    def natural_frequencies(self, n: int, hub: str = "free") -> np.ndarray: ...
+
+
+class _Signals(ABC):
     """Shared behaviour of both system types: naming, python-control export, poles."""
 
     inputs: tuple = INPUTS
 
-    def first_order(self) -> "FirstOrderSystem":  # pragma: no cover - abstract
-        raise NotImplementedError
+    if TYPE_CHECKING:  # a field of FirstOrderSystem, a property of SecondOrderSystem
+
+        @property
+        def output_names(self) -> tuple:
+            """The model's measurements, in the order of its output rows."""
+            ...
+
+    @abstractmethod
+    def first_order(self) -> FirstOrderSystem:
+        """The first-order form x' = A x + B u, y = C x + D u (what simulations consume)."""
 
     def has(self, name: str) -> bool:
         return name in self.output_names
 
-    def _field_map(self) -> FieldMap | None:  # pragma: no cover - abstract
-        raise NotImplementedError
+    @abstractmethod
+    def _field_map(self) -> FieldMap | None:
+        """The model's field map, or None (no shape)."""
 
     @property
     def has_field(self) -> bool:
@@ -172,15 +216,22 @@ class _Signals:
             Subsets of :data:`INPUTS` and of the model's measurements (default: all); a single
             string is one name. Empty, duplicated or unknown names raise ``ValueError``.
         """
-
         fo = self.first_order()
         inputs = list(INPUTS if inputs is None else check_names("inputs", inputs, INPUTS, "input"))
         # unknown measurements: KeyError from index(), as everywhere else
         outputs = list(fo.output_names if outputs is None else check_names("outputs", outputs, None, "measurement"))
         iu = [INPUTS.index(nm) for nm in inputs]
         iy = [fo.index(nm) for nm in outputs]
-        return control.ss(fo.A, fo.B[:, iu], fo.C[iy], fo.D[np.ix_(iy, iu)], inputs=inputs,
-                          outputs=outputs, states=list(fo.state_names), name=fo.name)
+        return control.ss(
+            fo.A,
+            fo.B[:, iu],
+            fo.C[iy],
+            fo.D[np.ix_(iy, iu)],
+            inputs=inputs,
+            outputs=outputs,
+            states=list(fo.state_names),
+            name=fo.name,
+        )
 
     def poles(self) -> np.ndarray:
         """Open-loop eigenvalues of the first-order form."""
@@ -228,7 +279,7 @@ class FirstOrderSystem(_Signals):
     def n_states(self) -> int:
         return self.A.shape[0]
 
-    def first_order(self) -> "FirstOrderSystem":
+    def first_order(self) -> FirstOrderSystem:
         return self
 
     def index(self, name: str) -> int:
@@ -247,8 +298,10 @@ class FirstOrderSystem(_Signals):
 
     def _rows(self, x, derivative) -> np.ndarray:
         if self.field_rows is None:
-            raise ValueError(f"model {self.name!r} has no field: its states have no shape "
-                             "(balanced truncation); reconstruct y(x, t) from a model with shapes")
+            raise ValueError(
+                f"model {self.name!r} has no field: its states have no shape "
+                "(balanced truncation); reconstruct y(x, t) from a model with shapes"
+            )
         return self.field_rows(check_positions("x", x, self.p.L), derivative)
 
     def field(self, x_state, x, derivative: int = 0) -> np.ndarray:
@@ -269,8 +322,10 @@ class FirstOrderSystem(_Signals):
         R = self._rows(x, derivative)
         RB = R @ self.B
         if np.any(np.abs(RB) > 1e-12 * max(1.0, float(np.abs(R).max()) * float(np.abs(self.B).max()))):
-            raise ValueError(f"the field of model {self.name!r} responds to the input directly "
-                             "(field rows times B is not 0): its rate needs the input")
+            raise ValueError(
+                f"the field of model {self.name!r} responds to the input directly "
+                "(field rows times B is not 0): its rate needs the input"
+            )
         return (R @ self.A) @ np.asarray(x_state)
 
     def energy(self, x_state) -> np.ndarray:
@@ -278,7 +333,9 @@ class FirstOrderSystem(_Signals):
             raise ValueError(f"model {self.name!r} has no physical energy")
         xs = np.asarray(x_state)
         if xs.ndim == 0 or xs.shape[0] != self.n_states:
-            raise ValueError(f"x_state must have {self.n_states} rows (the states of {self.name!r}), got shape {xs.shape}")
+            raise ValueError(
+                f"x_state must have {self.n_states} rows (the states of {self.name!r}), got shape {xs.shape}"
+            )
         return 0.5 * np.einsum("i...,ij,j...->...", xs, self.energy_matrix, xs)
 
     def to_pymor(self):
@@ -322,15 +379,15 @@ class SecondOrderSystem(_Signals):
         How ``lxxx_L`` is measured (see each model's docstring).
     """
 
-    M: object
-    D: object
-    K: object
+    M: Any  # a dense array or a scipy sparse matrix
+    D: Any  # a dense array or a scipy sparse matrix
+    K: Any  # a dense array or a scipy sparse matrix
     B: np.ndarray
     outputs: Mapping[str, Output]
     p: Manipulator
     name: str = "model"
     description: str = ""
-    field_map: Callable | None = None
+    field_map: FieldMap | Callable | None = None
     tip_shear: str = "flux"
     _cache: dict = field(default_factory=dict, repr=False, compare=False)
 
@@ -341,8 +398,8 @@ class SecondOrderSystem(_Signals):
     def n_dof(self) -> int:
         return self.M.shape[0]
 
-    def _field_map(self):
-        return self.field_map
+    def _field_map(self) -> FieldMap | None:
+        return as_field_map(self.field_map)  # already one since __post_init__: returned as it is
 
     @property
     def output_names(self) -> tuple:
@@ -363,8 +420,10 @@ class SecondOrderSystem(_Signals):
         r"""Kinetic plus potential energy :math:`\tfrac12\dot q^T M\dot q + \tfrac12 q^T K q` [J]."""
         q, qdot = np.asarray(q, dtype=float), np.asarray(qdot, dtype=float)
         if q.shape != qdot.shape or q.ndim == 0 or q.shape[0] != self.n_dof:
-            raise ValueError(f"q and qdot must have {self.n_dof} rows (the degrees of freedom of {self.name!r}), "
-                             f"got shapes {q.shape} and {qdot.shape}")
+            raise ValueError(
+                f"q and qdot must have {self.n_dof} rows (the degrees of freedom of {self.name!r}), "
+                f"got shapes {q.shape} and {qdot.shape}"
+            )
         Mq, Kq = self.M @ qdot, self.K @ q
         return 0.5 * (np.sum(qdot * Mq, axis=0) + np.sum(q * Kq, axis=0))
 
@@ -406,13 +465,21 @@ class SecondOrderSystem(_Signals):
                 lam = sla.eigh(_dense(K), _dense(M), eigvals_only=True)
             else:
                 k = min(n + 1, ndof - 2)
-                lam = spla.eigsh(sp.csc_matrix(K), k=k, M=sp.csc_matrix(M), sigma=-1e-2 * scale,
-                                 which="LM", return_eigenvectors=False)
+                lam = spla.eigsh(
+                    sp.csc_matrix(K),
+                    k=k,
+                    M=sp.csc_matrix(M),
+                    sigma=-1e-2 * scale,
+                    which="LM",
+                    return_eigenvectors=False,
+                )
                 lam = np.sort(lam)
         except (np.linalg.LinAlgError, spla.ArpackError) as exc:
-            raise ValueError(f"the eigenproblem of {self.name!r} is not resolved in double precision for mass ratios "
-                             f"m/(rho L) = {self.p.mass_ratio:.3g}, Im/(rho L^3) = {self.p.inertia_ratio:.3g} ({exc}); "
-                             "flexmodal.exact_frequencies handles any ratio") from None
+            raise ValueError(
+                f"the eigenproblem of {self.name!r} is not resolved in double precision for mass ratios "
+                f"m/(rho L) = {self.p.mass_ratio:.3g}, Im/(rho L^3) = {self.p.inertia_ratio:.3g} ({exc}); "
+                "flexmodal.exact_frequencies handles any ratio"
+            ) from None
         # the free hub has exactly one rigid mode: drop it by position, not by a threshold (a heavy hub
         # and payload put the slowest elastic mode at lambda^4 = 3 (1/mu + 1/iota), far below any cutoff)
         lam = lam[1:] if hub == "free" else lam
@@ -458,7 +525,7 @@ class SecondOrderSystem(_Signals):
                 Dm[i] += o.ca @ MiB
             if o.du is not None:
                 Dm[i] += o.du
-        fmap = self.field_map
+        fmap = self._field_map()
         rows = None if fmap is None else _PadField(fmap, n)
         Q = sla.block_diag(K, M)
         states = tuple(f"q{i}" for i in range(n)) + tuple(f"qd{i}" for i in range(n))

@@ -19,8 +19,8 @@ from pathlib import Path
 from matplotlib.figure import Figure
 from scipy.optimize import brentq
 
-from flexmodal.io import atomic_savefig, write_text
 from flexmodal import PAPER
+from flexmodal.io import atomic_savefig, write_text
 from flexmodal.lyapunov import best_decay, conditions, feasible_alpha, region_plot
 
 GAINS = dict(kp=60.0, kd=30.0, k=20.0)
@@ -36,8 +36,9 @@ def main(quick: bool = False, out="results/lyapunov", write_json: bool = True) -
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     reports = {"paper@0.25": conditions(PAPER, **GAINS, alpha=0.25, variant="paper")}
-    reports.update({f"corrected@{a:g}": conditions(PAPER, **GAINS, alpha=a, variant="corrected")
-                    for a in (0.25, 0.5, 0.9)})
+    reports.update(
+        {f"corrected@{a:g}": conditions(PAPER, **GAINS, alpha=a, variant="corrected") for a in (0.25, 0.5, 0.9)}
+    )
     best = {
         "paper": best_decay(PAPER, **GAINS, variant="paper"),
         "corrected_alpha": best_decay(PAPER, **GAINS),
@@ -45,13 +46,15 @@ def main(quick: bool = False, out="results/lyapunov", write_json: bool = True) -
         "corrected_sup": best_decay(PAPER, **GAINS, free=("alpha", "delta1", "delta2"), alpha1_margin=1e-9),
         "paper_L0.6": best_decay(PAPER.with_(L=0.6), **GAINS, variant="paper"),
     }
-    fa = {"paper": feasible_alpha(PAPER, **GAINS, variant="paper"),
-          "corrected": feasible_alpha(PAPER, **GAINS, variant="corrected"),
-          "paper_L0.6": feasible_alpha(PAPER.with_(L=0.6), **GAINS, variant="paper")}
+    fa = {
+        "paper": feasible_alpha(PAPER, **GAINS, variant="paper"),
+        "corrected": feasible_alpha(PAPER, **GAINS, variant="corrected"),
+        "paper_L0.6": feasible_alpha(PAPER.with_(L=0.6), **GAINS, variant="paper"),
+    }
 
     n = 25 if quick else 120
     fig = Figure(figsize=(12.0, 4.8), layout="constrained")
-    for ax, variant in zip(fig.subplots(1, 2), ("corrected", "paper")):
+    for ax, variant in zip(fig.subplots(1, 2), ("corrected", "paper"), strict=True):
         region_plot(PAPER, (1.0, 120.0), (1.0, 60.0), GAINS["k"], variant, n=n, ax=ax)
     figure = out / "lyapunov_region.png"
     atomic_savefig(fig, figure, dpi=110 if quick else 150)
@@ -63,8 +66,9 @@ def main(quick: bool = False, out="results/lyapunov", write_json: bool = True) -
         "corrected_lambda": {a: reports[f"corrected@{a:g}"].decay_rate for a in (0.25, 0.5, 0.9)},
         "corrected_alpha_interval": fa["corrected"].intervals,
         "best_corrected_alpha": (best["corrected_alpha"].decay_rate, best["corrected_alpha"].alpha),
-        "best_corrected_alpha_deltas": {k: getattr(best["corrected_alpha_deltas"], k)
-                                        for k in ("decay_rate", "alpha", "delta1", "delta2")},
+        "best_corrected_alpha_deltas": {
+            k: getattr(best["corrected_alpha_deltas"], k) for k in ("decay_rate", "alpha", "delta1", "delta2")
+        },
         "sup_corrected": best["corrected_sup"].decay_rate,
         "paper_L0.6_interval": fa["paper_L0.6"].intervals,
         "paper_L0.6_best": best["paper_L0.6"].decay_rate,
@@ -73,10 +77,12 @@ def main(quick: bool = False, out="results/lyapunov", write_json: bool = True) -
         "figure": str(figure),
     }
     if write_json:
-        blob = {"reports": {k: r.to_dict() for k, r in reports.items()},
-                "best_decay": {k: b.to_dict() for k, b in best.items()},
-                "feasible_alpha": {k: f.to_dict() for k, f in fa.items()},
-                "numbers": {k: v for k, v in numbers.items() if k != "figure"}}
+        blob = {
+            "reports": {k: r.to_dict() for k, r in reports.items()},
+            "best_decay": {k: b.to_dict() for k, b in best.items()},
+            "feasible_alpha": {k: f.to_dict() for k, f in fa.items()},
+            "numbers": {k: v for k, v in numbers.items() if k != "figure"},
+        }
         write_text(out / "lyapunov_table1.json", json.dumps(blob, indent=2, default=str))
     return numbers
 

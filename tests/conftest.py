@@ -1,11 +1,9 @@
-"""Test configuration: single-threaded BLAS (the models' dense matrices are small; threads only
-contend on 2 cores) and a non-interactive matplotlib backend, before numpy or pyplot load."""
+"""Test configuration: a non-interactive matplotlib backend, before pyplot loads.
 
-import os
+The BLAS thread count is left as the user's machine has it (the README's test command sets no
+variable); tests whose outcome could depend on it are fixed at their root instead.
+"""
 
-os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
-os.environ.setdefault("OMP_NUM_THREADS", "1")
-
-import matplotlib  # noqa: E402
+import matplotlib
 
 matplotlib.use("Agg")

@@ -14,8 +14,16 @@ import pytest
 from matplotlib.figure import Figure
 
 from flexmodal import PAPER, exact_frequencies, fem_model
-from flexmodal.analysis import (bode_compare, convergence_plot, convergence_study, eigen_plot, exact_tip_zeros,
-                                frequency_response, frequency_table, poles_zeros)
+from flexmodal.analysis import (
+    bode_compare,
+    convergence_plot,
+    convergence_study,
+    eigen_plot,
+    exact_tip_zeros,
+    frequency_response,
+    frequency_table,
+    poles_zeros,
+)
 from flexmodal.cli import eig as eig_cli
 from flexmodal.reductions.assumed import assumed_modes
 from flexmodal.reductions.balancing import balanced
@@ -28,8 +36,7 @@ ROOT = Path(__file__).resolve().parents[1]
 @pytest.fixture(scope="module")
 def models():
     fem = fem_model(P, 10)
-    return {"fem:10": fem, "amm:3": assumed_modes(P, 3), "galerkin:4": galerkin(P, 4),
-            "balanced:6": balanced(fem, 6)}
+    return {"fem:10": fem, "amm:3": assumed_modes(P, 3), "galerkin:4": galerkin(P, 4), "balanced:6": balanced(fem, 6)}
 
 
 # --- frequency table ----------------------------------------------------------------------------
@@ -75,7 +82,7 @@ def test_collocated_zeros_on_imaginary_axis_interlace(models, name):
 
 
 def test_collocated_zeros_are_clamped_hub_frequencies():
-    """tau -> theta zeros = frequencies with the hub held: exact clamped-hub roots ((F1), docs/model.md §4.1)."""
+    """Tau -> theta zeros = frequencies with the hub held: exact clamped-hub roots ((F1), docs/model.md §4.1)."""
     _, zeros = poles_zeros(galerkin(P, 5), "tau", "theta")
     wz = np.sort(zeros.imag[zeros.imag > 0])
     np.testing.assert_allclose(wz[:4], exact_frequencies(P, 4, hub="clamped"), rtol=1e-6)
@@ -120,10 +127,10 @@ def test_frequency_response_matches_second_order_solve():
     w = np.array([0.7, 33.0, 555.0])
     H = frequency_response(m, w, inputs=["tau", "F"], outputs=["theta", "lL", "lxxx_L"])
     for k, wk in enumerate(w):
-        X = np.linalg.solve(-wk**2 * M + K, m.B[:, :2])
+        X = np.linalg.solve(-(wk**2) * M + K, m.B[:, :2])
         th, lL = m.outputs["theta"].cq @ X, m.outputs["lL"].cq @ X
         o = m.outputs["lxxx_L"]
-        sh = -wk**2 * (o.ca @ X) + o.du[:2]
+        sh = -(wk**2) * (o.ca @ X) + o.du[:2]
         np.testing.assert_allclose(H[:, :, k], np.vstack([th, lL, sh]), rtol=1e-9, atol=1e-14)
 
 
@@ -138,8 +145,11 @@ def test_figures(models, tmp_path):
 
 
 def test_convergence_study(tmp_path):
-    study = convergence_study(P, {"amm:{n}/clamped-free": [1, 2, 4],
-                                  "galerkin pinned-free": [galerkin(P, n, "pinned-free") for n in (2, 4)]}, n=2)
+    study = convergence_study(
+        P,
+        {"amm:{n}/clamped-free": [1, 2, 4], "galerkin pinned-free": [galerkin(P, n, "pinned-free") for n in (2, 4)]},
+        n=2,
+    )
     err = study.rel_error("amm:{n}/clamped-free")
     assert np.isnan(err[0, 1]) and np.all(np.diff(err[:, 0]) < 0)
     assert study.families["galerkin pinned-free"]["sizes"] == [2, 4]
@@ -152,14 +162,21 @@ def test_convergence_study(tmp_path):
 def test_eig_cli(tmp_path, capsys):
     ap = argparse.ArgumentParser()
     eig_cli.add_arguments(ap)
-    args = ap.parse_args(["--models", "amm:2,galerkin:3", "--out", str(tmp_path), "--n", "3", "--json",
-                          "--bode", "F:lxxx_L"])
+    args = ap.parse_args(
+        ["--models", "amm:2,galerkin:3", "--out", str(tmp_path), "--n", "3", "--json", "--bode", "F:lxxx_L"]
+    )
     assert eig_cli.run(args) == 0
     out = json.loads(capsys.readouterr().out)
     assert set(out["frequencies"]["models"]) == {"amm:2/clamped-free", "galerkin:3"}
     assert ap.parse_args([]).models == "fd:100,fem:40,amm:4,galerkin:6"
-    for f in ("eigenvalues.png", "convergence.png", "bode_F_lxxx_L.png", "frequencies.json", "frequencies.md",
-              "convergence.json"):
+    for f in (
+        "eigenvalues.png",
+        "convergence.png",
+        "bode_F_lxxx_L.png",
+        "frequencies.json",
+        "frequencies.md",
+        "convergence.json",
+    ):
         assert (tmp_path / f).exists(), f
     with pytest.raises(ValueError, match="--bode"):
         eig_cli.run(ap.parse_args(["--models", "amm:2", "--out", str(tmp_path), "--bode", "tau-theta"]))

@@ -1,6 +1,7 @@
 """The package's structure as test data (docs/architecture.md): no import circle, no import
 inside a function body except of the optional dependencies, no module far over 500 lines, and no
-module reaching into another module's private names."""
+module reaching into another module's private names.
+"""
 
 from __future__ import annotations
 
@@ -54,7 +55,7 @@ def test_no_import_circle():
         stack.append(m)
         for d in sorted(g[m]):
             if state.get(d) == 1:
-                raise AssertionError("import circle: " + " -> ".join(stack[stack.index(d):] + [d]))
+                raise AssertionError("import circle: " + " -> ".join(stack[stack.index(d) :] + [d]))
             if d not in state:
                 visit(d)
         stack.pop()
@@ -66,9 +67,12 @@ def test_no_import_circle():
 
 
 def test_imports_at_module_level_only():
-    late = [f"{MODULES[m].relative_to(PKG.parent)}:{line}" for m in MODULES
-            for names, line, top in _imports(MODULES[m])
-            if not top and not any(n.split(".")[0] in OPTIONAL for n in names) and not _in_type_check(MODULES[m], line)]
+    late = [
+        f"{MODULES[m].relative_to(PKG.parent)}:{line}"
+        for m in MODULES
+        for names, line, top in _imports(MODULES[m])
+        if not top and not any(n.split(".")[0] in OPTIONAL for n in names) and not _in_type_check(MODULES[m], line)
+    ]
     assert not late, late
 
 
@@ -87,6 +91,9 @@ def test_no_private_names_across_modules():
     for mod, path in MODULES.items():
         for node in ast.walk(ast.parse(path.read_text())):
             if isinstance(node, ast.ImportFrom) and node.module and node.module.startswith("flexmodal"):
-                bad += [f"{mod}: {node.module}.{a.name}" for a in node.names
-                        if a.name.startswith("_") and a.name != "__version__"]
+                bad += [
+                    f"{mod}: {node.module}.{a.name}"
+                    for a in node.names
+                    if a.name.startswith("_") and a.name != "__version__"
+                ]
     assert not bad, bad

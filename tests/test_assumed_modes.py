@@ -30,8 +30,7 @@ def test_clamped_free_matrices_match_typed_in_n2():
     np.testing.assert_allclose(s.B, [[1.0, P.L, 1.0, P.L], [0.0, 2.0, 0.0, 2.0], [0.0, 2.0, 0.0, 2.0]], atol=1e-9)
 
 
-@pytest.mark.parametrize("n, expected", [(1, [11.939]), (2, [11.816, 64.545]),
-                                         (4, [11.802, 63.563, 195.66, 407.65])])
+@pytest.mark.parametrize("n, expected", [(1, [11.939]), (2, [11.816, 64.545]), (4, [11.802, 63.563, 195.66, 407.65])])
 def test_clamped_free_frequencies_match_typed_in(n, expected):
     w = assumed_modes(P, n).natural_frequencies(n)
     np.testing.assert_allclose(w, expected, rtol=5e-5)  # the docs/reductions.md §1 values are rounded to 5 digits
@@ -42,7 +41,7 @@ def test_rayleigh_ritz_upper_bounds_decreasing(basis):
     prev = None
     for n in range(1, 9):
         w = assumed_modes(P, n, basis).natural_frequencies(min(n, 3))
-        assert np.all(w >= EXACT[:w.size] * (1 - 1e-11)), (basis, n, w)
+        assert np.all(w >= EXACT[: w.size] * (1 - 1e-11)), (basis, n, w)
         if prev is not None:
             k = min(prev.size, w.size)
             assert np.all(w[:k] <= prev[:k] * (1 + 1e-11)), (basis, n)
@@ -124,8 +123,9 @@ def test_field_matches_measurements_and_pickles():
 
 def test_polynomial_n2_equals_one_hermite_element():
     """One clamped cubic Hermite element spans {x^2, x^3}: the same Ritz space as amm:2/polynomial."""
-    np.testing.assert_allclose(assumed_modes(P, 2, "polynomial").natural_frequencies(2),
-                               fem_model(P, 1).natural_frequencies(2), rtol=1e-12)
+    np.testing.assert_allclose(
+        assumed_modes(P, 2, "polynomial").natural_frequencies(2), fem_model(P, 1).natural_frequencies(2), rtol=1e-12
+    )
 
 
 def test_build_model_spec():

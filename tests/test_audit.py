@@ -10,18 +10,26 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from flexmodal.reproduce.audit import (STEP_READING, Reading, claims, distance, response_times, search)
+from flexmodal.cli import main
+from flexmodal.reference import Quintic
+from flexmodal.reproduce import audit
+from flexmodal.reproduce.audit import STEP_READING, Reading, claims, distance, response_times, search
+from flexmodal.reproduce.audit_report import AuditFailed, run_audit
+from flexmodal.reproduce.runs import CONTROLLERS, PAPER_TABLE2
 
 STUDIES = Path(__file__).resolve().parents[1] / "studies"
 sys.path.insert(0, str(STUDIES))
 import table2_audit  # noqa: E402
-from flexmodal.reproduce.runs import CONTROLLERS, PAPER_TABLE2
 
 
 def _paper_rows(scale=1.0):
-    return {law: {"settle_2pct": PAPER_TABLE2[law]["response_time"] * scale,
-                  **{m: PAPER_TABLE2[law][m] * scale for m in ("max_deformation_rate", "mean_M", "mean_tau")}}
-            for law in CONTROLLERS}
+    return {
+        law: {
+            "settle_2pct": PAPER_TABLE2[law]["response_time"] * scale,
+            **{m: PAPER_TABLE2[law][m] * scale for m in ("max_deformation_rate", "mean_M", "mean_tau")},
+        }
+        for law in CONTROLLERS
+    }
 
 
 def test_distance_is_zero_on_the_paper_and_one_for_a_factor_e():
@@ -56,8 +64,16 @@ def test_search_rejects_unknown_forms():
 
 
 def test_small_audit_writes_whole_files(tmp_path):
-    settings = {"search_model": "amm:2", "confirm_model": "fd:10", "dt": 2e-2, "maxiter": 1, "popsize": 2,
-                "shapes": ("quintic",), "disturbances": ("constant",), "t_final": 2.0}
+    settings = {
+        "search_model": "amm:2",
+        "confirm_model": "fd:10",
+        "dt": 2e-2,
+        "maxiter": 1,
+        "popsize": 2,
+        "shapes": ("quintic",),
+        "disturbances": ("constant",),
+        "t_final": 2.0,
+    }
     s = table2_audit.main(str(tmp_path), workers=1, settings=settings)  # the study, on a small search
     d = json.loads((tmp_path / "audit.json").read_text())
     assert d["confirm_model"] == "fd:10" and len(d["searches"]) == 1
@@ -72,3 +88,45 @@ def test_small_audit_writes_whole_files(tmp_path):
         assert (tmp_path / f"audit_fig{k}.png").stat().st_size > 10_000
     assert not list(tmp_path.glob(".flexmodal-*"))
     assert Reading(**d["best"]["reading"]).reference().final == 0.5
+
+
+def _refuse(*args, **kwargs):
+    raise ValueError("refused by the test")
+
+
+def test_an_audit_whose_every_evaluation_fails_reports_no_reading(tmp_path, monkeypatch):
+    monkeypatch.setattr(audit, "simulate", _refuse)  # workers 1: the evaluations are in this process
+    s = search("quintic", "constant", "amm:2", 2.0, 2e-2, maxiter=1, popsize=2)
+    assert s["all_failed"] and s["failed"] == s["evaluations"] > 0 and "refused by the test" in s["first_error"]
+    settings = {"search_model": "amm:2", "confirm_model": "fd:10", "shapes": ("step",), "t_final": 2.0}
+    with pytest.raises(AuditFailed, match=r"every one of the \d+ evaluations on amm:2 failed.*refused by the test"):
+        run_audit(str(tmp_path), quick=True, workers=1, settings=settings, progress=None)
+    assert list(tmp_path.iterdir()) == []  # no audit.json, no "best reading"
+
+
+def test_cli_audit_exits_non_zero_and_says_why(tmp_path, capsys, monkeypatch):
+    monkeypatch.setattr(audit, "simulate", _refuse)
+    out = tmp_path / "a"
+    assert main(["reproduce", "--audit", "--quick", "--workers", "1", "--t-final", "2", "--out", str(out)]) == 1
+    err = capsys.readouterr().err
+    assert "flexmodal reproduce --audit: failed: every one of the" in err and "refused by the test" in err
+    assert not (out / "audit.md").exists()
+
+
+@pytest.mark.slow
+def test_a_search_whose_evaluations_all_fail_is_left_out(tmp_path, monkeypatch):
+    real = audit.simulate
+
+    def no_quintic(model, law, t_final, theta_d=None, **kw):
+        if isinstance(theta_d, Quintic):
+            raise ValueError("no quintic today")
+        return real(model, law, t_final, theta_d=theta_d, **kw)
+
+    monkeypatch.setattr(audit, "simulate", no_quintic)
+    settings = {"search_model": "amm:2", "confirm_model": "amm:2", "shapes": ("quintic", "step"), "t_final": 2.0}
+    s = run_audit(str(tmp_path), quick=True, workers=1, settings=settings, progress=None)
+    assert [x["all_failed"] for x in s["searches"]] == [True, False]
+    assert s["best"]["reading"]["shape"] == "step" and math.isfinite(s["best"]["distance"])
+    assert (
+        "| quintic, constant | – | every evaluation failed: no quintic today |" in (tmp_path / "audit.md").read_text()
+    )

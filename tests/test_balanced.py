@@ -128,17 +128,20 @@ def test_scipy_backend_needs_no_slycot(fem10, monkeypatch):
         balanced(fem10, 4, backend="slycot")
 
 
-@pytest.mark.parametrize("kwargs, match", [
-    ({"n_states": 0}, "n_states"),
-    ({"n_states": 41}, "exceeds the 40 elastic states"),
-    ({"n_states": 4, "zeta": -0.1}, "zeta"),
-    ({"n_states": 4, "zeta": 1.0}, "zeta"),
-    ({"n_states": 4, "zeta": 0.0}, "zeta > 0"),
-    ({"n_states": 4, "method": "modal"}, "unknown balancing method"),
-    ({"n_states": 4, "backend": "matlab"}, "unknown backend"),
-    ({"n_states": 4, "backend": "slycot", "method": "lqg"}, "damped"),
-    ({"n_states": 4, "output_scale": {"tip": 1.0}}, "unknown measurement 'tip'"),
-])
+@pytest.mark.parametrize(
+    "kwargs, match",
+    [
+        ({"n_states": 0}, "n_states"),
+        ({"n_states": 41}, "exceeds the 40 elastic states"),
+        ({"n_states": 4, "zeta": -0.1}, "zeta"),
+        ({"n_states": 4, "zeta": 1.0}, "zeta"),
+        ({"n_states": 4, "zeta": 0.0}, "zeta > 0"),
+        ({"n_states": 4, "method": "modal"}, "unknown balancing method"),
+        ({"n_states": 4, "backend": "matlab"}, "unknown backend"),
+        ({"n_states": 4, "backend": "slycot", "method": "lqg"}, "damped"),
+        ({"n_states": 4, "output_scale": {"tip": 1.0}}, "unknown measurement 'tip'"),
+    ],
+)
 def test_bad_input(fem10, kwargs, match):
     with pytest.raises(ValueError, match=match):
         balanced(fem10, **kwargs)

@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 
 from flexmodal.cli import main
-from flexmodal.pde.exact import exact_frequencies
 from flexmodal.params import PAPER
+from flexmodal.pde.exact import exact_frequencies
 
 
 def test_modes_json(capsys):
@@ -43,17 +43,20 @@ def test_modes_table(capsys):
     assert float(out[2].split()[1]) == pytest.approx(11.79912857, abs=1e-8)
 
 
-@pytest.mark.parametrize("argv, message", [
-    (["modes", "--model", "fd:x"], "not an integer"),
-    (["modes", "--model", "bogus:3"], "unknown model kind"),
-    (["modes", "--model", "fd100"], "model spec must look like"),
-    (["modes", "--model", "fd:2"], "n_segments must be an integer >= 4"),
-    (["modes", "--model", "fem:0"], "n_elements must be an integer >= 1"),
-    (["modes", "--model", "fem:4/shape"], "tip_shear must be one of"),
-    (["modes", "--n", "0"], "n must be an integer >= 1"),
-    (["modes", "--EI", "-3"], "EI must be > 0"),
-    (["modes", "--rho", "nan"], "rho must be finite"),
-])
+@pytest.mark.parametrize(
+    "argv, message",
+    [
+        (["modes", "--model", "fd:x"], "not an integer"),
+        (["modes", "--model", "bogus:3"], "unknown model kind"),
+        (["modes", "--model", "fd100"], "model spec must look like"),
+        (["modes", "--model", "fd:2"], "n_segments must be an integer >= 4"),
+        (["modes", "--model", "fem:0"], "n_elements must be an integer >= 1"),
+        (["modes", "--model", "fem:4/shape"], "unknown option '/shape' for fem; allowed: /flux, /element, /visc"),
+        (["modes", "--n", "0"], "n must be an integer >= 1"),
+        (["modes", "--EI", "-3"], "EI must be > 0"),
+        (["modes", "--rho", "nan"], "rho must be finite"),
+    ],
+)
 def test_modes_bad_input_returns_2(capsys, argv, message):
     assert main(argv) == 2
     err = capsys.readouterr().err

@@ -13,11 +13,20 @@ import numpy as np
 import pytest
 
 import flexmodal as fm
-from flexmodal.engine.closed_loop import ClosedLoop
-from flexmodal.controllers import (RBF_CENTRES, AdaptiveBoundary, BoundaryPD, BoundaryPDRBF, Controller, JointPD,
-                                   RBFNN, rbf_features)
+from flexmodal.controllers import (
+    RBF_CENTRES,
+    RBFNN,
+    AdaptiveBoundary,
+    BoundaryPD,
+    BoundaryPDRBF,
+    Controller,
+    JointPD,
+    OpenLoop,
+    rbf_features,
+)
 from flexmodal.controllers.backend import CASADI, NUMPY
 from flexmodal.controllers.base import references
+from flexmodal.engine.closed_loop import ClosedLoop
 
 P = fm.PAPER  # EI 3, m 0.15, Im 0.1, L 1, rho 0.21
 TH_D = 0.5
@@ -35,8 +44,8 @@ W2 = [-0.5, 0.4, -0.3, 0.2, -0.1]
 #                                        -> 2.89 + 0.09 + 0.0625 + 0.25 + 0.0625 = 3.355
 #   c5 = (2.5, 2, 1.5, 1, 0.5):          d = (-2.7, -1.3, -1.0, -1.0, -0.5) -> 7.29 + 1.69 + 1 + 1 + 0.25 = 11.23
 PHI = [math.exp(-2 * 17.83), math.exp(-2 * 6.455), math.exp(-2 * 0.78), math.exp(-2 * 3.355), math.exp(-2 * 11.23)]
-P1_HAT = sum(w * f for w, f in zip(W1, PHI))  # = 0.3 exp(-1.56) + 0.4 exp(-6.71) + ... ~ 0.0636
-P2_HAT = sum(w * f for w, f in zip(W2, PHI))
+P1_HAT = sum(w * f for w, f in zip(W1, PHI, strict=True))  # = 0.3 exp(-1.56) + 0.4 exp(-6.71) + ... ~ 0.0636
+P2_HAT = sum(w * f for w, f in zip(W2, PHI, strict=True))
 
 
 def law(ctrl, y, xi=(), theta_d=TH_D, p=P, xp=NUMPY):
@@ -95,8 +104,13 @@ def test_joint_pd_by_hand():
 
 def test_boundary_pd_gains_and_values_by_hand():
     c = BoundaryPD(kp=60, kd=30, k=20)
-    assert c.gains(P) == {("tau", "theta"): -60.0, ("tau", "theta_t"): -30.0, ("F", "lL_t"): -20.0,
-                          ("F", "lxxx_L"): 20.0, ("F", "lxxx_L_t"): 0.15}  # m = 0.15 kg
+    assert c.gains(P) == {
+        ("tau", "theta"): -60.0,
+        ("tau", "theta_t"): -30.0,
+        ("F", "lL_t"): -20.0,
+        ("F", "lxxx_L"): 20.0,
+        ("F", "lxxx_L_t"): 0.15,
+    }  # m = 0.15 kg
     tau, F = law(c, Y)
     assert tau == pytest.approx(-9.0, abs=1e-14)
     # F = -k u_alpha + m l_xxxt(L) = -20 (0.65) + 0.15 (2.0) = -13 + 0.3 = -12.7
@@ -121,7 +135,9 @@ def test_boundary_pd_tip_rate_gain_is_the_models_payload():
 
 
 def test_zero_controller():
-    c = Controller()
+    with pytest.raises(TypeError, match="abstract"):
+        Controller()  # the base has no gains: a law must define them
+    c = OpenLoop()
     assert c.gains(P) == {} and c.n_states == 0 and c.is_linear
     assert law(c, Y) == (0.0, 0.0)
 
@@ -133,8 +149,14 @@ def test_boundary_pd_rbf_output_consistent_sign():
     c = BoundaryPDRBF()  # kp 60, kd 30, k 20, lambda 200, sigma 0.01, alpha 0, b 0.5
     p1, p2 = c.estimates(W1 + W2, Y, TH_D)
     assert p1 == pytest.approx(P1_HAT, rel=1e-13) and p2 == pytest.approx(P2_HAT, rel=1e-13)
-    assert P1_HAT == pytest.approx(0.1 * math.exp(-35.66) + 0.2 * math.exp(-12.91) + 0.3 * math.exp(-1.56)
-                                   + 0.4 * math.exp(-6.71) + 0.5 * math.exp(-22.46), rel=1e-14)
+    assert P1_HAT == pytest.approx(
+        0.1 * math.exp(-35.66)
+        + 0.2 * math.exp(-12.91)
+        + 0.3 * math.exp(-1.56)
+        + 0.4 * math.exp(-6.71)
+        + 0.5 * math.exp(-22.46),
+        rel=1e-14,
+    )
     assert P1_HAT == pytest.approx(0.063528782, abs=1e-9)  # dominated by neuron 3: 0.3 * 0.2101361
     tau, F = law(c, Y, W1 + W2)
     # tau = -kp e - kd e_t - p1_hat = -9 - p1_hat;  F = -k u_alpha + m l_xxxt - p2_hat = -12.7 - p2_hat
@@ -157,8 +179,8 @@ def test_boundary_pd_rbf_weight_law(alpha):
     d = np.asarray(c.nl_state_derivative(W1 + W2, Y, TH_D, P))
     # W1_t = lambda [phi (e_t + alpha e) - sigma W1],  W2_t = lambda [phi u_alpha - sigma W2]
     r1 = E_T + alpha * E  # 0.7 (alpha 0) or 0.7 - 0.05 = 0.65 (alpha 0.25)
-    want1 = [lam * (f * r1 - sig * w) for f, w in zip(PHI, W1)]
-    want2 = [lam * (f * U_ALPHA - sig * w) for f, w in zip(PHI, W2)]
+    want1 = [lam * (f * r1 - sig * w) for f, w in zip(PHI, W1, strict=True)]
+    want2 = [lam * (f * U_ALPHA - sig * w) for f, w in zip(PHI, W2, strict=True)]
     np.testing.assert_allclose(d, want1 + want2, rtol=1e-12, atol=1e-14)
     # neuron 3, alpha 0: 200 (exp(-1.56) 0.7 - 0.01 0.3) = 200 (0.147095 - 0.003) = 28.819
     if alpha == 0.0:
@@ -168,19 +190,21 @@ def test_boundary_pd_rbf_weight_law(alpha):
 
 def test_boundary_pd_rbf_paper_sign_flips_the_regressor_not_the_leak():
     """paper_sign=True is the consistent law with the network estimating -p_i (W' = -W): the
-    regressor term changes sign, the sigma-leak stays a leak (-lambda sigma W')."""
+    regressor term changes sign, the sigma-leak stays a leak (-lambda sigma W').
+    """
     lam, sig = 200.0, 0.01
     c = BoundaryPDRBF(paper_sign=True)
     d = np.asarray(c.nl_state_derivative(W1 + W2, Y, TH_D, P))
-    want = [-lam * f * E_T - lam * sig * w for f, w in zip(PHI, W1)]
-    want += [-lam * f * U_ALPHA - lam * sig * w for f, w in zip(PHI, W2)]
+    want = [-lam * f * E_T - lam * sig * w for f, w in zip(PHI, W1, strict=True)]
+    want += [-lam * f * U_ALPHA - lam * sig * w for f, w in zip(PHI, W2, strict=True)]
     np.testing.assert_allclose(d, want, rtol=1e-12, atol=1e-14)
     # mirror symmetry: (W, consistent) and (-W, paper) give the same inputs and opposite rates
     cc = BoundaryPDRBF()
     negW = [-w for w in W1 + W2]
     np.testing.assert_allclose(law(c, Y, negW), law(cc, Y, W1 + W2), rtol=1e-14)
-    np.testing.assert_allclose(c.nl_state_derivative(negW, Y, TH_D, P),
-                               -np.asarray(cc.nl_state_derivative(W1 + W2, Y, TH_D, P)), rtol=1e-13)
+    np.testing.assert_allclose(
+        c.nl_state_derivative(negW, Y, TH_D, P), -np.asarray(cc.nl_state_derivative(W1 + W2, Y, TH_D, P)), rtol=1e-13
+    )
 
 
 def test_boundary_pd_rbf_states_and_initial_weights():
@@ -195,8 +219,12 @@ def test_boundary_pd_rbf_states_and_initial_weights():
 # ------------------------------------------------------------------------------------------------
 def test_adaptive_boundary_by_hand():
     c = AdaptiveBoundary(kp=60, kd=30, k=20, gamma=200, m_hat0=0.1, m_bounds=(0.01, 1.0))
-    assert c.gains(P) == {("tau", "theta"): -60.0, ("tau", "theta_t"): -30.0, ("F", "lL_t"): -20.0,
-                          ("F", "lxxx_L"): 20.0}  # the tip-rate gain is the state m_hat, not m
+    assert c.gains(P) == {
+        ("tau", "theta"): -60.0,
+        ("tau", "theta_t"): -30.0,
+        ("F", "lL_t"): -20.0,
+        ("F", "lxxx_L"): 20.0,
+    }  # the tip-rate gain is the state m_hat, not m
     np.testing.assert_array_equal(c.initial_state(P, TH_D), [0.1])
     tau, F = law(c, Y, [0.1])
     assert tau == pytest.approx(-9.0, abs=1e-14)
@@ -241,11 +269,13 @@ def test_rbfnn_values_by_hand():
     # z1 = (theta - theta_d, lL - L theta_d) = (-0.2, -0.15); z2 = xi_t + K1 z1 = (0.7 - 0.4, 0.4 - 0.3) = (0.3, 0.1)
     # u = -z1 - K2 z2 + W^T S: tau = 0.2 - 30 (0.3) + W_tau.S = -8.8 + ..., F = 0.15 - 20 (0.1) = -1.85 + ...
     S = PHI  # same Gaussians, Z = (e, e_t, theta_d, 0, 0)
-    assert tau == pytest.approx(-8.8 + sum(w * s for w, s in zip(Wt, S)), abs=1e-13)
-    assert F == pytest.approx(-1.85 + sum(w * s for w, s in zip(WF, S)), abs=1e-13)
+    assert tau == pytest.approx(-8.8 + sum(w * s for w, s in zip(Wt, S, strict=True)), abs=1e-13)
+    assert F == pytest.approx(-1.85 + sum(w * s for w, s in zip(WF, S, strict=True)), abs=1e-13)
     # W_i_t = -Gamma (S z2_i + sigma W_i)
     d = np.asarray(c.nl_state_derivative(Wt + WF, Y, TH_D, P))
-    want = [-200 * (s * 0.3 + 0.01 * w) for s, w in zip(S, Wt)] + [-200 * (s * 0.1 + 0.01 * w) for s, w in zip(S, WF)]
+    want = [-200 * (s * 0.3 + 0.01 * w) for s, w in zip(S, Wt, strict=True)] + [
+        -200 * (s * 0.1 + 0.01 * w) for s, w in zip(S, WF, strict=True)
+    ]
     np.testing.assert_allclose(d, want, rtol=1e-12, atol=1e-14)
     assert not c.uses_tip_rate(P)
 
@@ -294,13 +324,14 @@ def test_closed_loop_numpy_and_casadi_agree(model, ctrl):
 @pytest.mark.parametrize("ctrl", ALL, ids=lambda c: type(c).__name__)
 def test_closed_loop_applies_the_law(model, ctrl):
     """The closed loop's inputs are the law applied to the closed loop's own signals (on the folded
-    FE model lxxx_L_t is the folded shear rate, and F = -k u_alpha + m s_t - p2_hat holds exactly)."""
+    FE model lxxx_L_t is the folded shear rate, and F = -k u_alpha + m s_t - p2_hat holds exactly).
+    """
     cl = ClosedLoop(MODELS[model](), ctrl, TH_D)
     rng = np.random.default_rng(5)
     z = cl.initial_state() + 0.1 * rng.standard_normal(cl.n_z)
     _, sig = cl.evaluate(z, np.array([0.3, -0.2]))
     y = {k: float(v) for k, v in sig.items()}
-    xi = list(z[cl.i_xi:])
+    xi = list(z[cl.i_xi :])
     tau, F = law(ctrl, y, xi)
     assert y["tau"] == pytest.approx(tau, rel=1e-9, abs=1e-9)
     assert y["F"] == pytest.approx(F, rel=1e-9, abs=1e-9)

@@ -13,15 +13,15 @@ from scipy.integrate import quad
 from scipy.optimize import brentq
 
 from flexmodal import fem_model
-from flexmodal.pde.exact import exact_eigenvalues, exact_frequencies, exact_modes
 from flexmodal.params import PAPER, Manipulator
+from flexmodal.pde.exact import exact_eigenvalues, exact_frequencies, exact_modes
 
 HUBS = ("free", "clamped")
 
 
 # --- independent characteristic functions (lam = beta L, mu = m/(rho L), iota = Im/(rho L^3)) ---
 def bc_determinant(lam, mu, iota, hub):
-    """det of the 4x4 boundary-condition matrix for W = A sin + B cos + C sinh + D cosh (beta x).
+    """Det of the 4x4 boundary-condition matrix for W = A sin + B cos + C sinh + D cosh (beta x).
 
     Rows, divided by EI beta^k: W(0) = 0; free hub EI W''(0) + Im w^2 W'(0) = 0 (clamped W'(0) = 0);
     W''(L) = 0; EI W'''(L) + m w^2 W(L) = 0, using w^2 = EI beta^4 / rho. Accurate for moderate
@@ -30,12 +30,14 @@ def bc_determinant(lam, mu, iota, hub):
     s, c, sh, ch = np.sin(lam), np.cos(lam), np.sinh(lam), np.cosh(lam)
     a = iota * lam**3
     hub_row = [a, -1.0, a, 1.0] if hub == "free" else [1.0, 0.0, 1.0, 0.0]
-    A = np.array([
-        [0.0, 1.0, 0.0, 1.0],
-        hub_row,
-        [-s, -c, sh, ch],
-        [-c + mu * lam * s, s + mu * lam * c, ch + mu * lam * sh, sh + mu * lam * ch],
-    ])
+    A = np.array(
+        [
+            [0.0, 1.0, 0.0, 1.0],
+            hub_row,
+            [-s, -c, sh, ch],
+            [-c + mu * lam * s, s + mu * lam * c, ch + mu * lam * sh, sh + mu * lam * ch],
+        ]
+    )
     return np.linalg.det(A)
 
 
@@ -59,8 +61,7 @@ def char_cosh_scaled(lam, mu, iota, hub):
 
 def char_any(lam, mu, iota, hub):
     lam = np.asarray(lam, dtype=float)
-    return np.where(lam <= 30, char_unscaled(np.minimum(lam, 30), mu, iota, hub),
-                    char_cosh_scaled(lam, mu, iota, hub))
+    return np.where(lam <= 30, char_unscaled(np.minimum(lam, 30), mu, iota, hub), char_cosh_scaled(lam, mu, iota, hub))
 
 
 def sign_change_brackets(f, lo, hi, step):
@@ -73,7 +74,7 @@ def sign_change_brackets(f, lo, hi, step):
 
 def roots_by_scan(f, n, hi, step):
     a, b = sign_change_brackets(f, 1e-4, hi, step)
-    return np.array([brentq(f, u, v, xtol=1e-15, rtol=1e-15) for u, v in zip(a[:n], b[:n])])
+    return np.array([brentq(f, u, v, xtol=1e-15, rtol=1e-15) for u, v in zip(a[:n], b[:n], strict=True)])
 
 
 # --- Table 1 -----------------------------------------------------------------------------------
@@ -81,10 +82,14 @@ MU, IOTA = PAPER.mass_ratio, PAPER.inertia_ratio
 
 # typed in from the reference table of docs/model.md §4.3: beta L and omega [rad/s] of the first six modes
 TABLE_MODES = {
-    "free": ([1.766849, 4.096207, 7.163311, 10.275799, 13.402239, 16.534420],
-             [11.7991, 63.4183, 193.9450, 399.1005, 678.8998, 1033.3059]),
-    "clamped": ([1.332461, 4.065574, 7.157629, 10.273871, 13.401369, 16.533957],
-                [6.7106, 62.4734, 193.6375, 398.9507, 678.8117, 1033.2480]),
+    "free": (
+        [1.766849, 4.096207, 7.163311, 10.275799, 13.402239, 16.534420],
+        [11.7991, 63.4183, 193.9450, 399.1005, 678.8998, 1033.3059],
+    ),
+    "clamped": (
+        [1.332461, 4.065574, 7.157629, 10.273871, 13.401369, 16.533957],
+        [6.7106, 62.4734, 193.6375, 398.9507, 678.8117, 1033.2480],
+    ),
 }
 
 
@@ -93,8 +98,7 @@ def test_closed_form_is_the_bc_determinant(hub):
     """(F1)/(F2) are the boundary-condition determinant: det = 2 F for every lam, mu, iota."""
     for mu, iota in ((MU, IOTA), (0.0, 0.0), (3.0, 10.0), (100.0, 0.01)):
         for lam in (0.3, 1.1, 2.5, 5.2, 9.9):
-            assert bc_determinant(lam, mu, iota, hub) == pytest.approx(
-                2 * char_unscaled(lam, mu, iota, hub), rel=1e-9)
+            assert bc_determinant(lam, mu, iota, hub) == pytest.approx(2 * char_unscaled(lam, mu, iota, hub), rel=1e-9)
 
 
 @pytest.mark.parametrize("hub", HUBS)
@@ -200,16 +204,21 @@ def test_first_three_roots_match_fine_fem(mu, iota, hub):
 
 
 # --- exact modes -------------------------------------------------------------------------------
-MODE_CASES = [(PAPER, "free"), (PAPER, "clamped"), (PAPER.with_(m=0.0, Im=0.0), "free"),
-              (Manipulator(EI=2.0, rho=0.5, L=1.7, Im=3.0, m=4.0), "free")]
+MODE_CASES = [
+    (PAPER, "free"),
+    (PAPER, "clamped"),
+    (PAPER.with_(m=0.0, Im=0.0), "free"),
+    (Manipulator(EI=2.0, rho=0.5, L=1.7, Im=3.0, m=4.0), "free"),
+]
 
 
 def _quad_inner(modes, i, j):
     p = modes.p
     fi = lambda x: modes(x)[i, 0] * modes(x)[j, 0]
     integral, _ = quad(fi, 0.0, p.L, epsabs=1e-13, epsrel=1e-12, limit=200)
-    return (p.rho * integral + p.Im * modes(0.0, 1)[i, 0] * modes(0.0, 1)[j, 0]
-            + p.m * modes(p.L)[i, 0] * modes(p.L)[j, 0])
+    return (
+        p.rho * integral + p.Im * modes(0.0, 1)[i, 0] * modes(0.0, 1)[j, 0] + p.m * modes(p.L)[i, 0] * modes(p.L)[j, 0]
+    )
 
 
 @pytest.mark.parametrize("p, hub", MODE_CASES)
@@ -236,7 +245,7 @@ def test_modes_satisfy_pde_and_boundary_conditions(p, hub):
         assert om2 == pytest.approx(EI / p.rho * b**4, rel=1e-12)
         # PDE EI W'''' = rho w^2 W, i.e. W'''' = beta^4 W
         np.testing.assert_allclose(W[4][k], b**4 * W[0][k], atol=1e-8 * max(b**4, 1.0) * scale)
-        tol = lambda d: 1e-8 * max(b, 1.0) ** d * scale  # size of a d-th derivative of the mode
+        tol = lambda d, b=b, scale=scale: 1e-8 * max(b, 1.0) ** d * scale  # size of a d-th derivative of the mode
         assert abs(w0[0][k]) <= tol(0)  # W(0) = 0
         if hub == "clamped":
             assert abs(w0[1][k]) <= tol(1)
@@ -275,5 +284,5 @@ def test_bad_hub(func, bad):
 
 
 def test_bad_derivative():
-    with pytest.raises(ValueError, match="derivative must be 0..4"):
+    with pytest.raises(ValueError, match=r"derivative must be 0..4"):
         exact_modes(PAPER, 2)(0.5, 5)

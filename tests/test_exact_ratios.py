@@ -1,5 +1,6 @@
 """Exact frequencies across extreme mass ratios (docs/model.md §4): against the FE model, against
-the unscaled characteristic equation typed in here, and against the textbook limits."""
+the unscaled characteristic equation typed in here, and against the textbook limits.
+"""
 
 import math
 
@@ -8,11 +9,11 @@ import pytest
 from hypothesis import example, given, settings
 from hypothesis import strategies as st
 from scipy.optimize import brentq
+from test_exact import char_unscaled  # (F1)/(F2) as printed, typed in there
 
 from flexmodal import fem_model
 from flexmodal.params import PAPER, Manipulator
 from flexmodal.pde.exact import exact_eigenvalues, exact_frequencies
-from test_exact import char_unscaled  # (F1)/(F2) as printed, typed in there
 
 # roots of tan(lam) = tanh(lam) (clamped-pinned beam), typed in
 CLAMPED_PINNED = [3.926602312047919, 7.068582745628732, 10.21017612281303]
@@ -20,7 +21,8 @@ CLAMPED_PINNED = [3.926602312047919, 7.068582745628732, 10.21017612281303]
 
 def roots_unscaled(mu, iota, hub, n):
     """First n roots by a sign scan of the unscaled equation (fine for lam <= 30) on a
-    geometric-then-uniform grid."""
+    geometric-then-uniform grid.
+    """
     f = lambda x: char_unscaled(x, mu, iota, hub) / max(1.0, mu) / max(1.0, iota)
     x = np.concatenate([np.geomspace(1e-4, 1.0, 2000)[:-1], np.arange(1.0, 20.0, 1e-3)])
     y = f(x)
@@ -57,8 +59,11 @@ def test_extreme_ratios_against_fem_and_the_unscaled_equation(log_mu, log_iota, 
 
 @pytest.mark.parametrize("Im", [1e9, 1e305, 1e307])
 def test_huge_hub_inertia_is_the_clamped_hub(Im):
-    np.testing.assert_allclose(exact_frequencies(PAPER.with_(Im=Im), 3), exact_frequencies(PAPER, 3, "clamped"),
-                               rtol=1e-8 if Im < 1e100 else 1e-13)
+    np.testing.assert_allclose(
+        exact_frequencies(PAPER.with_(Im=Im), 3),
+        exact_frequencies(PAPER, 3, "clamped"),
+        rtol=1e-8 if Im < 1e100 else 1e-13,
+    )
 
 
 def test_huge_payload_pins_the_tip():
@@ -73,8 +78,9 @@ def test_huge_payload_pins_the_tip():
 
 @pytest.mark.parametrize("rho", [1e-200, 1e-300])
 def test_massless_beam_limit(rho):
-    """rho -> 0: payload and hub on a massless beam, w1^2 = (3 EI/L^3)(1/m + L^2/Im), then the
-    clamped-pinned beam (its modes carry no payload motion)."""
+    """Rho -> 0: payload and hub on a massless beam, w1^2 = (3 EI/L^3)(1/m + L^2/Im), then the
+    clamped-pinned beam (its modes carry no payload motion).
+    """
     p = PAPER.with_(rho=rho)
     w1 = math.sqrt(3 * p.EI / p.L**3 * (1 / p.m + p.L**2 / p.Im))
     lam = exact_eigenvalues(p, 4)

@@ -5,8 +5,8 @@ import pytest
 import scipy.linalg as sla
 
 from flexmodal import fd_model
-from flexmodal.pde.exact import exact_eigenvalues, exact_frequencies, exact_modes
 from flexmodal.params import PAPER, Manipulator
+from flexmodal.pde.exact import exact_eigenvalues, exact_frequencies, exact_modes
 from flexmodal.testing import assert_mode_convergence, observed_order
 
 HUBS = ("free", "clamped")
@@ -21,22 +21,23 @@ SIZES = (25, 50, 100, 200)
 
 @pytest.mark.parametrize("hub", HUBS)
 def test_frequencies_converge_at_second_order(hub):
-    assert_mode_convergence(lambda n: fd_model(PAPER, n), SIZES, modes=5, order=EXPECTED_ORDER, rtol=5e-4, hub=hub)
+    assert_mode_convergence(
+        lambda n: fd_model(PAPER, n, tip_shear="node"), SIZES, modes=5, order=EXPECTED_ORDER, rtol=5e-4, hub=hub
+    )
 
 
 def test_frequencies_below_exact():
     """The lumped-mass scheme underestimates every frequency (fd:100 table in docs/model.md)."""
-    w = fd_model(PAPER, 100).natural_frequencies(6)
+    w = fd_model(PAPER, 100, tip_shear="node").natural_frequencies(6)
     assert np.all(w < exact_frequencies(PAPER, 6))
 
 
 def test_limit_clamped_free_beam():
     # m = 0, hub clamped: beta L = 1.87510407, 4.69409113, 7.85475744 (typed in)
     p = PAPER.with_(m=0.0)
-    lam = np.sqrt(fd_model(p, 200).natural_frequencies(3, hub="clamped") / p.omega0)
+    lam = np.sqrt(fd_model(p, 200, tip_shear="node").natural_frequencies(3, hub="clamped") / p.omega0)
     np.testing.assert_allclose(lam, [1.87510407, 4.69409113, 7.85475744], rtol=2e-4)  # O(dx^2): 1.1e-4 for mode 3
-    np.testing.assert_allclose(exact_eigenvalues(p, 3, "clamped"), [1.87510407, 4.69409113, 7.85475744],
-                               atol=5e-9)
+    np.testing.assert_allclose(exact_eigenvalues(p, 3, "clamped"), [1.87510407, 4.69409113, 7.85475744], atol=5e-9)
 
 
 def test_limit_pinned_free_beam():
@@ -45,21 +46,22 @@ def test_limit_pinned_free_beam():
     # nearly massless direction theta = 1, y_i = -x_i becomes one very fast mode, far above the
     # modes checked here.
     p = PAPER.with_(m=0.0, Im=1e-9 * PAPER.rho * PAPER.L**3)
-    s = fd_model(p, 200)
+    s = fd_model(p, 200, tip_shear="node")
     lam = np.sqrt(s.natural_frequencies(2) / p.omega0)
     np.testing.assert_allclose(lam, [3.92660231, 7.06858275], rtol=1e-4)  # 6.5e-5 for mode 2
 
 
 def test_zero_hub_inertia_is_rejected_with_the_reason():
     """With Im = 0 the ghost-node grid's hub node carries no mass: theta = 1, y_i = -x_i has zero
-    kinetic energy and M is singular. fd_model says so instead of failing on round-off."""
+    kinetic energy and M is singular. fd_model says so instead of failing on round-off.
+    """
     with pytest.raises(ValueError, match="Im > 0"):
         fd_model(PAPER.with_(Im=0.0, m=0.0), 16)
 
 
 @pytest.mark.parametrize("n_segments", [4, 10, 50, 200])
 def test_structure(n_segments):
-    s = fd_model(PAPER, n_segments)
+    s = fd_model(PAPER, n_segments, tip_shear="node")
     M, K = s.M.toarray(), s.K.toarray()
     assert M.shape == K.shape == (n_segments + 1, n_segments + 1)
     np.testing.assert_array_equal(M, M.T)
@@ -78,7 +80,7 @@ def test_structure(n_segments):
 
 @pytest.mark.parametrize("n_segments", [6, 40])
 def test_hub_moment_and_tip_flux_identities(n_segments):
-    s = fd_model(PAPER, n_segments)
+    s = fd_model(PAPER, n_segments, tip_shear="node")
     rng = np.random.default_rng(n_segments)
     K = s.K.toarray()
     x = np.arange(n_segments + 1) * PAPER.L / n_segments  # node of dof i is x_i (dof 0: theta)
@@ -109,7 +111,7 @@ def test_tip_shear_converges_on_smooth_shape():
     ref, y4 = modes(PAPER.L, 3)[k, 0], modes(PAPER.L, 4)[k, 0]
     err, lead = [], []
     for n in (50, 100, 200, 400):
-        s = fd_model(PAPER, n)
+        s = fd_model(PAPER, n, tip_shear="node")
         x = np.arange(n + 1) * PAPER.L / n
         q = np.concatenate([[modes.hub_slope()[k]], modes.deflection(x[1:])[k]])
         e = s.measure("lxxx_L", q, 0 * q) - ref
@@ -121,7 +123,7 @@ def test_tip_shear_converges_on_smooth_shape():
 
 
 def test_field_interpolates_nodes():
-    s = fd_model(PAPER, 10)
+    s = fd_model(PAPER, 10, tip_shear="node")
     q = np.random.default_rng(0).standard_normal(11)
     x = np.linspace(0, 1, 11)
     np.testing.assert_allclose(s.field(q, x), np.concatenate([[0.0], q[1:]]), atol=1e-14)
@@ -139,4 +141,4 @@ def test_bad_n_segments(bad):
 def test_other_parameters():
     p = Manipulator(EI=2.0, rho=0.5, L=1.7, Im=3.0, m=4.0)
     exact = exact_frequencies(p, 3)
-    np.testing.assert_allclose(fd_model(p, 200).natural_frequencies(3), exact, rtol=2e-4)
+    np.testing.assert_allclose(fd_model(p, 200, tip_shear="node").natural_frequencies(3), exact, rtol=2e-4)

@@ -5,8 +5,8 @@ import pytest
 import scipy.linalg as sla
 
 from flexmodal import fem_model
-from flexmodal.pde.exact import exact_frequencies
 from flexmodal.params import PAPER, Manipulator
+from flexmodal.pde.exact import exact_frequencies
 from flexmodal.system import INPUTS
 from flexmodal.testing import assert_mode_convergence
 
@@ -27,8 +27,9 @@ SIZES = (4, 8, 16, 32)
 def test_frequencies_converge_at_fourth_order(hub):
     # every mode has at least one measured order; orders whose finer error is below round-off
     # are not used
-    s = assert_mode_convergence(lambda n: fem_model(PAPER, n), SIZES, modes=5, order=EXPECTED_MIN_ORDER, hub=hub,
-                                floor=ROUNDOFF_FLOOR)
+    s = assert_mode_convergence(
+        lambda n: fem_model(PAPER, n), SIZES, modes=5, order=EXPECTED_MIN_ORDER, hub=hub, floor=ROUNDOFF_FLOOR
+    )
     # modes 2-5 are above the floor on every level: the full window 4 -> 32 applies to them
     assert s.usable[:, 1:].all()
 
@@ -101,7 +102,7 @@ def test_hub_curvature_is_second_derivative_of_first_element(n_elements):
     h = PAPER.L / n_elements
     q = np.random.default_rng(1).standard_normal(2 * n_elements + 1)
     # first element: y(0) = y'(0) = 0, so y = c2 s^2 + c3 s^3 with y(h) = q1, y'(h) = q2
-    c2, c3 = np.linalg.solve([[h**2, h**3], [2 * h, 3 * h**2]], [q[1], q[2]])
+    c2, _c3 = np.linalg.solve([[h**2, h**3], [2 * h, 3 * h**2]], [q[1], q[2]])
     assert s.measure("lxx_0", q, 0 * q) == pytest.approx(2 * c2, rel=1e-12)
 
 
@@ -138,14 +139,13 @@ def test_flux_shear_has_feedthrough_and_no_rate():
     b = s.outputs["lL"].cq
     Minv_B = np.linalg.solve(s.M.toarray(), s.B)
     _, d = s.first_order().row("lxxx_L")
-    np.testing.assert_allclose(d, (PAPER.m * b @ Minv_B - np.array([0, 1, 0, 1])) / PAPER.EI,
-                               rtol=1e-10, atol=1e-14)
+    np.testing.assert_allclose(d, (PAPER.m * b @ Minv_B - np.array([0, 1, 0, 1])) / PAPER.EI, rtol=1e-10, atol=1e-14)
     assert abs(d[INPUTS.index("F")]) > 0
     # payload balance m l_tt(L) = EI lxxx_L + F + p2 along any motion
     rng = np.random.default_rng(3)
     fo = s.first_order()
     xs, u = rng.standard_normal(fo.n_states), rng.standard_normal(4)
-    qdd = (fo.A @ xs + fo.B @ u)[s.n_dof:]
+    qdd = (fo.A @ xs + fo.B @ u)[s.n_dof :]
     lxxx = fo.C[fo.index("lxxx_L")] @ xs + fo.D[fo.index("lxxx_L")] @ u
     assert PAPER.m * b @ qdd == pytest.approx(PAPER.EI * lxxx + u[1] + u[3], rel=1e-9)
 
@@ -158,12 +158,13 @@ def test_bad_n_elements(bad):
 
 @pytest.mark.parametrize("bad", ["Flux", "shape", None])
 def test_bad_tip_shear(bad):
-    with pytest.raises(ValueError, match="tip_shear must be one of"):
+    with pytest.raises(ValueError, match="tip_shear must be"):
         fem_model(PAPER, 4, tip_shear=bad)
 
 
 def test_other_parameters():
     p = Manipulator(EI=2.0, rho=0.5, L=1.7, Im=3.0, m=4.0)
     for hub in HUBS:
-        np.testing.assert_allclose(fem_model(p, 40).natural_frequencies(4, hub), exact_frequencies(p, 4, hub),
-                                   rtol=1e-5)
+        np.testing.assert_allclose(
+            fem_model(p, 40).natural_frequencies(4, hub), exact_frequencies(p, 4, hub), rtol=1e-5
+        )

@@ -112,9 +112,12 @@ def test_field_rate_is_the_time_derivative_of_the_field(name):
     np.testing.assert_allclose(rate, fd, rtol=1e-5, atol=1e-6 * np.abs(rate).max())
     # the tip's rate is the model's own measurement yL_t
     assert fo.field_rate(x0, PAPER.L)[0] == pytest.approx(fo.C[fo.index("yL_t")] @ x0, rel=1e-10)
-    np.testing.assert_allclose(fo.field_rate(x0, x, derivative=1),
-                               (fo.field(xp, x, 1) - fo.field(xm, x, 1)) / (2 * dt), rtol=1e-4,
-                               atol=1e-6 * np.abs(fo.field_rate(x0, x, 1)).max())
+    np.testing.assert_allclose(
+        fo.field_rate(x0, x, derivative=1),
+        (fo.field(xp, x, 1) - fo.field(xm, x, 1)) / (2 * dt),
+        rtol=1e-4,
+        atol=1e-6 * np.abs(fo.field_rate(x0, x, 1)).max(),
+    )
 
 
 def test_models_without_a_field_or_with_an_input_driven_one():
@@ -125,8 +128,15 @@ def test_models_without_a_field_or_with_an_input_driven_one():
     with pytest.raises(ValueError, match="has no field"):
         red.field_rate(np.zeros(red.n_states), [0.5])
     # y = x1 with x1' = u: the rate needs the input
-    fo = FirstOrderSystem(np.zeros((1, 1)), np.ones((1, 4)), np.ones((1, 1)), np.zeros((1, 4)), ("theta",), PAPER,
-                          field_rows=lambda x: np.ones((len(x), 1)))
+    fo = FirstOrderSystem(
+        np.zeros((1, 1)),
+        np.ones((1, 4)),
+        np.ones((1, 1)),
+        np.zeros((1, 4)),
+        ("theta",),
+        PAPER,
+        field_rows=lambda x: np.ones((len(x), 1)),
+    )
     assert fo.field(np.array([2.0]), [0.1, 0.2]).tolist() == [2.0, 2.0]
     with pytest.raises(ValueError, match="responds to the input"):
         fo.field_rate(np.array([2.0]), [0.1])

@@ -10,8 +10,8 @@ import numpy as np
 import pytest
 
 from flexmodal import PAPER, exact_frequencies, exact_modes, fd_model, fem_model
-from flexmodal.reductions.ritz import default_quadrature, ritz_matrices
 from flexmodal.reductions.modal import galerkin, lowest_modes
+from flexmodal.reductions.ritz import default_quadrature, ritz_matrices
 from flexmodal.specs import build_model
 from flexmodal.system import INPUTS, MEASUREMENTS
 
@@ -56,7 +56,7 @@ def test_pinned_free_basis_is_rayleigh_ritz():
     prev = None
     for n in range(1, 9):
         w = galerkin(P, n, basis="pinned-free").natural_frequencies(min(n, 3))
-        assert np.all(w >= EXACT[:w.size] * (1 - 1e-11))
+        assert np.all(w >= EXACT[: w.size] * (1 - 1e-11))
         if prev is not None:
             k = min(w.size, prev.size)
             assert np.all(w[:k] <= prev[:k] * (1 + 1e-11))
@@ -83,7 +83,7 @@ def test_galerkin_of_fem_keeps_its_frequencies_and_signals(fem10):
     np.testing.assert_allclose(g.natural_frequencies(5), fem10.natural_frequencies(5), rtol=1e-10)
     assert g.output_names == fem10.output_names
     assert list(g.statespace().input_labels) == list(INPUTS)
-    lam, V = lowest_modes(fem10, 5)
+    _lam, V = lowest_modes(fem10, 5)
     np.testing.assert_allclose(V.T @ (fem10.M @ V), np.eye(6), atol=1e-10)
     np.testing.assert_allclose(g.B, V.T @ fem10.B)
     # the flux tip shear keeps its acceleration row and its input feedthrough
@@ -112,9 +112,11 @@ def test_galerkin_of_fine_fem_approaches_exact_galerkin():
 
 
 def test_galerkin_of_fd_model():
-    g = galerkin(fd_model(P, 20), 3)
+    g = galerkin(fd_model(P, 20, tip_shear="node"), 3)
     assert g.output_names == MEASUREMENTS
-    assert g.natural_frequencies(3) == pytest.approx(fd_model(P, 20).natural_frequencies(3), rel=1e-10)
+    assert g.natural_frequencies(3) == pytest.approx(
+        fd_model(P, 20, tip_shear="node").natural_frequencies(3), rel=1e-10
+    )
 
 
 def test_build_model_spec():

@@ -1,5 +1,6 @@
 """SIGTERM/SIGINT during ``flexmodal reproduce`` (a real subprocess): exit 143/130, the worker
-processes gone, no temporary files, every result file whole (docs/architecture.md)."""
+processes gone, no temporary files, every result file whole (docs/architecture.md).
+"""
 
 import glob
 import multiprocessing as mp
@@ -34,14 +35,26 @@ def _tagged_processes(tag):
 
 
 @pytest.mark.skipif(not os.path.isdir("/proc"), reason="needs /proc to find the worker processes")
-@pytest.mark.parametrize("sig, status", [(signal.SIGTERM, 143),
-                                         pytest.param(signal.SIGINT, 130, marks=pytest.mark.slow)])
+@pytest.mark.parametrize(
+    "sig, status", [(signal.SIGTERM, 143), pytest.param(signal.SIGINT, 130, marks=pytest.mark.slow)]
+)
 def test_signal_during_reproduce_leaves_whole_files_and_no_workers(tmp_path, sig, status):
     tag = f"FLEXMODAL_TEST_TAG={uuid.uuid4().hex}"
     env = dict(os.environ, PYTHONPATH=ROOT, MPLBACKEND="Agg", FLEXMODAL_TEST_TAG=tag.split("=")[1])
     out = tmp_path / "rep"
-    cmd = [sys.executable, "-c", "import sys; from flexmodal.cli import main; sys.exit(main())",
-           "reproduce", "--quick", "--t-final", "0.5", "--workers", "2", "--out", str(out)]
+    cmd = [
+        sys.executable,
+        "-c",
+        "import sys; from flexmodal.cli import main; sys.exit(main())",
+        "reproduce",
+        "--quick",
+        "--t-final",
+        "0.5",
+        "--workers",
+        "2",
+        "--out",
+        str(out),
+    ]
     proc = subprocess.Popen(cmd, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, start_new_session=True)
     try:
         deadline = time.monotonic() + 90
@@ -70,7 +83,8 @@ def test_signal_during_reproduce_leaves_whole_files_and_no_workers(tmp_path, sig
 class _SignalInFinalizer:
     """Sends SIGTERM to its own process from ``__del__``: the handler then runs inside the
     finalizer, where Python prints its exception and swallows it (as when the signal lands while
-    the garbage collector runs a casadi or matplotlib object's finalizer)."""
+    the garbage collector runs a casadi or matplotlib object's finalizer).
+    """
 
     def __del__(self):
         os.kill(os.getpid(), signal.SIGTERM)
@@ -97,7 +111,8 @@ def test_a_worker_whose_sigterm_was_swallowed_exits_after_its_task():
     """The pool's worker (its SIGTERM handler installed) gets SIGTERM inside a finalizer during a
     task: the task finishes, and the worker exits with 143 instead of waiting for the next task
     (a worker waiting on the task queue after the pool's terminate() hung `flexmodal reproduce`
-    about once in 8 interruptions)."""
+    about once in 8 interruptions).
+    """
     ctx = mp.get_context("fork")
 
     def child():

@@ -17,6 +17,7 @@ import flexmodal as fm
 from flexmodal.analysis import closed_loop_matrix
 from flexmodal.controllers import RBFNN, AdaptiveBoundary, BoundaryPD, BoundaryPDRBF, JointPD
 from flexmodal.engine.closed_loop import ClosedLoop
+from flexmodal.reference import quintic
 
 LAWS = [BoundaryPD(), JointPD(), BoundaryPDRBF(), AdaptiveBoundary(), RBFNN()]
 IDS = [type(c).__name__ for c in LAWS]
@@ -26,7 +27,9 @@ THETA_D = 0.5
 
 @pytest.fixture(scope="module")
 def fd20():
-    return fm.fd_model(fm.PAPER, 20)
+    # the node shear: a configuration map with its own rate, so that every law has a separate form
+    # (on the default force-balance shear the tip-rate laws exist only as closed loops, below)
+    return fm.fd_model(fm.PAPER, 20, tip_shear="node")
 
 
 def _interconnected_theta(model, law, t):
@@ -37,8 +40,9 @@ def _interconnected_theta(model, law, t):
     z0 = np.concatenate([np.zeros(plant.nstates), law.initial_state(model.p, THETA_D)])
     U = np.vstack([np.full_like(t, DIST[0]), np.full_like(t, DIST[1]), np.full_like(t, THETA_D)])
     method = "RK45" if law.n_states else "LSODA"
-    resp = control.input_output_response(sys, t, U, z0, solve_ivp_method=method,
-                                         solve_ivp_kwargs=dict(rtol=1e-8, atol=1e-10))
+    resp = control.input_output_response(
+        sys, t, U, z0, solve_ivp_method=method, solve_ivp_kwargs=dict(rtol=1e-8, atol=1e-10)
+    )
     return resp.outputs[0]
 
 
@@ -97,13 +101,22 @@ def test_closed_loop_names_and_fold():
     cl = ClosedLoop(fem, law, THETA_D)
     t = r.t[::25]
     sysc = fm.to_iosystem(fem, law, theta_d=THETA_D)
-    resp = control.input_output_response(sysc, t, np.vstack([np.full_like(t, DIST[0]), np.full_like(t, DIST[1])]),
-                                         cl.initial_state(), solve_ivp_method="LSODA",
-                                         solve_ivp_kwargs=dict(rtol=1e-8, atol=1e-10))
+    resp = control.input_output_response(
+        sysc,
+        t,
+        np.vstack([np.full_like(t, DIST[0]), np.full_like(t, DIST[1])]),
+        cl.initial_state(),
+        solve_ivp_method="LSODA",
+        solve_ivp_kwargs=dict(rtol=1e-8, atol=1e-10),
+    )
     i = sysc.output_labels.index("theta")
     np.testing.assert_allclose(resp.outputs[i], r.signals["theta"][::25], rtol=0, atol=1e-6)
-    np.testing.assert_allclose(resp.outputs[sysc.output_labels.index("F")], r.signals["F"][::25],
-                               rtol=0, atol=1e-4 * np.abs(r.signals["F"]).max())  # LSODA's tolerance on the stiff tip
+    np.testing.assert_allclose(
+        resp.outputs[sysc.output_labels.index("F")],
+        r.signals["F"][::25],
+        rtol=0,
+        atol=1e-4 * np.abs(r.signals["F"]).max(),
+    )  # LSODA's tolerance on the stiff tip
 
 
 def test_plant_is_the_models_statespace():
@@ -150,3 +163,48 @@ def test_law_on_force_balance_shear_names_the_fold():
         BoundaryPD().to_iosystem(fem)
     # without the rate the law has a separate form on the same model
     assert BoundaryPD(tip_rate_term=False).to_iosystem(fem).ninputs == 5
+
+
+def _moving_compare(model, law, t_final):
+    """python-control's LSODA/RK45 on the exported closed loop against simulate, quintic reference."""
+    ref = quintic(THETA_D, 0.3)
+    r = fm.simulate(model, law, t_final, dt=1e-3, theta_d=ref, disturbance=DIST, rtol=1e-10)
+    sys = fm.to_iosystem(model, law, theta_d=ref)
+    t = r.t
+    resp = control.input_output_response(
+        sys,
+        t,
+        np.vstack([np.full_like(t, DIST[0]), np.full_like(t, DIST[1])]),
+        ClosedLoop(model, law, ref).initial_state(),
+        solve_ivp_method="LSODA" if law.n_states == 0 else "RK45",
+        solve_ivp_kwargs=dict(rtol=1e-10, atol=1e-12, max_step=1e-2),
+    )
+    out = {nm: resp.outputs[sys.output_labels.index(nm)] for nm in ("theta", "tau", "F", "theta_d", "theta_d_t")}
+    return r, out
+
+
+@pytest.mark.parametrize(
+    "spec, law",
+    [("galerkin:3", BoundaryPD()), ("fem:4", BoundaryPD()), ("galerkin:3", BoundaryPDRBF())],
+    ids=["galerkin3-BoundaryPD", "fem4-BoundaryPD-folded", "galerkin3-BoundaryPDRBF"],
+)
+def test_moving_reference_is_carried_by_the_closed_loop(spec, law):
+    # measured: |d theta| <= 2e-11 rad, |d tau|, |d F| <= 3e-8 of their peaks (both integrators
+    # at rtol 1e-10); the step the export used to take instead is 0.29 rad away here
+    model = fm.build_model(spec, fm.PAPER)
+    r, out = _moving_compare(model, law, 0.5)
+    np.testing.assert_allclose(out["theta_d"], r["theta_d"], rtol=0, atol=1e-15)
+    np.testing.assert_allclose(out["theta_d_t"], quintic(THETA_D, 0.3)(r.t)[1], rtol=0, atol=1e-15)
+    np.testing.assert_allclose(out["theta"], r["theta"], rtol=0, atol=1e-8)
+    for u in ("tau", "F"):
+        np.testing.assert_allclose(out[u], r[u], rtol=0, atol=1e-6 * np.abs(r[u]).max())
+    step = fm.simulate(model, law, 0.5, dt=1e-3, theta_d=THETA_D, disturbance=DIST)
+    assert np.abs(step["theta"] - r["theta"]).max() > 0.1  # the reference matters: a step is far off
+
+
+def test_moving_reference_outputs_and_set_point_outputs():
+    g3 = fm.galerkin(fm.PAPER, 3)
+    fixed = fm.to_iosystem(g3, BoundaryPD())
+    moving = fm.to_iosystem(g3, BoundaryPD(), theta_d=quintic(THETA_D, 0.3))
+    assert moving.output_labels == fixed.output_labels + ["theta_d", "theta_d_t", "theta_d_tt"]
+    assert moving.input_labels == fixed.input_labels == ["p1", "p2"]

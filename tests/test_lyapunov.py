@@ -22,7 +22,12 @@ from flexmodal.cli import build_parser
 from flexmodal.cli.lyapunov import add_arguments as add_cli_arguments
 from flexmodal.cli.lyapunov import run as run_cli
 from flexmodal.lyapunov import (
-    CHECKS, ConditionReport, best_decay, conditions, feasible_alpha, region_plot,
+    CHECKS,
+    ConditionReport,
+    best_decay,
+    conditions,
+    feasible_alpha,
+    region_plot,
 )
 from flexmodal.lyapunov.optimize import MAX_GAIN
 
@@ -42,13 +47,13 @@ def test_paper_variant_at_alpha_quarter_by_hand():
     # eps1 = 0.25*(1.5 - 2*1 - 2*1/3) = 0.25*(-7/6) = -0.291667
     assert r.eps1 == pytest.approx(0.25 * (1.5 - 2 - 2 / 3), abs=1e-12)
     assert r.eps1 == pytest.approx(-0.29167, abs=1e-5)
-    assert r.eps2 == pytest.approx(0.125)                        # 0.25/2
-    assert r.eps3 == pytest.approx(30 - 0.025 - 7.5)              # kd - a*Im - a*kd = 22.475
-    assert r.eps4 == pytest.approx(15 - 7.5 - 1.5 - 0.5)          # a*kp - a*kd - 2a*EI*L - 2a*L^2 = 5.5
-    assert r.eta1 == pytest.approx(0.5 * 0.25 * 0.21)             # 0.02625
-    assert r.eta2 == pytest.approx(3 - 0.75)                       # EI - a*EI*L = 2.25
-    assert r.eta0 == pytest.approx(0.02625 * 2.25 / (2.25 - 0.02625))   # 0.026560
-    assert r.eps5 == pytest.approx(20 - 0.02625 * 2.25 / 2.22375)       # 19.97344
+    assert r.eps2 == pytest.approx(0.125)  # 0.25/2
+    assert r.eps3 == pytest.approx(30 - 0.025 - 7.5)  # kd - a*Im - a*kd = 22.475
+    assert r.eps4 == pytest.approx(15 - 7.5 - 1.5 - 0.5)  # a*kp - a*kd - 2a*EI*L - 2a*L^2 = 5.5
+    assert r.eta1 == pytest.approx(0.5 * 0.25 * 0.21)  # 0.02625
+    assert r.eta2 == pytest.approx(3 - 0.75)  # EI - a*EI*L = 2.25
+    assert r.eta0 == pytest.approx(0.02625 * 2.25 / (2.25 - 0.02625))  # 0.026560
+    assert r.eps5 == pytest.approx(20 - 0.02625 * 2.25 / 2.22375)  # 19.97344
     # alpha1 = max(2*0.25, 2*0.25*0.21/3, 2*0.25*(0.1 + 0.42)/60, 2*0.25) = 0.5
     assert (r.alpha1, r.alpha2, r.alpha3, r.alpha_max) == pytest.approx((0.5, 0.5, 1.5, 0.5))
     # lambda0 = min(2*eps1, 0.25, 449.5, 11/60, 266.3) = -7/12; lambda = -7/12/1.5 = -0.3889
@@ -60,24 +65,27 @@ def test_paper_variant_at_alpha_quarter_by_hand():
     assert "exceeds 3/2*alpha" in r.failing[0]
 
 
-@pytest.mark.parametrize("alpha, lam0, lam", [
-    # alpha = 0.25: eps1 = 0.25*(1.5 - 1) = 0.125, eps4 = 0.25*(60 - 30 - 3) = 6.75,
-    # lambda0 = min(0.25, 0.25, 562, 2*6.75/60 = 0.225, 266) = 0.225, lambda = 0.225/1.25 = 0.180
-    (0.25, 0.225, 0.180),
-    # alpha = 0.5: eps4 = 13.5, lambda0 = min(0.5, 0.5, 524, 0.45, 266) = 0.45, lambda = 0.45/1.5 = 0.300
-    (0.5, 0.45, 0.300),
-    # alpha = 0.9: eps4 = 24.3, lambda0 = min(0.9, 0.9, 463, 0.81, 265) = 0.81, lambda = 0.81/1.9 = 0.42632
-    (0.9, 0.81, 0.81 / 1.9),
-])
+@pytest.mark.parametrize(
+    "alpha, lam0, lam",
+    [
+        # alpha = 0.25: eps1 = 0.25*(1.5 - 1) = 0.125, eps4 = 0.25*(60 - 30 - 3) = 6.75,
+        # lambda0 = min(0.25, 0.25, 562, 2*6.75/60 = 0.225, 266) = 0.225, lambda = 0.225/1.25 = 0.180
+        (0.25, 0.225, 0.180),
+        # alpha = 0.5: eps4 = 13.5, lambda0 = min(0.5, 0.5, 524, 0.45, 266) = 0.45, lambda = 0.45/1.5 = 0.300
+        (0.5, 0.45, 0.300),
+        # alpha = 0.9: eps4 = 24.3, lambda0 = min(0.9, 0.9, 463, 0.81, 265) = 0.81, lambda = 0.81/1.9 = 0.42632
+        (0.9, 0.81, 0.81 / 1.9),
+    ],
+)
 def test_corrected_variant_by_hand(alpha, lam0, lam):
     r = conditions(PAPER, **GAINS, alpha=alpha, variant="corrected")
-    assert (r.delta1, r.delta2) == (0.5, 1.0)                          # 1/(2L^2), 1
+    assert (r.delta1, r.delta2) == (0.5, 1.0)  # 1/(2L^2), 1
     assert r.eps1 == pytest.approx(alpha * (1.5 - 2 * 0.5))
     assert r.eps3 == pytest.approx(30 - 0.1 * alpha - alpha * 30 / 4)
     assert r.eps4 == pytest.approx(alpha * (60 - 30 - 2 * 3 * 0.5))
     eta1, eta2 = 0.5 * alpha * 0.21, 3 * (1 - alpha / 2)
     assert r.eta0 == pytest.approx(eta1 * eta2 / (eta2 - eta1))
-    assert r.alpha1 == pytest.approx(alpha)                              # alpha*max(1, 0.14, 0.0087, 1)
+    assert r.alpha1 == pytest.approx(alpha)  # alpha*max(1, 0.14, 0.0087, 1)
     assert r.lambda0 == pytest.approx(lam0)
     assert r.decay_rate == pytest.approx(lam, abs=5e-4)
     assert r.feasible and r.failing == ()
@@ -96,7 +104,7 @@ def test_printed_set_infeasible_for_table1_everywhere(alpha):
     r = conditions(PAPER, **GAINS, alpha=alpha, variant="paper")
     assert not r.feasible
     assert r.failing_names == ("eps1",)
-    assert r.eps1 / alpha == pytest.approx(1.5 - 2 - 2 / 3)            # -7/6, independent of alpha
+    assert r.eps1 / alpha == pytest.approx(1.5 - 2 - 2 / 3)  # -7/6, independent of alpha
 
 
 @given(st.floats(min_value=1e-9, max_value=0.5, exclude_max=True))
@@ -109,7 +117,7 @@ def test_printed_set_feasible_alpha_is_empty_and_names_eps1():
     fa = feasible_alpha(PAPER, **GAINS, variant="paper")
     assert not fa.feasible and fa.intervals == ()
     assert fa.binding == "eps1"
-    assert fa.alpha_max == pytest.approx(0.5)                  # 1/max(2L, 2 rho L^3/EI, ..., 2)
+    assert fa.alpha_max == pytest.approx(0.5)  # 1/max(2L, 2 rho L^3/EI, ..., 2)
     # every other condition holds on the whole of (0, 0.5) (docs/lyapunov.md §5)
     for name in CHECKS:
         if name != "eps1":
@@ -123,10 +131,10 @@ def test_short_arm_makes_printed_set_feasible():
     # eps1/alpha = 1.5 - 2*0.36 - 2*0.216/3 = 1.5 - 0.72 - 0.144 = 0.636
     r = conditions(p, **GAINS, alpha=0.25, variant="paper")
     assert r.eps1 == pytest.approx(0.25 * 0.636)
-    assert r.eps4 == pytest.approx(0.25 * (60 - 30 - 2 * 3 * 0.6 - 2 * 0.36))   # 0.25*25.68
+    assert r.eps4 == pytest.approx(0.25 * (60 - 30 - 2 * 3 * 0.6 - 2 * 0.36))  # 0.25*25.68
     assert r.feasible
     fa = feasible_alpha(p, **GAINS, variant="paper")
-    assert _flat(fa.intervals) == pytest.approx([0.0, 0.5])       # alpha_max = 1/max(1.2, ..., 2) = 0.5
+    assert _flat(fa.intervals) == pytest.approx([0.0, 0.5])  # alpha_max = 1/max(1.2, ..., 2) = 0.5
     assert fa.limited_by == ("alpha1<1",)
 
 
@@ -175,15 +183,25 @@ def test_feasible_alpha_endpoint_from_eps5_matches_quadratic_root():
 
 params = st.builds(
     Manipulator,
-    EI=st.floats(0.3, 50), rho=st.floats(0.02, 5), L=st.floats(0.2, 3),
-    Im=st.floats(0, 2), m=st.floats(0, 2),
+    EI=st.floats(0.3, 50),
+    rho=st.floats(0.02, 5),
+    L=st.floats(0.2, 3),
+    Im=st.floats(0, 2),
+    m=st.floats(0, 2),
 )
 
 
 @settings(max_examples=150, deadline=None, suppress_health_check=[HealthCheck.too_slow])
-@given(p=params, kp=st.floats(0.5, 300), kd=st.floats(0.1, 100), k=st.floats(0.01, 100),
-       variant=st.sampled_from(["paper", "corrected"]), d1=st.floats(0.05, 2), d2=st.floats(0.05, 5),
-       u=st.floats(0.001, 1.3))
+@given(
+    p=params,
+    kp=st.floats(0.5, 300),
+    kd=st.floats(0.1, 100),
+    k=st.floats(0.01, 100),
+    variant=st.sampled_from(["paper", "corrected"]),
+    d1=st.floats(0.05, 2),
+    d2=st.floats(0.05, 5),
+    u=st.floats(0.001, 1.3),
+)
 def test_feasible_alpha_agrees_with_conditions(p, kp, kd, k, variant, d1, d2, u):
     deltas = (d1 / p.L**2, d2) if variant == "corrected" else (None, 1.0)
     fa = feasible_alpha(p, kp, kd, k, variant, *deltas)
@@ -218,13 +236,16 @@ def _grid_decay(p, kp, kd, k, alpha, d1, d2):
         return np.where(ok, lam0 / (1 + a1), np.nan)
 
 
-@pytest.mark.parametrize("p, gains", [
-    (PAPER, GAINS),
-    (PAPER.with_(Im=5.0), dict(kp=60.0, kd=2.0, k=20.0)),   # eps3 binds: interior optimum alpha = 0.25
-])
+@pytest.mark.parametrize(
+    "p, gains",
+    [
+        (PAPER, GAINS),
+        (PAPER.with_(Im=5.0), dict(kp=60.0, kd=2.0, k=20.0)),  # eps3 binds: interior optimum alpha = 0.25
+    ],
+)
 def test_best_decay_alpha_matches_grid(p, gains):
     best = best_decay(p, **gains)
-    alpha = np.linspace(1e-5, 1 - 1e-3, 200001) / max(p.L, 1.0)   # alpha1 <= 0.999 as in best_decay
+    alpha = np.linspace(1e-5, 1 - 1e-3, 200001) / max(p.L, 1.0)  # alpha1 <= 0.999 as in best_decay
     lam = _grid_decay(p, gains["kp"], gains["kd"], gains["k"], alpha, 0.5 / p.L**2, 1.0)
     assert best.feasible
     assert best.decay_rate == pytest.approx(np.nanmax(lam), abs=1e-3)
@@ -241,13 +262,18 @@ def test_best_decay_alpha_table1_values():
     # 2 eps3/Im = 0.4 (2 - 5.5 alpha) = alpha at alpha = 0.25: lambda = 0.25/1.25 = 0.2
     assert interior.decay_rate == pytest.approx(0.2, rel=1e-6)
     assert interior.alpha == pytest.approx(0.25, rel=1e-6)
-    assert set(interior.active) == {"eps1", "eps2", "eps3"}    # 2 eps1 = alpha*(3 - 4*0.5) = 2 eps2
+    assert set(interior.active) == {"eps1", "eps2", "eps3"}  # 2 eps1 = alpha*(3 - 4*0.5) = 2 eps2
 
 
 def test_best_decay_alpha_deltas_matches_grid():
     best = best_decay(PAPER, **GAINS, free=("alpha", "delta1", "delta2"))
-    A, D1, D2 = np.meshgrid(np.linspace(0.002, 0.999, 300), np.linspace(0.2, 0.74, 109),
-                            np.geomspace(0.1, 4, 110), indexing="ij", sparse=True)
+    A, D1, D2 = np.meshgrid(
+        np.linspace(0.002, 0.999, 300),
+        np.linspace(0.2, 0.74, 109),
+        np.geomspace(0.1, 4, 110),
+        indexing="ij",
+        sparse=True,
+    )
     lam = _grid_decay(PAPER, 60, 30, 20, A, D1, D2)
     assert best.feasible
     assert best.decay_rate == pytest.approx(np.nanmax(lam), abs=1e-3)
@@ -259,7 +285,7 @@ def test_best_decay_alpha_deltas_matches_grid():
 def test_best_certified_rate_is_a_supremum_of_one_half():
     sup = best_decay(PAPER, **GAINS, free=("alpha", "delta1", "delta2"), alpha1_margin=1e-9)
     assert sup.decay_rate == pytest.approx(0.5, abs=1e-6)
-    assert sup.alpha == pytest.approx(1.0, abs=1e-6)          # alpha -> alpha_max = 1, not 0.99
+    assert sup.alpha == pytest.approx(1.0, abs=1e-6)  # alpha -> alpha_max = 1, not 0.99
     # the point (alpha 0.99, delta1 = delta2 = 0.5) of docs/lyapunov.md §5: lambda = 0.99/1.99 = 0.4975
     r = conditions(PAPER, **GAINS, alpha=0.99, variant="corrected", delta1=0.5, delta2=0.5)
     assert r.decay_rate == pytest.approx(0.99 / 1.99)
@@ -270,14 +296,14 @@ def test_best_decay_with_free_gain_respects_bounds():
     free = best_decay(PAPER, 60, 45, 20, free=("alpha", "kp"), bounds={"kp": (1, 200)})
     assert free.feasible and 1 <= free.kp <= 200
     assert free.decay_rate >= fixed.decay_rate - 1e-9
-    assert free.decay_rate == pytest.approx(0.999 / 1.999, rel=1e-5)    # eps4 no longer binds
+    assert free.decay_rate == pytest.approx(0.999 / 1.999, rel=1e-5)  # eps4 no longer binds
 
 
 def test_best_decay_paper_table1_is_infeasible_not_an_exception():
     res = best_decay(PAPER, **GAINS, variant="paper")
     assert not res.feasible and res.decay_rate is None
     assert res.binding == "eps1"
-    assert res.report.alpha == pytest.approx(0.25)             # alpha_max/2: the paper's alpha3 = 1.5
+    assert res.report.alpha == pytest.approx(0.25)  # alpha_max/2: the paper's alpha3 = 1.5
     json.loads(res.to_json())
 
 
@@ -288,8 +314,9 @@ def test_best_decay_short_arm_paper():
 
 
 def test_best_decay_is_the_same_for_every_large_gain_it_accepts_and_refuses_larger_ones():
-    """kp -> infinity leaves the corrected set's optimum at 0.4997 (kd, k of Table 1); up to
-    MAX_GAIN the optimizer finds it, beyond it (kp = 1e25 gave 1e-9) best_decay refuses."""
+    """Kp -> infinity leaves the corrected set's optimum at 0.4997 (kd, k of Table 1); up to
+    MAX_GAIN the optimizer finds it, beyond it (kp = 1e25 gave 1e-9) best_decay refuses.
+    """
     ref = best_decay(PAPER, 1e6, 30.0, 20.0).decay_rate
     assert ref == pytest.approx(0.49975, abs=1e-4)
     assert best_decay(PAPER, MAX_GAIN, 30.0, 20.0).decay_rate == pytest.approx(ref, rel=1e-9)
@@ -303,10 +330,18 @@ def test_best_decay_is_the_same_for_every_large_gain_it_accepts_and_refuses_larg
 # ------------------------------------------------------------------------------------------------
 # input validation
 # ------------------------------------------------------------------------------------------------
-@pytest.mark.parametrize("kwargs, name", [
-    (dict(kp=-1.0), "kp"), (dict(kp=0.0), "kp"), (dict(kd=float("nan")), "kd"), (dict(k=float("inf")), "k"),
-    (dict(alpha=0.0), "alpha"), (dict(alpha=-0.25), "alpha"), (dict(alpha=float("nan")), "alpha"),
-])
+@pytest.mark.parametrize(
+    "kwargs, name",
+    [
+        (dict(kp=-1.0), "kp"),
+        (dict(kp=0.0), "kp"),
+        (dict(kd=float("nan")), "kd"),
+        (dict(k=float("inf")), "k"),
+        (dict(alpha=0.0), "alpha"),
+        (dict(alpha=-0.25), "alpha"),
+        (dict(alpha=float("nan")), "alpha"),
+    ],
+)
 def test_bad_input_raises_value_error(kwargs, name):
     args = dict(GAINS, alpha=0.25) | kwargs
     with pytest.raises(ValueError, match=name):
@@ -346,6 +381,7 @@ def test_bad_parameters_and_options_raise():
 def _strict_loads(s):
     def no_constant(tok):
         raise AssertionError(f"non-standard JSON token {tok}")
+
     return json.loads(s, parse_constant=no_constant)
 
 
@@ -384,19 +420,29 @@ def test_cli_default_checks_paper_and_fails(capsys):
     assert _run([]) == 1
     out = capsys.readouterr().out
     assert "paper variant: NOT certified" in out and "eps1" in out
-    assert "corrected" in out and "0.44977" in out          # printed beside it
+    assert "corrected" in out and "0.44977" in out  # printed beside it
 
 
-@pytest.mark.parametrize("argv", [["--variant", "corrected"], ["--variant", "corrected", "--alpha", "0.25"],
-                                  ["--variant", "paper", "--L", "0.6"]])
+@pytest.mark.parametrize(
+    "argv",
+    [["--variant", "corrected"], ["--variant", "corrected", "--alpha", "0.25"], ["--variant", "paper", "--L", "0.6"]],
+)
 def test_cli_feasible_returns_0(argv, capsys):
     assert _run(argv) == 0
     assert "certified" in capsys.readouterr().out
 
 
-@pytest.mark.parametrize("argv, name", [(["--kp", "-1"], "kp"), (["--kd", "nan"], "kd"), (["--k", "0"], "k"),
-                                        (["--alpha", "0"], "alpha"), (["--EI", "-3"], "EI"),
-                                        (["--variant", "paper", "--delta1", "0.3"], "delta1")])
+@pytest.mark.parametrize(
+    "argv, name",
+    [
+        (["--kp", "-1"], "kp"),
+        (["--kd", "nan"], "kd"),
+        (["--k", "0"], "k"),
+        (["--alpha", "0"], "alpha"),
+        (["--EI", "-3"], "EI"),
+        (["--variant", "paper", "--delta1", "0.3"], "delta1"),
+    ],
+)
 def test_cli_bad_input_returns_2(argv, name, capsys):
     assert _run(argv) == 2
     err = capsys.readouterr().err
@@ -428,7 +474,7 @@ def test_region_plot_returns_figure_and_saves_png(tmp_path):
     out = tmp_path / "region.png"
     fig.savefig(out)
     assert out.stat().st_size > 10_000
-    fig = region_plot(PAPER, (1, 120), (1, 60), 20, variant="paper", n=10)   # all infeasible: no colorbar
+    fig = region_plot(PAPER, (1, 120), (1, 60), 20, variant="paper", n=10)  # all infeasible: no colorbar
     assert len(fig.axes) == 1 and "eps1" in " ".join(t.get_text() for t in fig.axes[0].texts)
 
 
@@ -469,7 +515,8 @@ def test_package_exports_and_module_of_each_name():
 def test_a_condition_on_its_boundary_fails_alike_in_both_functions():
     """eps1 = alpha (3/2 - 2 delta1 L^2) is exactly 0 at delta1 L^2 = 3/4 for every alpha: the
     rounding of 2*(0.75/L^2)*L^2 no longer decides its sign (found by the property test above with
-    L = 2.5, Im = m = 0)."""
+    L = 2.5, Im = m = 0).
+    """
     p = Manipulator(EI=1.0, rho=1.0, L=2.5, Im=0.0, m=0.0)
     fa = feasible_alpha(p, 1.0, 1.0, 1.0, "corrected", 0.75 / p.L**2, 0.25)
     assert fa.per_condition["eps1"] == ()

@@ -16,10 +16,16 @@ import pytest
 
 import flexmodal
 from flexmodal import PAPER
-from flexmodal.engine.closed_loop import ClosedLoop
 from flexmodal.controllers import BoundaryPD, BoundaryPDRBF, JointPD
+from flexmodal.engine.closed_loop import ClosedLoop
 from flexmodal.lyapunov import (
-    DecayCheck, Functional, conditions, energy_balance, functional, p_term_drift, verify_decay,
+    DecayCheck,
+    Functional,
+    conditions,
+    energy_balance,
+    functional,
+    p_term_drift,
+    verify_decay,
 )
 
 KP, KD, K = 60.0, 30.0, 20.0
@@ -28,18 +34,18 @@ LAW = BoundaryPD(KP, KD, K)
 
 @pytest.fixture(scope="module")
 def run20():
-    return flexmodal.simulate(flexmodal.fd_model(PAPER, 20), LAW, 4.0)
+    return flexmodal.simulate(flexmodal.fd_model(PAPER, 20, tip_shear="node"), LAW, 4.0)
 
 
 @pytest.fixture(scope="module")
 def run40():
-    return flexmodal.simulate(flexmodal.fd_model(PAPER, 40), LAW, 4.0)
+    return flexmodal.simulate(flexmodal.fd_model(PAPER, 40, tip_shear="node"), LAW, 4.0)
 
 
 @pytest.fixture(scope="module")
 def run_p2():
     """Constant tip disturbance p2 = -2 N, no hub disturbance (E4, docs/lyapunov.md §9)."""
-    return flexmodal.simulate(flexmodal.fd_model(PAPER, 20), LAW, 8.0, disturbance=(0.0, -2.0))
+    return flexmodal.simulate(flexmodal.fd_model(PAPER, 20, tip_shear="node"), LAW, 8.0, disturbance=(0.0, -2.0))
 
 
 def _slowest_physical_pole(model):
@@ -72,7 +78,7 @@ def test_W1_and_Walpha_by_hand_on_the_fd_nodes(run20):
     x = np.arange(N + 1) * dx
     F = functional(run20, alpha)
     X = run20.states  # the plant state (q, qdot) at the frames
-    q, qd = X[:, : N + 1], X[:, N + 1:]
+    q, qd = X[:, : N + 1], X[:, N + 1 :]
     th, th_t = q[:, 0], qd[:, 0]
     y = np.hstack([np.zeros((len(q), 1)), q[:, 1:]])
     y_t = np.hstack([np.zeros((len(q), 1)), qd[:, 1:]])
@@ -113,7 +119,7 @@ def test_W1_plus_W2c_nonincreasing_and_identity_residual_is_order_dx(run20, run4
     for b in (b20, b40):
         assert b.nonincreasing and b.max_increase <= 0.0
         assert b.W[0] == pytest.approx(7.5)
-        assert np.all(b.rate <= 1e-12)           # -kd e_t^2 - k u_alpha^2 - EI y_xxx(L)^2
+        assert np.all(b.rate <= 1e-12)  # -kd e_t^2 - k u_alpha^2 - EI y_xxx(L)^2
         assert b.relative_residual < 2e-4
     # the FD tip node carries half a cell of beam mass, rho*dx/2: the residual is O(dx)
     assert 1.6 < b20.relative_residual / b40.relative_residual < 2.4
@@ -148,7 +154,7 @@ def test_corrected_V_decays_at_least_at_the_certified_rate(run20):
 def test_observed_rate_is_twice_the_slowest_physical_pole(run20):
     """V is quadratic: along the run it decays like exp(2 Re(lambda_slow) t)."""
     c = verify_decay(run20, alpha=0.5)
-    pole = _slowest_physical_pole(flexmodal.fd_model(PAPER, 20))
+    pole = _slowest_physical_pole(flexmodal.fd_model(PAPER, 20, tip_shear="node"))
     assert abs(pole.imag) < 1e-9 and pole.real == pytest.approx(-1.730, abs=2e-3)
     assert c.fitted_rate == pytest.approx(-2 * pole.real, rel=0.01)
     assert c.certified_rate < c.guaranteed_rate < c.fitted_rate
@@ -169,8 +175,9 @@ def test_best_alpha_and_the_paper_variant(run20):
 
 def test_a_grid_mode_of_the_fd_model_breaks_the_pde_certificate():
     """The certificate is about the PDE. FD-60's highest grid mode decays at only 0.117 1/s
-    (amplitude), so V decays at 0.234 1/s < 0.30: reported as a violation, not hidden."""
-    model = flexmodal.fd_model(PAPER, 60)
+    (amplitude), so V decays at 0.234 1/s < 0.30: reported as a violation, not hidden.
+    """
+    model = flexmodal.fd_model(PAPER, 60, tip_shear="node")
     cl = ClosedLoop(model, LAW, 0.0)
     ev, vec = np.linalg.eig(cl.jacobian(cl.equilibrium()))
     i = int(np.argmax(ev.real))
@@ -193,7 +200,7 @@ def test_paper_H_with_constant_p2_decreases_without_bound(run_p2):
     EI, p2 = PAPER.EI, -2.0
     # at rest the payload balance EI l_xxx + k l_xxx + p2 = 0 leaves u_alpha = p2/(EI + k) != 0
     assert d.u_alpha_late == pytest.approx(p2 / (EI + K), rel=1e-3)
-    assert d.slope_predicted == pytest.approx(-p2**2 / (EI + K))
+    assert d.slope_predicted == pytest.approx(-(p2**2) / (EI + K))
     assert d.slope_observed == pytest.approx(d.slope_predicted, rel=1e-3)
     # the paper's computation (W1 + W2)_t = -kd e_t^2 - k u_alpha^2 - EI y_xxx^2 <= 0 does hold
     # (to the FD residual), so H keeps decreasing ... and goes negative, linearly in t
@@ -226,7 +233,7 @@ def test_p_terms_of_the_paper_functional_by_hand(run_p2):
 # ------------------------------------------------------------------------------------------------
 def test_weight_term_needs_w_star():
     law = BoundaryPDRBF(KP, KD, K)
-    r = flexmodal.simulate(flexmodal.fd_model(PAPER, 20), law, 0.25, disturbance="constant")
+    r = flexmodal.simulate(flexmodal.fd_model(PAPER, 20, tip_shear="node"), law, 0.25, disturbance="constant")
     F = functional(r, 0.5)
     assert F.weights is None and any("W* are unknown" in n for n in F.notes)
     Fw = functional(r, 0.5, w_star=np.zeros(10))
@@ -242,26 +249,32 @@ def test_weight_term_needs_w_star():
 # ------------------------------------------------------------------------------------------------
 # bad input
 # ------------------------------------------------------------------------------------------------
-@pytest.mark.parametrize("kwargs, match", [
-    (dict(alpha=-0.1), "alpha"),
-    (dict(alpha=float("nan")), "alpha"),
-    (dict(alpha="0.5"), "alpha"),
-    (dict(alpha=0.5, variant="printed"), "variant"),
-    (dict(alpha=0.5, n_cells=0), "n_cells"),
-    (dict(alpha=0.5, w_star=np.zeros(10)), "no RBF weights"),
-    (dict(alpha=0.5, variant="paper", delta1=0.5), "delta1"),
-])
+@pytest.mark.parametrize(
+    "kwargs, match",
+    [
+        (dict(alpha=-0.1), "alpha"),
+        (dict(alpha=float("nan")), "alpha"),
+        (dict(alpha="0.5"), "alpha"),
+        (dict(alpha=0.5, variant="printed"), "variant"),
+        (dict(alpha=0.5, n_cells=0), "n_cells"),
+        (dict(alpha=0.5, w_star=np.zeros(10)), "no RBF weights"),
+        (dict(alpha=0.5, variant="paper", delta1=0.5), "delta1"),
+    ],
+)
 def test_functional_bad_input(run20, kwargs, match):
     with pytest.raises(ValueError, match=match):
         functional(run20, **kwargs)
 
 
-@pytest.mark.parametrize("kwargs, match", [
-    (dict(alpha=0.0), "alpha"),
-    (dict(alpha=0.5, floor=0.0), "floor"),
-    (dict(alpha=0.5, atol=-1.0), "atol"),
-    (dict(alpha=0.5, variant=None), "variant"),
-])
+@pytest.mark.parametrize(
+    "kwargs, match",
+    [
+        (dict(alpha=0.0), "alpha"),
+        (dict(alpha=0.5, floor=0.0), "floor"),
+        (dict(alpha=0.5, atol=-1.0), "atol"),
+        (dict(alpha=0.5, variant=None), "variant"),
+    ],
+)
 def test_verify_decay_bad_input(run20, kwargs, match):
     with pytest.raises(ValueError, match=match):
         verify_decay(run20, **kwargs)
@@ -269,7 +282,7 @@ def test_verify_decay_bad_input(run20, kwargs, match):
 
 def test_a_loaded_result_with_its_model_gives_the_same_functional(run20, tmp_path):
     path = run20.save(tmp_path / "run")
-    back = flexmodal.load_result(path, model=flexmodal.fd_model(PAPER, 20))
+    back = flexmodal.load_result(path, model=flexmodal.fd_model(PAPER, 20, tip_shear="node"))
     np.testing.assert_array_equal(functional(back, 0.5).value, functional(run20, 0.5).value)
     c, c_live = verify_decay(back, alpha=0.5), verify_decay(run20, alpha=0.5)
     assert c.applies and c.holds and c.fitted_rate == c_live.fitted_rate
@@ -277,21 +290,21 @@ def test_a_loaded_result_with_its_model_gives_the_same_functional(run20, tmp_pat
 
 def test_results_the_functional_cannot_use(run20, tmp_path):
     loaded = flexmodal.load_result(run20.save(tmp_path / "run"))  # no model: no field map
-    with pytest.raises(ValueError, match="plant states.*load_result\\(path, model=...\\)"):
+    with pytest.raises(ValueError, match=r"plant states.*load_result\(path, model=...\)"):
         functional(loaded, 0.5)
     # the energy identity needs only the signals
     assert energy_balance(loaded).relative_residual == pytest.approx(energy_balance(run20).relative_residual)
     balanced = flexmodal.simulate(flexmodal.balanced(flexmodal.fem_model(PAPER, 8), 6), LAW, 0.05)
     with pytest.raises(ValueError, match="has no field"):
         functional(balanced, 0.5)
-    joint = flexmodal.simulate(flexmodal.fd_model(PAPER, 20), JointPD(KP, KD), 0.05)
+    joint = flexmodal.simulate(flexmodal.fd_model(PAPER, 20, tip_shear="node"), JointPD(KP, KD), 0.05)
     assert functional(joint, 0.5).certificate is None  # kp only: V evaluates, no certificate
     with pytest.raises(ValueError, match="no gain"):
         verify_decay(joint, 0.5)
-    at_rest = flexmodal.simulate(flexmodal.fd_model(PAPER, 20), LAW, 0.05, theta_d=0.0)
+    at_rest = flexmodal.simulate(flexmodal.fd_model(PAPER, 20, tip_shear="node"), LAW, 0.05, theta_d=0.0)
     with pytest.raises(ValueError, match="V\\(0\\)"):
         verify_decay(at_rest, 0.5)
-    with pytest.raises(TypeError, match="flexmodal.Result"):
+    with pytest.raises(TypeError, match=r"flexmodal.Result"):
         functional({"t": [0, 1]}, 0.5)
-    with pytest.raises(TypeError, match="flexmodal.Result"):
+    with pytest.raises(TypeError, match=r"flexmodal.Result"):
         verify_decay(None)

@@ -47,14 +47,14 @@ def test_zero_allowed(name):
 def test_with_revalidates_and_is_a_copy():
     p = PAPER.with_(m=0.5)
     assert p.m == 0.5 and PAPER.m == 0.15
-    with pytest.raises(ValueError, match="^rho must be"):
+    with pytest.raises(ValueError, match=r"^rho must be"):
         PAPER.with_(rho=-2)
 
 
 def test_frozen_and_float():
     p = Manipulator(EI=3, rho=1, L=2, Im=0, m=0)
     assert all(isinstance(getattr(p, f), float) for f in FIELDS)
-    with pytest.raises(Exception):
+    with pytest.raises(AttributeError):
         p.EI = 4.0
 
 

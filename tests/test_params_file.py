@@ -25,15 +25,21 @@ def test_hand_written_file_with_integers(tmp_path):
     assert Manipulator.from_file(f) == PAPER
 
 
-@pytest.mark.parametrize("text, match", [
-    ("EI = 3\nrho = 0.21\nL = 1\nIm = 0.1\nm = 0.15\nmass = 2\nzeta = 0.1\n", r"unknown parameter\(s\) \['mass', 'zeta'\]"),
-    ("EI = 3\nrho = 0.21\nL = 1\n", r"missing parameter\(s\) \['Im', 'm'\]"),
-    ("EI = 3\nrho = 0.21\nL = 1\nIm = 0.1\nm = -0.15\n", "m must be >= 0"),
-    ("EI = '3'\nrho = 0.21\nL = 1\nIm = 0.1\nm = 0.15\n", "EI must be a number"),
-    ("EI = true\nrho = 0.21\nL = 1\nIm = 0.1\nm = 0.15\n", "EI must be a number"),
-    ("EI = = 3\n", "not a TOML file"),
-    ("[arm]\nEI = 3\n", r"unknown parameter\(s\) \['arm'\]"),
-])
+@pytest.mark.parametrize(
+    "text, match",
+    [
+        (
+            "EI = 3\nrho = 0.21\nL = 1\nIm = 0.1\nm = 0.15\nmass = 2\nzeta = 0.1\n",
+            r"unknown parameter\(s\) \['mass', 'zeta'\]",
+        ),
+        ("EI = 3\nrho = 0.21\nL = 1\n", r"missing parameter\(s\) \['Im', 'm'\]"),
+        ("EI = 3\nrho = 0.21\nL = 1\nIm = 0.1\nm = -0.15\n", "m must be >= 0"),
+        ("EI = '3'\nrho = 0.21\nL = 1\nIm = 0.1\nm = 0.15\n", "EI must be a number"),
+        ("EI = true\nrho = 0.21\nL = 1\nIm = 0.1\nm = 0.15\n", "EI must be a number"),
+        ("EI = = 3\n", "not a TOML file"),
+        ("[arm]\nEI = 3\n", r"unknown parameter\(s\) \['arm'\]"),
+    ],
+)
 def test_bad_files_are_named(tmp_path, text, match):
     f = tmp_path / "bad.toml"
     f.write_text(text)
@@ -44,8 +50,10 @@ def test_bad_files_are_named(tmp_path, text, match):
 def test_failed_write_leaves_the_old_file(tmp_path, monkeypatch):
     path = PAPER.to_file(tmp_path / "p.toml")
     before = open(path).read()
+
     def boom(*a, **k):
         raise OSError("disk full")
+
     monkeypatch.setattr(fio.os, "replace", boom)
     with pytest.raises(OSError):
         ARM.to_file(path)

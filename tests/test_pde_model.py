@@ -10,7 +10,7 @@ import pytest
 
 import flexmodal as fm
 from flexmodal.analysis import closed_loop_poles, exact_tip_zeros, frequency_response, poles_zeros
-from flexmodal.controllers import AdaptiveBoundary, BoundaryPD, BoundaryPDRBF, JointPD, RBFNN
+from flexmodal.controllers import RBFNN, AdaptiveBoundary, BoundaryPD, BoundaryPDRBF, JointPD
 from flexmodal.controllers.linear import LinearizedLaw, linearize
 from flexmodal.controllers.observer import design_lqg
 from flexmodal.lti import abcd, transmission_zeros
@@ -114,7 +114,7 @@ def test_zeros_of_the_tip_position_against_fem(inp):
 
 
 def _krylov_H(s, out):
-    """tau -> out by hand in the unscaled Krylov basis (docs/model.md eq. (P1)), extended precision."""
+    """Tau -> out by hand in the unscaled Krylov basis (docs/model.md eq. (P1)), extended precision."""
     s = np.clongdouble(s)
     EI, rho, L, Im, m = (np.longdouble(v) for v in (P.EI, P.rho, P.L, P.Im, P.m))
     b4 = -rho * s**2 / EI
@@ -126,10 +126,14 @@ def _krylov_H(s, out):
         return K[k - j] if k >= j else b4 * K[k - j + 4]
 
     # unknowns phi'(0), phi''(0), phi'''(0) (phi(0) = 0)
-    A = np.array([[Im * s**2, -EI, 0],
-                  [d(1, 2), d(2, 2), d(3, 2)],
-                  [m * s**2 * d(1, 0) - EI * d(1, 3), m * s**2 * d(2, 0) - EI * d(2, 3), m * s**2 * d(3, 0) - EI * d(3, 3)]],
-                 dtype=np.clongdouble)
+    A = np.array(
+        [
+            [Im * s**2, -EI, 0],
+            [d(1, 2), d(2, 2), d(3, 2)],
+            [m * s**2 * d(1, 0) - EI * d(1, 3), m * s**2 * d(2, 0) - EI * d(2, 3), m * s**2 * d(3, 0) - EI * d(3, 3)],
+        ],
+        dtype=np.clongdouble,
+    )
     a = np.linalg.solve(A.astype(complex), np.array([1, 0, 0], dtype=complex))
     if out == "theta":
         return a[0]
@@ -164,10 +168,11 @@ def test_frequency_response_reciprocity_up_to_1e4():
 
 
 # --- closed loop --------------------------------------------------------------------------------
-@pytest.mark.parametrize("law", [BoundaryPD(), BoundaryPD(tip_rate_term=False), JointPD(), BoundaryPDRBF(),
-                                 AdaptiveBoundary(), RBFNN()])
+@pytest.mark.parametrize(
+    "law", [BoundaryPD(), BoundaryPD(tip_rate_term=False), JointPD(), BoundaryPDRBF(), AdaptiveBoundary(), RBFNN()]
+)
 def test_linearization_matches_the_closed_loop_engine(law):
-    fd = fm.fd_model(P, 12)
+    fd = fm.fd_model(P, 12, tip_shear="node")
     K = linearize(law, P, 0.5)
     fo = fd.first_order()
     Cy = np.array([fo.C[fo.index(s)] for s in K.signals])
@@ -182,7 +187,8 @@ def test_linearization_matches_the_closed_loop_engine(law):
 def _richardson(law, k=7):
     """The k lowest FE closed-loop eigenvalues on fem:10/20/40, extrapolated (order from the data).
     Not fem:80: its round-off (1e-7 on -63.41 with the tip-rate term on one machine's LAPACK, 1e-8 on
-    another) is of the size of its discretization error there, which spoils the measured order."""
+    another) is of the size of its discretization error there, which spoils the measured order.
+    """
     ref = PDE.closed_loop_poles(law, n=k)
     lev = [_match(ref, closed_loop_poles(fm.fem_model(P, n), law)) for n in (10, 20, 40)]
     e1, e2 = lev[0] - lev[1], lev[1] - lev[2]
@@ -245,7 +251,7 @@ def test_root_count_confirms_every_pole():
 
 
 def test_analysis_dispatch_and_specs():
-    assert isinstance(build_model("pde", P), fm.PDEModel) and parse_spec("pde") == ("pde", 0, {})
+    assert isinstance(build_model("pde", P), fm.PDEModel) and parse_spec("pde").kind == "pde"
     lam = closed_loop_poles(PDE, BoundaryPD(), n=6)
     assert lam.size == 6 and np.all(np.diff(lam.real) <= 0)
     np.testing.assert_allclose(lam.real.max(), -1.7315599, rtol=1e-7)

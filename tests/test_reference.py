@@ -11,15 +11,21 @@ from hypothesis import strategies as st
 
 from flexmodal import reference as ref
 
-SHAPES = [ref.step(0.5), ref.quintic(0.5, 2.0), ref.quintic(-1.2, 6.0), ref.filtered(0.5, 0.8),
-          ref.filtered(0.5, 0.8, order=3), ref.filtered(2.0, 0.3, order=5)]
+SHAPES = [
+    ref.step(0.5),
+    ref.quintic(0.5, 2.0),
+    ref.quintic(-1.2, 6.0),
+    ref.filtered(0.5, 0.8),
+    ref.filtered(0.5, 0.8, order=3),
+    ref.filtered(2.0, 0.3, order=5),
+]
 
 
 @pytest.mark.parametrize("r", SHAPES, ids=lambda r: r.describe())
 def test_derivatives_match_central_differences(r):
     t = np.linspace(0.05, 7.9, 400)
     h = 1e-5
-    th, th_t, th_tt = r(t)
+    _th, th_t, th_tt = r(t)
     fd1 = (r(t + h)[0] - r(t - h)[0]) / (2 * h)
     fd2 = (r(t + h)[1] - r(t - h)[1]) / (2 * h)
     scale = max(1.0, np.abs(th_tt).max())
@@ -65,29 +71,43 @@ def test_as_reference_and_parse():
     assert ref.parse_reference("step", 0.5) == ref.step(0.5)
 
 
-@pytest.mark.parametrize("bad, match", [
-    ("ramp:2", "reference must be"), ("quintic:", "duration"), ("quintic:abc", "duration"), ("step:2", "no duration"),
-    (3, "reference must be"), ("quintic:-1", "duration must be > 0"), ("filtered:nan", "time_constant must be finite"),
-])
+@pytest.mark.parametrize(
+    "bad, match",
+    [
+        ("ramp:2", "reference must be"),
+        ("quintic:", "duration"),
+        ("quintic:abc", "duration"),
+        ("step:2", "no duration"),
+        (3, "reference must be"),
+        ("quintic:-1", "duration must be > 0"),
+        ("filtered:nan", "time_constant must be finite"),
+    ],
+)
 def test_parse_reference_rejects(bad, match):
     with pytest.raises(ValueError, match=match):
         ref.parse_reference(bad, 0.5)
 
 
-@pytest.mark.parametrize("make, match", [
-    (lambda: ref.quintic(0.5, 0.0), "duration"), (lambda: ref.filtered(0.5, 1.0, order=1), "order"),
-    (lambda: ref.filtered(0.5, 1.0, order=2.0), "order"), (lambda: ref.step(float("nan")), "theta_d"),
-    (lambda: ref.as_reference(lambda t: (t, t, t)), "final"), (lambda: ref.step("0.5"), "theta_d"),
-])
+@pytest.mark.parametrize(
+    "make, match",
+    [
+        (lambda: ref.quintic(0.5, 0.0), "duration"),
+        (lambda: ref.filtered(0.5, 1.0, order=1), "order"),
+        (lambda: ref.filtered(0.5, 1.0, order=2.0), "order"),
+        (lambda: ref.step(float("nan")), "theta_d"),
+        (lambda: ref.as_reference(lambda t: (t, t, t)), "final"),
+        (lambda: ref.step("0.5"), "theta_d"),
+    ],
+)
 def test_bad_references(make, match):
     with pytest.raises(ValueError, match=match):
         make()
 
 
 # --- the engine under a moving reference ---------------------------------------------------------
-import flexmodal as fm  # noqa: E402
 from scipy.integrate import solve_ivp  # noqa: E402
 
+import flexmodal as fm  # noqa: E402
 from flexmodal.analysis import closed_loop_poles  # noqa: E402
 from flexmodal.controllers import RBFNN, AdaptiveBoundary, BoundaryPD, BoundaryPDRBF, JointPD, rbf_features  # noqa: E402
 
@@ -106,7 +126,8 @@ def test_a_step_object_is_the_float_set_point_bit_for_bit(law):
 
 def test_linear_law_tracks_like_an_independent_ode_solve():
     """BoundaryPD on amm:3 (no feedthrough): x' = (A + B G C) x - B G r(t) solved by scipy's DOP853
-    from the model's own matrices and the law's gains, against the engine's modal split."""
+    from the model's own matrices and the law's gains, against the engine's modal split.
+    """
     m, law, q = fm.assumed_modes(fm.PAPER, 3), BoundaryPD(), ref.quintic(0.5, 2.0)
     fo = m.first_order()
     assert not np.any(fo.D[:, :2])
@@ -123,10 +144,18 @@ def test_linear_law_tracks_like_an_independent_ode_solve():
             out[fo.index(nm)] = v
         return out
 
-    sol = solve_ivp(lambda t, x: Acl @ x - fo.B[:, :2] @ G @ r(t), (0, 4), np.zeros(fo.n_states), method="DOP853",
-                    rtol=1e-11, atol=1e-13, dense_output=True, max_step=0.01)
+    sol = solve_ivp(
+        lambda t, x: Acl @ x - fo.B[:, :2] @ G @ r(t),
+        (0, 4),
+        np.zeros(fo.n_states),
+        method="DOP853",
+        rtol=1e-11,
+        atol=1e-13,
+        dense_output=True,
+        max_step=0.01,
+    )
     res = fm.simulate(m, law, 4.0, dt=1e-2, theta_d=q, rtol=1e-10)
-    theta = (fo.C[fo.index("theta")] @ sol.sol(res.t))
+    theta = fo.C[fo.index("theta")] @ sol.sol(res.t)
     assert np.abs(res["theta"] - theta).max() < 1e-7
     tau = G[0] @ (fo.C @ sol.sol(res.t) - np.array([r(t) for t in res.t]).T)
     assert np.abs(res["tau"] - tau).max() < 1e-5 * np.abs(tau).max()

@@ -7,7 +7,6 @@ controller record with the law's kind, and their round trip through ``save``/``l
 from __future__ import annotations
 
 import json
-
 import zipfile
 
 import numpy as np
@@ -15,11 +14,16 @@ import pytest
 
 import flexmodal
 from flexmodal import PAPER, load_result, simulate
-from flexmodal.io import atomic_write, write_npz
 from flexmodal.controllers import (
-    AdaptiveBoundary, BoundaryPD, BoundaryPDRBF, Controller, JointPD, RBFNN,
+    RBFNN,
+    AdaptiveBoundary,
+    BoundaryPD,
+    BoundaryPDRBF,
+    Controller,
+    JointPD,
 )
 from flexmodal.engine.result import ControllerRecord
+from flexmodal.io import atomic_write, write_npz
 from flexmodal.lyapunov import energy_balance
 
 DT = 1e-3
@@ -98,7 +102,7 @@ def test_save_load_round_trip_of_states_and_record(run, tmp_path):
     assert back.controller.to_dict() == run.controller.to_dict() and back.controller.law == "boundary-pd"
     assert back.model is None
     np.testing.assert_allclose(back.field([0.0, 0.5, 1.0]), run.field([0.0, 0.5, 1.0]), atol=1e-15)  # grid nodes
-    with pytest.raises(ValueError, match="load_result\\(path, model=...\\)"):
+    with pytest.raises(ValueError, match=r"load_result\(path, model=...\)"):
         back.field([0.5], derivative=1)
     with pytest.raises(ValueError, match="model"):
         back.field_rate([0.5])
@@ -109,10 +113,13 @@ def test_save_load_round_trip_of_states_and_record(run, tmp_path):
     np.testing.assert_array_equal(full.field_rate(x), run.field_rate(x))
 
 
-@pytest.mark.parametrize("model, match", [
-    (lambda: flexmodal.fd_model(PAPER, 12), "not the run's model"),
-    (lambda: flexmodal.fd_model(PAPER.with_(m=0.2), 10), "other parameters"),
-])
+@pytest.mark.parametrize(
+    "model, match",
+    [
+        (lambda: flexmodal.fd_model(PAPER, 12), "not the run's model"),
+        (lambda: flexmodal.fd_model(PAPER.with_(m=0.2), 10), "other parameters"),
+    ],
+)
 def test_load_result_rejects_another_model(run, tmp_path, model, match):
     path = run.save(tmp_path / "run")
     with pytest.raises(ValueError, match=match):
@@ -123,8 +130,15 @@ def _write_old_layout(r, path):
     """The npz layout written before results kept their states and controller record."""
     meta = dict(r.meta, theta_d=r.theta_d, signal_names=list(r.signals))
     arrays = {f"sig_{k}": np.asarray(v) for k, v in r.signals.items()}
-    np.savez_compressed(path, t=r.t, t_frames=r.t_frames, field_x=r.field_x, field_y=r.field_y,
-                        meta=np.array(json.dumps(meta)), **arrays)
+    np.savez_compressed(
+        path,
+        t=r.t,
+        t_frames=r.t_frames,
+        field_x=r.field_x,
+        field_y=r.field_y,
+        meta=np.array(json.dumps(meta)),
+        **arrays,
+    )
     return path
 
 
@@ -153,10 +167,17 @@ def test_states_must_match_the_frames():
 
 def test_npz_writer_stores_signals_and_deflates_what_compresses(tmp_path):
     """flexmodal.io.write_npz: numpy reads it back bit for bit; a constant array and a time grid
-    are deflated, a noisy signal is stored."""
+    are deflated, a noisy signal is stored.
+    """
     rng = np.random.default_rng(1)
-    arrays = {"t": np.linspace(0, 20, 40001), "const": np.full(40001, 0.5), "noise": rng.normal(size=40001),
-              "meta": np.array('{"a": 1}'), "empty": np.zeros(0), "matrix": rng.normal(size=(30, 7))}
+    arrays = {
+        "t": np.linspace(0, 20, 40001),
+        "const": np.full(40001, 0.5),
+        "noise": rng.normal(size=40001),
+        "meta": np.array('{"a": 1}'),
+        "empty": np.zeros(0),
+        "matrix": rng.normal(size=(30, 7)),
+    }
     path = atomic_write(tmp_path / "a.npz", lambda fh: write_npz(fh, arrays), binary=True)
     back = np.load(path)
     for k, v in arrays.items():

@@ -17,7 +17,7 @@ import scipy.linalg as sla
 import flexmodal as fm
 import flexmodal.engine.result
 from flexmodal import ClosedLoop, Result, SimulationDiverged, load_result, simulate
-from flexmodal.controllers import AdaptiveBoundary, BoundaryPD, BoundaryPDRBF, Controller, JointPD, RBFNN
+from flexmodal.controllers import RBFNN, AdaptiveBoundary, BoundaryPD, BoundaryPDRBF, JointPD, OpenLoop
 from flexmodal.disturbances import PRESETS, Constant, FromCallable, Sinusoidal, as_disturbance
 from flexmodal.engine.integrate import explicit_step_limit
 from flexmodal.engine.result import SETTLING_BAND
@@ -51,16 +51,30 @@ def max_real_part(model, ctrl, theta_d=TH_D):
 # every controller on every model type
 # ------------------------------------------------------------------------------------------------
 COARSE = {
-    "fd": lambda: fm.fd_model(P, 10),
+    "fd": lambda: fm.fd_model(P, 10, tip_shear="node"),
     "fem": lambda: fm.fem_model(P, 4),
     "assumed-modes": lambda: _assumed_modes()(P, 3),
     "galerkin": lambda: _galerkin()(P, 3),
     "balanced": lambda: _balanced()(fm.fem_model(P, 8), 6),
 }
-CONTROLLERS = [JointPD(), BoundaryPD(), BoundaryPD(tip_rate_term=False), BoundaryPDRBF(),
-               BoundaryPDRBF(paper_sign=True), AdaptiveBoundary(), RBFNN()]
-CTRL_IDS = ["JointPD", "BoundaryPD", "BoundaryPD-no-tip-rate", "BoundaryPDRBF", "BoundaryPDRBF-paper-sign",
-            "AdaptiveBoundary", "RBFNN"]
+CONTROLLERS = [
+    JointPD(),
+    BoundaryPD(),
+    BoundaryPD(tip_rate_term=False),
+    BoundaryPDRBF(),
+    BoundaryPDRBF(paper_sign=True),
+    AdaptiveBoundary(),
+    RBFNN(),
+]
+CTRL_IDS = [
+    "JointPD",
+    "BoundaryPD",
+    "BoundaryPD-no-tip-rate",
+    "BoundaryPDRBF",
+    "BoundaryPDRBF-paper-sign",
+    "AdaptiveBoundary",
+    "RBFNN",
+]
 
 
 @pytest.mark.parametrize("kind", list(COARSE))
@@ -89,9 +103,9 @@ def ctrl_initial_torque(ctrl):
     return ctrl.kp * TH_D
 
 
-# docs/architecture.md ("The tip shear is part of each model's equations"): the boundary laws are dissipative only if the shear they feed back is
-# the force the discrete beam actually exerts on the payload. A shape-function derivative
-# (FE "element" shear, a polynomial assumed-mode basis) is not, and the loop is unstable.
+# docs/architecture.md ("The tip shear is part of each model's equations"): the boundary laws are dissipative
+# only if the shear they feed back is the force the discrete beam actually exerts on the payload. A shape-function
+# derivative (FE "element" shear, a polynomial assumed-mode basis) is not, and the loop is unstable.
 UNSTABLE = [
     ("fem-element", lambda: fm.fem_model(P, 8, tip_shear="element"), BoundaryPD()),
     ("fem-element", lambda: fm.fem_model(P, 8, tip_shear="element"), BoundaryPD(tip_rate_term=False)),
@@ -103,16 +117,20 @@ UNSTABLE = [
 ]
 
 
-@pytest.mark.parametrize("name,build,ctrl", UNSTABLE,
-                         ids=[f"{n}-{type(c).__name__}-{i}" for i, (n, _, c) in enumerate(UNSTABLE)])
+@pytest.mark.parametrize(
+    "name,build,ctrl", UNSTABLE, ids=[f"{n}-{type(c).__name__}-{i}" for i, (n, _, c) in enumerate(UNSTABLE)]
+)
 def test_naive_tip_shear_destabilizes_the_boundary_laws(name, build, ctrl):
     model = build()
     re_max, _ = max_real_part(model, ctrl)
     assert re_max > 0.1, f"{model.name} + {type(ctrl).__name__}: max Re = {re_max:g}"
 
 
-@pytest.mark.parametrize("build", [lambda: fm.fem_model(P, 8, tip_shear="element"),
-                                   lambda: _assumed_modes()(P, 4, basis="polynomial")], ids=["fem-element", "amm-poly"])
+@pytest.mark.parametrize(
+    "build",
+    [lambda: fm.fem_model(P, 8, tip_shear="element"), lambda: _assumed_modes()(P, 4, basis="polynomial")],
+    ids=["fem-element", "amm-poly"],
+)
 def test_unstable_pair_diverges_with_a_clear_error(build):
     # with the m l_xxxt term the element shear puts a pole near +8e3 1/s (polynomial basis +5e2):
     # the run blows up within a few hundredths of a second
@@ -120,8 +138,11 @@ def test_unstable_pair_diverges_with_a_clear_error(build):
         simulate(build(), BoundaryPD(), 1.0, dt=DT)
 
 
-@pytest.mark.parametrize("build", [lambda: fm.fem_model(P, 8, tip_shear="element"),
-                                   lambda: _assumed_modes()(P, 4, basis="polynomial")], ids=["fem-element", "amm-poly"])
+@pytest.mark.parametrize(
+    "build",
+    [lambda: fm.fem_model(P, 8, tip_shear="element"), lambda: _assumed_modes()(P, 4, basis="polynomial")],
+    ids=["fem-element", "amm-poly"],
+)
 def test_laws_without_shear_feedback_stay_stable_on_naive_shear_models(build):
     # RBFNN and JointPD never read lxxx_L, so the naive shear cannot hurt them
     for ctrl in (RBFNN(), JointPD()):
@@ -133,7 +154,7 @@ def test_laws_without_shear_feedback_stay_stable_on_naive_shear_models(build):
 # reaching the set-point (Table 1, no disturbance)
 # ------------------------------------------------------------------------------------------------
 FULL = {
-    "fd-100": lambda: fm.fd_model(P, 100),
+    "fd-100": lambda: fm.fd_model(P, 100, tip_shear="node"),
     "fem-20": lambda: fm.fem_model(P, 20),
     "amm-4": lambda: _assumed_modes()(P, 4),
     "galerkin-8": lambda: _galerkin()(P, 8),
@@ -195,8 +216,9 @@ def test_nonlinear_laws_reach_theta_d_full_models(kind, ctrl):
 
 def test_paper_sign_is_the_mirror_of_the_consistent_law():
     """paper_sign=True is the consistent law with the network estimating -p: same closed loop,
-    weights of opposite sign (docs/controllers.md (C3)-(C4), "The sign")."""
-    m = fm.fd_model(P, 10)
+    weights of opposite sign (docs/controllers.md (C3)-(C4), "The sign").
+    """
+    m = fm.fd_model(P, 10, tip_shear="node")
     a = simulate(m, BoundaryPDRBF(), 1.0, dt=1e-3, disturbance="constant")
     b = simulate(m, BoundaryPDRBF(paper_sign=True), 1.0, dt=1e-3, disturbance="constant")
     np.testing.assert_allclose(a["theta"], b["theta"], rtol=0, atol=1e-12)
@@ -239,8 +261,9 @@ def test_etd2_is_exact_for_a_linear_law(kind):
     method='exact' to round-off. Regression test: with phi1, phi2 from a 3n x 3n augmented
     exponential (n x n identity blocks), the e^{hA} block was inaccurate on the stiff FD-100
     closed loop (|lambda| ~ 1e6): theta off by 2.8e-6 rad, y(L) by 4.2e-5 m at dt = 5e-4, growing to
-    3.3e-5 rad / 4.8e-4 m at dt/16 (docs/simulation.md §3)."""
-    model = fm.fd_model(P, int(kind.split("-")[1]))
+    3.3e-5 rad / 4.8e-4 m at dt/16 (docs/simulation.md §3).
+    """
+    model = fm.fd_model(P, int(kind.split("-")[1]), tip_shear="node")
     a = simulate(model, BoundaryPD(), 0.6, dt=DT, disturbance="constant", method="etd2")
     b = simulate(model, BoundaryPD(), 0.6, dt=DT, disturbance="constant", method="exact")
     # round-off floor of the stiff exponentials: 1e-9 ... 1.2e-8 rad, 1.5e-8 m (BLAS-threading
@@ -253,7 +276,8 @@ def test_etd2_is_second_order_with_a_state_dependent_tip_gain():
     """ETD2 on the adaptive methods' split, whose linear part holds the initial gain m_hat0 on the
     stiff l_xxxt(L) (the rest explicit): errors against a tight trbdf2a reference fall ~4x per
     halved step (Galerkin-4, 0.3 s; measured 12.6x and 4.1x in theta, 8.9x and 4.9x in y(L) from
-    dt = 2e-3 to 5e-4)."""
+    dt = 2e-3 to 5e-4).
+    """
     model = fm.galerkin(P, 4)
     ref = simulate(model, AdaptiveBoundary(), 0.3, dt=1e-3, disturbance="constant", method="trbdf2a", rtol=1e-10)
     err = []
@@ -285,7 +309,7 @@ def _free_state(model, amplitude=0.05):
 
 
 def _energy_drift(model, method, n_steps=100_000):
-    r = simulate(model, Controller(), n_steps * DT, dt=DT, method=method, x0=_free_state(model))
+    r = simulate(model, OpenLoop(), n_steps * DT, dt=DT, method=method, x0=_free_state(model))
     E = r["energy"]
     assert len(E) == n_steps + 1
     assert r["tau"].max() == r["F"].max() == 0.0
@@ -322,7 +346,7 @@ def test_open_loop_energy_drift_fd(n, method):
     # measured over 1e5 steps: FD-20 (h omega_max = 3.0, bound 1.3e-10): 8.8e-13 (trapezoidal),
     # 4.0e-12 (exact); FD-100 (h omega_max = 75.6, bound 3.4e-9): 2.6e-10 (trapezoidal),
     # 0.9e-9 ... 1.0e-9 (exact, depending on the BLAS threading)
-    model = fm.fd_model(P, n)
+    model = fm.fd_model(P, n, tip_shear="node")
     assert _energy_drift(model, method) < roundoff_drift_bound(model)
 
 
@@ -353,8 +377,9 @@ def test_closed_loop_energy_identity(kind):
 
 def test_fd_energy_identity_residual_is_the_half_cell_of_beam_mass():
     """On the FD grid the tip node carries m + rho dx/2, while the law's m l_xxxt term uses m: the
-    identity then has the extra term int (rho dx/2) l_tt(L) s dt. Removing it closes the balance."""
-    model = fm.fd_model(P, 20)
+    identity then has the extra term int (rho dx/2) l_tt(L) s dt. Removing it closes the balance.
+    """
+    model = fm.fd_model(P, 20, tip_shear="node")
     r = simulate(model, BoundaryPD(), 2.0, dt=2.5e-5)
     res, W0, _ = energy_identity(r, BoundaryPD())
     dx = P.L / 20
@@ -382,7 +407,7 @@ def test_theta_tracks_fd_100(kind, tol):
 # explicit (leapfrog) method
 # ------------------------------------------------------------------------------------------------
 def test_explicit_above_limit_raises():
-    m = fm.fd_model(P, 10)
+    m = fm.fd_model(P, 10, tip_shear="node")
     limit = explicit_step_limit(ClosedLoop(m, BoundaryPD(), TH_D))
     assert limit == pytest.approx(1.354e-3, rel=1e-3)  # docs/simulation.md §3; an open-loop estimate: 1.353e-3
     dt = 1.01 * limit
@@ -393,17 +418,17 @@ def test_explicit_above_limit_raises():
 
 
 def test_explicit_fd_100_at_the_paper_step_raises():
-    m = fm.fd_model(P, 100)
+    m = fm.fd_model(P, 100, tip_shear="node")
     with pytest.raises(ValueError, match=r"dt = 0.0005 s exceeds .* 1\.32\de-05 s"):
         simulate(m, BoundaryPD(), 0.01, dt=DT, method="explicit")
 
 
 @pytest.mark.parametrize("ctrl", [BoundaryPD(), BoundaryPDRBF()], ids=lambda c: type(c).__name__)
 def test_explicit_below_limit_agrees_with_implicit(ctrl):
-    m = fm.fd_model(P, 10)
+    m = fm.fd_model(P, 10, tip_shear="node")
     limit = explicit_step_limit(ClosedLoop(m, ctrl, TH_D))
     dt = 0.5 * limit
-    n = int(round(0.5 / dt))
+    n = round(0.5 / dt)
     lf = simulate(m, ctrl, n * dt, dt=dt, method="explicit")
     im = simulate(m, ctrl, n * dt, dt=dt, method="trbdf2")
     # leapfrog with backward-difference rates is first order: 3e-4 rad at dt = 0.5 limit
@@ -418,11 +443,12 @@ def test_explicit_below_limit_agrees_with_implicit(ctrl):
 def test_explicit_limit_is_the_open_loop_one():
     """explicit_step_limit is 2/omega_max of the undamped model. The tip law's m l_xxxt(L) term
     makes the closed loop stricter (docs/simulation.md §3: 2.0e-6 s instead of 1.3e-5 s on FD-100), so a step
-    just under the reported limit still diverges with that term, and runs without it."""
-    m = fm.fd_model(P, 20)
+    just under the reported limit still diverges with that term, and runs without it.
+    """
+    m = fm.fd_model(P, 20, tip_shear="node")
     limit = explicit_step_limit(ClosedLoop(m, BoundaryPD(), TH_D))
     dt = 0.9 * limit
-    n = int(round(0.2 / dt))
+    n = round(0.2 / dt)
     simulate(m, BoundaryPD(tip_rate_term=False), n * dt, dt=dt, method="explicit")
     with pytest.raises(SimulationDiverged):
         simulate(m, BoundaryPD(), n * dt, dt=dt, method="explicit")
@@ -447,7 +473,7 @@ def test_divergence_names_time_and_signal(case):
     elif case == "amm-polynomial":
         model, ctrl, kw = _assumed_modes()(P, 4, basis="polynomial"), BoundaryPD(), dict(dt=DT)
     else:  # leapfrog at 0.9 x the open-loop limit with the tip-rate term (see above)
-        model, ctrl = fm.fd_model(P, 10), BoundaryPD()
+        model, ctrl = fm.fd_model(P, 10, tip_shear="node"), BoundaryPD()
         kw = dict(dt=0.9 * explicit_step_limit(ClosedLoop(model, ctrl, TH_D)), method="explicit")
     t_final = kw["dt"] * round(3.0 / kw["dt"])
     with pytest.raises(SimulationDiverged) as exc:
@@ -465,41 +491,65 @@ def test_divergence_names_time_and_signal(case):
 # ------------------------------------------------------------------------------------------------
 # bad input
 # ------------------------------------------------------------------------------------------------
-@pytest.mark.parametrize("kw,match", [
-    (dict(t_final=0.0), "t_final"), (dict(t_final=-1.0), "t_final"), (dict(t_final=float("nan")), "t_final"),
-    (dict(t_final="1"), "t_final"), (dict(dt=0.0), "dt"), (dict(dt=-5e-4), "dt"), (dict(dt=float("inf")), "dt"),
-    (dict(dt=2.0), "dt"), (dict(dt=3e-4), "whole number"), (dict(theta_d=float("nan")), "theta_d"),
-    (dict(theta_d=float("inf")), "theta_d"), (dict(method="rk4"), "method"),
-    (dict(disturbance="gusty"), "preset"), (dict(disturbance=(1.0, 2.0, 3.0)), "disturbance"),
-])
+@pytest.mark.parametrize(
+    "kw,match",
+    [
+        (dict(t_final=0.0), "t_final"),
+        (dict(t_final=-1.0), "t_final"),
+        (dict(t_final=float("nan")), "t_final"),
+        (dict(t_final="1"), "t_final"),
+        (dict(dt=0.0), "dt"),
+        (dict(dt=-5e-4), "dt"),
+        (dict(dt=float("inf")), "dt"),
+        (dict(dt=2.0), "dt"),
+        (dict(dt=3e-4), "whole number"),
+        (dict(theta_d=float("nan")), "theta_d"),
+        (dict(theta_d=float("inf")), "theta_d"),
+        (dict(method="rk4"), "method"),
+        (dict(disturbance="gusty"), "preset"),
+        (dict(disturbance=(1.0, 2.0, 3.0)), "disturbance"),
+    ],
+)
 def test_bad_input_rejected(kw, match):
     args = dict(t_final=1.0, dt=DT)
     args.update(kw)
     with pytest.raises(ValueError, match=match):
-        simulate(fm.fd_model(P, 10), BoundaryPD(), args.pop("t_final"), **args)
+        simulate(fm.fd_model(P, 10, tip_shear="node"), BoundaryPD(), args.pop("t_final"), **args)
 
 
 def _subset(model, drop):
     fo = model.first_order()
     keep = [i for i, nm in enumerate(fo.output_names) if nm not in drop]
-    return FirstOrderSystem(fo.A, fo.B, fo.C[keep], fo.D[keep], tuple(fo.output_names[i] for i in keep), fo.p,
-                            name="fd-subset", field_rows=fo.field_rows, energy_matrix=fo.energy_matrix)
+    return FirstOrderSystem(
+        fo.A,
+        fo.B,
+        fo.C[keep],
+        fo.D[keep],
+        tuple(fo.output_names[i] for i in keep),
+        fo.p,
+        name="fd-subset",
+        field_rows=fo.field_rows,
+        energy_matrix=fo.energy_matrix,
+    )
 
 
-@pytest.mark.parametrize("drop,ctrl,missing", [
-    (("lxxx_L_t",), BoundaryPD(), "lxxx_L_t"),
-    (("lxxx_L_t",), AdaptiveBoundary(), "lxxx_L_t"),
-    (("lxxx_L", "lxxx_L_t"), BoundaryPD(tip_rate_term=False), "lxxx_L"),
-    (("lL",), RBFNN(), "lL"),
-])
+@pytest.mark.parametrize(
+    "drop,ctrl,missing",
+    [
+        (("lxxx_L_t",), BoundaryPD(), "lxxx_L_t"),
+        (("lxxx_L_t",), AdaptiveBoundary(), "lxxx_L_t"),
+        (("lxxx_L", "lxxx_L_t"), BoundaryPD(tip_rate_term=False), "lxxx_L"),
+        (("lL",), RBFNN(), "lL"),
+    ],
+)
 def test_controller_reading_a_missing_signal_is_rejected(drop, ctrl, missing):
-    model = _subset(fm.fd_model(P, 10), drop)
+    model = _subset(fm.fd_model(P, 10, tip_shear="node"), drop)
     with pytest.raises(ValueError, match=rf"reads .*'{missing}'.*does not measure"):
         simulate(model, ctrl, 0.1, dt=1e-3)
 
 
 def test_subset_model_still_runs_laws_it_serves():
-    model = _subset(fm.fd_model(P, 10), ("lxxx_L_t",))
+    model = _subset(fm.fd_model(P, 10, tip_shear="node"), ("lxxx_L_t",))
     r = simulate(model, BoundaryPD(tip_rate_term=False), 0.1, dt=1e-3)
     assert np.isfinite(r["theta"]).all()
 
@@ -508,8 +558,13 @@ def test_subset_model_still_runs_laws_it_serves():
 # Result: metrics, files, plots, field
 # ------------------------------------------------------------------------------------------------
 def _synthetic(theta, t, theta_d=TH_D):
-    sig = {"theta": theta, "yL": 0.1 * np.sin(t), "yL_t": 0.1 * np.cos(t) - 0.3 * (t > 5) * (t < 5.02),
-           "tau": 2.0 + 0 * t, "F": t.copy()}
+    sig = {
+        "theta": theta,
+        "yL": 0.1 * np.sin(t),
+        "yL_t": 0.1 * np.cos(t) - 0.3 * (t > 5) * (t < 5.02),
+        "tau": 2.0 + 0 * t,
+        "F": t.copy(),
+    }
     return Result(t, sig, theta_d, {}, t[::10], np.linspace(0, 1, 3), np.zeros((len(t[::10]), 3)))
 
 
@@ -517,8 +572,15 @@ def test_metrics_definitions_on_a_synthetic_response():
     t = np.linspace(0.0, 10.0, 1001)
     theta = TH_D * (1 - np.exp(-t)) + 0.1 * np.exp(-3 * (t - 2) ** 2)  # overshoots to 0.532 near t = 2
     m = _synthetic(theta, t).metrics()
-    assert set(m) == {"response_time", "peak_tip_deflection", "max_deformation_rate", "mean_tau", "mean_F",
-                      "final_error", "overshoot"}
+    assert set(m) == {
+        "response_time",
+        "peak_tip_deflection",
+        "max_deformation_rate",
+        "mean_tau",
+        "mean_F",
+        "final_error",
+        "overshoot",
+    }
     # response time: first grid time after which |theta - theta_d| <= 2 % theta_d = 0.01 to the end
     err = np.abs(theta - TH_D)
     last_out = np.flatnonzero(err > 0.01)[-1]
@@ -549,7 +611,7 @@ def test_metrics_of_a_run():
 
 
 def test_save_load_round_trip(tmp_path):
-    r = simulate(fm.fd_model(P, 10), BoundaryPDRBF(), 0.2, dt=1e-3, disturbance="sinusoidal")
+    r = simulate(fm.fd_model(P, 10, tip_shear="node"), BoundaryPDRBF(), 0.2, dt=1e-3, disturbance="sinusoidal")
     path = r.save(tmp_path / "sub" / "run")
     assert path.endswith(".npz") and os.path.exists(path)
     assert [f for f in os.listdir(tmp_path / "sub")] == ["run.npz"]  # no temporary left over
@@ -567,11 +629,11 @@ def test_save_load_round_trip(tmp_path):
     assert back.metrics() == r.metrics()
     with np.load(path, allow_pickle=False) as z:  # metadata is plain JSON
         meta = json.loads(str(z["meta"]))
-    assert meta["model"]["name"] == "fd:10" and "versions" in meta
+    assert meta["model"]["name"] == "fd:10/node" and "versions" in meta
 
 
 def test_save_is_atomic(tmp_path, monkeypatch):
-    r = simulate(fm.fd_model(P, 10), BoundaryPD(), 0.05, dt=1e-3)
+    r = simulate(fm.fd_model(P, 10, tip_shear="node"), BoundaryPD(), 0.05, dt=1e-3)
     path = r.save(tmp_path / "run.npz")
     before = open(path, "rb").read()
 
@@ -595,7 +657,7 @@ def test_plot_returns_a_figure():
     assert matplotlib.get_backend().lower() == "agg"
     import matplotlib.pyplot as plt
 
-    r = simulate(fm.fd_model(P, 10), BoundaryPD(), 0.1, dt=1e-3)
+    r = simulate(fm.fd_model(P, 10, tip_shear="node"), BoundaryPD(), 0.1, dt=1e-3)
     fig = r.plot()
     assert isinstance(fig, matplotlib.figure.Figure) and len(fig.axes) == 6
     assert fig.axes[0].get_ylabel().startswith("hub angle")
@@ -604,7 +666,9 @@ def test_plot_returns_a_figure():
     plt.close(fig)
 
 
-@pytest.mark.parametrize("build", [lambda: fm.fd_model(P, 10), lambda: fm.fem_model(P, 4)], ids=["fd", "fem"])
+@pytest.mark.parametrize(
+    "build", [lambda: fm.fd_model(P, 10, tip_shear="node"), lambda: fm.fem_model(P, 4)], ids=["fd", "fem"]
+)
 def test_field_shape_and_tip_value(build):
     r = simulate(build(), BoundaryPD(), 0.2, dt=1e-3)
     x = np.linspace(0, P.L, 7)
@@ -632,7 +696,7 @@ def test_field_of_a_balanced_model_is_unavailable():
 
 
 def test_unknown_signal_is_a_clear_key_error():
-    r = simulate(fm.fd_model(P, 10), BoundaryPD(), 0.05, dt=1e-3)
+    r = simulate(fm.fd_model(P, 10, tip_shear="node"), BoundaryPD(), 0.05, dt=1e-3)
     with pytest.raises(KeyError, match="no signal 'thetaa'"):
         r["thetaa"]
 
@@ -670,11 +734,13 @@ def test_callable_with_a_bad_value_raises():
     with pytest.raises(ValueError, match="two finite numbers"):
         as_disturbance(lambda t: (1.0, 2.0, 3.0))(0.0)
     with pytest.raises(ValueError, match="two finite numbers"):
-        simulate(fm.fd_model(P, 10), BoundaryPD(), 0.01, dt=1e-3, disturbance=lambda t: (float("nan"), 0.0))
+        simulate(
+            fm.fd_model(P, 10, tip_shear="node"), BoundaryPD(), 0.01, dt=1e-3, disturbance=lambda t: (float("nan"), 0.0)
+        )
 
 
 def test_disturbances_enter_the_run():
-    m = fm.fd_model(P, 10)
+    m = fm.fd_model(P, 10, tip_shear="node")
     r = simulate(m, BoundaryPD(), 0.5, dt=1e-3, disturbance=lambda t: (0.3 * t, -0.2))
     np.testing.assert_allclose(r["p1"], 0.3 * r.t, rtol=1e-14, atol=1e-15)
     np.testing.assert_allclose(r["p2"], -0.2)
@@ -687,9 +753,10 @@ def test_disturbances_enter_the_run():
 
 def test_linear_disturbance_is_integrated_exactly():
     """The exact method assumes disturbances linear over each step: a ramp gives the same result
-    at dt and dt/4 (to round-off)."""
-    m = fm.fd_model(P, 10)
-    ramp = lambda t: (0.5 * t, -0.3 * t)  # noqa: E731
+    at dt and dt/4 (to round-off).
+    """
+    m = fm.fd_model(P, 10, tip_shear="node")
+    ramp = lambda t: (0.5 * t, -0.3 * t)
     a = simulate(m, BoundaryPD(), 0.5, dt=1e-3, disturbance=ramp, method="exact")
     b = simulate(m, BoundaryPD(), 0.5, dt=2.5e-4, disturbance=ramp, method="exact")
     np.testing.assert_allclose(a["theta"], b["theta"][::4], rtol=0, atol=1e-11)
@@ -698,7 +765,8 @@ def test_linear_disturbance_is_integrated_exactly():
 def test_constant_disturbance_offsets_boundary_pd():
     """BoundaryPD has no integral action: a constant hub torque p1 leaves an offset. At rest the
     beam is bent, and the moment balance about the hub gives kp e = p1 + L (F + p2) with F = -k u_a
-    = k l_xxx(L) at rest; the test checks the run settles and the balance holds there."""
+    = k l_xxx(L) at rest; the test checks the run settles and the balance holds there.
+    """
     r = simulate(fm.fem_model(P, 8), BoundaryPD(), 12.0, dt=2e-3, disturbance="constant")
     th, e = r["theta"], r["e"]
     assert np.abs(np.diff(th[-50:])).max() < 1e-7  # at rest

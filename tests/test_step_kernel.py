@@ -1,17 +1,19 @@
 """The compiled ETDRK4 step (flexmodal.engine.kernel, docs/simulation.md §3): the same step as
 the numpy one to round-off on every law, reference and disturbance kind; the symbolic time inputs
-equal the numeric ones; the numpy path runs where no symbolic form exists."""
+equal the numeric ones; the numpy path runs where no symbolic form exists.
+"""
 
 import casadi as ca
 import numpy as np
 import pytest
-from hypothesis import given, settings, strategies as st
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 import flexmodal as fm
 import flexmodal.engine.integrate
 import flexmodal.engine.symbolic
 from flexmodal import ClosedLoop, SimulationDiverged, simulate
-from flexmodal.controllers import AdaptiveBoundary, BoundaryPD, BoundaryPDRBF, JointPD, RBFNN
+from flexmodal.controllers import RBFNN, AdaptiveBoundary, BoundaryPD, BoundaryPDRBF, JointPD
 from flexmodal.disturbances import FromCallable, as_disturbance
 from flexmodal.engine.etdrk4 import AdaptiveETD
 from flexmodal.engine.kernel import compiled_rhs, step_kernel
@@ -19,9 +21,14 @@ from flexmodal.engine.run import modal_split
 
 P = fm.PAPER
 REFS = {"step": 0.5, "quintic": fm.reference.quintic(0.5, 1.0), "filtered": fm.reference.filtered(0.5, 0.2, 3)}
-CASES = [("fd:10", BoundaryPDRBF(), "quintic", "sinusoidal"), ("fd:20", RBFNN(), "step", "constant"),
-         ("fem:6", BoundaryPD(), "filtered", "sinusoidal"), ("galerkin:4", JointPD(), "quintic", "constant"),
-         ("amm:3", BoundaryPDRBF(), "filtered", "constant"), ("fd:10", AdaptiveBoundary(), "step", "sinusoidal")]
+CASES = [
+    ("fd:10/node", BoundaryPDRBF(), "quintic", "sinusoidal"),
+    ("fd:20/node", RBFNN(), "step", "constant"),
+    ("fem:6", BoundaryPD(), "filtered", "sinusoidal"),
+    ("galerkin:4", JointPD(), "quintic", "constant"),
+    ("amm:3", BoundaryPDRBF(), "filtered", "constant"),
+    ("fd:10/node", AdaptiveBoundary(), "step", "sinusoidal"),
+]
 
 
 def _pair(spec, law, ref, dist, t_final=1.5):
@@ -30,8 +37,10 @@ def _pair(spec, law, ref, dist, t_final=1.5):
     split, mf = modal_split(cl)
     kern = step_kernel(split, d)
     assert kern is not None
-    runs = [AdaptiveETD(split, cl.shifted(d), modal=mf, kernel=k).run(cl.initial_state(), t_final)
-            for k in (None, kern)]
+    runs = [
+        AdaptiveETD(split, cl.shifted(d), modal=mf, kernel=k).run(cl.initial_state(), [0.0, t_final])
+        for k in (None, kern)
+    ]
     return runs
 
 
@@ -48,7 +57,7 @@ def test_kernel_step_equals_the_numpy_step(spec, law, ref, dist):
 
 def test_projection_in_the_kernel():
     """AdaptiveBoundary's m_hat is held at its lower bound by both paths alike (etdrk4 forced)."""
-    model = fm.fd_model(P, 10)
+    model = fm.fd_model(P, 10, tip_shear="node")
     r = simulate(model, AdaptiveBoundary(), 0.3, dt=1e-3, disturbance="sinusoidal", method="etdrk4")
     assert r.meta["step_kernel"] == "casadi" and r["m_hat"].min() >= 0.01 - 1e-15
 
@@ -67,6 +76,7 @@ def test_symbolic_time_inputs_equal_the_numeric_ones(t, ref, dist):
 
 class _Ref:
     """A user reference without a symbolic form."""
+
     final = 0.5
 
     def __call__(self, t):
@@ -74,7 +84,7 @@ class _Ref:
 
 
 def test_numpy_path_where_there_is_no_symbolic_form():
-    model = fm.fd_model(P, 10)
+    model = fm.fd_model(P, 10, tip_shear="node")
     kw = dict(dt=1e-3, theta_d=fm.reference.quintic(0.5, 1.0))
     ref = simulate(model, BoundaryPDRBF(), 0.5, disturbance="constant", **kw)
     assert ref.meta["step_kernel"] == "casadi"
@@ -87,7 +97,8 @@ def test_numpy_path_where_there_is_no_symbolic_form():
 
 def test_divergence_through_the_kernel():
     """The unstable element-shear FE closed loop (tests/test_integrate_adaptive.py) diverges on
-    the compiled step as on the numpy one."""
+    the compiled step as on the numpy one.
+    """
     cl = ClosedLoop(fm.fem_model(P, 8, tip_shear="element"), BoundaryPD(), 0.5)
     d = as_disturbance("constant")
     split, mf = modal_split(cl)
@@ -95,16 +106,18 @@ def test_divergence_through_the_kernel():
     assert kern is not None
     for k in (None, kern):
         with pytest.raises(SimulationDiverged, match=r"diverged at t = "):
-            AdaptiveETD(split, cl.shifted(d), modal=mf, kernel=k).run(cl.initial_state(), 1.0)
+            AdaptiveETD(split, cl.shifted(d), modal=mf, kernel=k).run(cl.initial_state(), [0.0, 1.0])
 
 
-@pytest.mark.parametrize("law", [BoundaryPDRBF(), RBFNN(), AdaptiveBoundary(), BoundaryPD()],
-                         ids=lambda c: type(c).__name__)
+@pytest.mark.parametrize(
+    "law", [BoundaryPDRBF(), RBFNN(), AdaptiveBoundary(), BoundaryPD()], ids=lambda c: type(c).__name__
+)
 @pytest.mark.parametrize("ref", ["step", "quintic"])
 def test_compiled_rhs_equals_the_numpy_rhs(law, ref):
     """The explicit leapfrog's compiled right-hand side (flexmodal.engine.kernel.compiled_rhs) is
-    ClosedLoop.rhs to round-off at random states, disturbances and times."""
-    cl = ClosedLoop(fm.fd_model(P, 10), law, REFS[ref])
+    ClosedLoop.rhs to round-off at random states, disturbances and times.
+    """
+    cl = ClosedLoop(fm.fd_model(P, 10, tip_shear="node"), law, REFS[ref])
     n_d = 3 if cl.moving else 2
     f = compiled_rhs(cl, n_d)
     rng = np.random.default_rng(5)
@@ -116,7 +129,7 @@ def test_compiled_rhs_equals_the_numpy_rhs(law, ref):
 
 
 def test_leapfrog_with_and_without_the_compiled_rhs(monkeypatch):
-    model = fm.fd_model(P, 10)
+    model = fm.fd_model(P, 10, tip_shear="node")
     kw = dict(dt=5e-4, theta_d=fm.reference.quintic(0.5, 1.0), disturbance="sinusoidal", method="explicit")
     a = simulate(model, BoundaryPDRBF(), 0.5, **kw)
     monkeypatch.setattr(flexmodal.engine.integrate, "compiled_rhs", lambda cl, n: None)
@@ -127,7 +140,7 @@ def test_leapfrog_with_and_without_the_compiled_rhs(monkeypatch):
 
 def test_without_casadi_buffers_the_numpy_paths_run(monkeypatch):
     """An old casadi without Function.buffer: no kernel, no compiled right-hand side, same runs."""
-    model = fm.fd_model(P, 10)
+    model = fm.fd_model(P, 10, tip_shear="node")
     a = simulate(model, BoundaryPDRBF(), 0.3, dt=1e-3, disturbance="constant")
     monkeypatch.setattr(flexmodal.engine.symbolic, "HAS_BUFFER", False)
     b = simulate(model, BoundaryPDRBF(), 0.3, dt=1e-3, disturbance="constant")
@@ -138,8 +151,9 @@ def test_without_casadi_buffers_the_numpy_paths_run(monkeypatch):
 
 def test_accept_copies_the_step_out_and_steps_on_from_it():
     """The kernel keeps its state in its own buffers: accept() copies the new state and beta out
-    and the next attempt starts from that state, as after load() of it."""
-    a, b = _pair("fd:6", BoundaryPDRBF(), "step", "constant", t_final=0.05)
+    and the next attempt starts from that state, as after load() of it.
+    """
+    _a, b = _pair("fd:6/node", BoundaryPDRBF(), "step", "constant", t_final=0.05)
     kern, n, h = b.kernel, b.n_used, 1e-3
     nu0, ymax, tab = np.zeros(len(b.Bm[0])) + 0.01, np.ones(b.monitor.shape[0]), b.table(h)
     kern.load(b.W[1])

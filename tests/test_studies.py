@@ -1,5 +1,6 @@
 """Every study in studies/ runs in its quick mode and gives its key numbers (scikit-fem habit: an
-example no test runs is an example that rots)."""
+example no test runs is an example that rots).
+"""
 
 import json
 import math
@@ -17,23 +18,29 @@ import mode_convergence  # noqa: E402
 import reproduce_paper  # noqa: E402
 import robustness  # noqa: E402
 import spillover as spillover_study  # noqa: E402  (studies/spillover.py, not flexmodal.spillover)
-import table2_audit  # noqa: E402  (run in tests/test_audit.py on a small search)
 
 
 def test_every_study_is_tested():
-    tested = {"eigen_plots", "lyapunov_gains", "mode_convergence", "reproduce_paper", "robustness", "spillover",
-              "table2_audit"}
+    tested = {
+        "eigen_plots",
+        "lyapunov_gains",
+        "mode_convergence",
+        "reproduce_paper",
+        "robustness",
+        "spillover",
+        "table2_audit",
+    }
     assert {p.stem for p in STUDIES.glob("*.py")} == tested
 
 
 def test_mode_convergence_orders(tmp_path):
     res = mode_convergence.main(quick=True, out=str(tmp_path))
     orders = res["observed_orders"]
-    assert all(1.8 <= o <= 2.2 for o in orders["fd:{n}"]), orders["fd:{n}"]               # FD: dx^2
-    assert all(3.5 <= o <= 4.3 for o in orders["fem:{n}"]), orders["fem:{n}"]             # Hermite cubics: h^4
-    assert all(2.8 <= o <= 3.2 for o in orders["amm:{n}"]), orders["amm:{n}"]             # clamped-free: n^-3
-    assert all(0.9 <= o <= 1.2 for o in orders["galerkin:{n}/pinned-free"])               # no hub moment: 1/n
-    assert res["finest_max_rel_error"]["galerkin:{n}"] < 1e-12                            # exact modes
+    assert all(1.8 <= o <= 2.2 for o in orders["fd:{n}"]), orders["fd:{n}"]  # FD: dx^2
+    assert all(3.5 <= o <= 4.3 for o in orders["fem:{n}"]), orders["fem:{n}"]  # Hermite cubics: h^4
+    assert all(2.8 <= o <= 3.2 for o in orders["amm:{n}"]), orders["amm:{n}"]  # clamped-free: n^-3
+    assert all(0.9 <= o <= 1.2 for o in orders["galerkin:{n}/pinned-free"])  # no hub moment: 1/n
+    assert res["finest_max_rel_error"]["galerkin:{n}"] < 1e-12  # exact modes
     assert (tmp_path / "mode_convergence.png").stat().st_size > 10_000
     blob = json.loads((tmp_path / "mode_convergence.json").read_text())
     assert blob["observed_orders"]["fd:{n}"] == orders["fd:{n}"]
@@ -61,7 +68,7 @@ def test_reproduce_paper_short_run(tmp_path):
     res = reproduce_paper.main(quick=True, out=str(tmp_path), t_final=1.0, workers=1)
     rows = json.loads((tmp_path / "table2.json").read_text())["rows"]
     assert sorted({r["controller"] for r in rows}) == ["AdaptiveBoundary", "BoundaryPDRBF", "RBFNN"]
-    assert res["full_model"] == "fd:20"
+    assert res["full_model"] == "fd:20/node"
     assert sorted(res["metrics"]) == ["AdaptiveBoundary", "BoundaryPDRBF", "RBFNN"]
     for ctrl, m in res["metrics"].items():
         # the initial torque kp*theta_d = 30 N m gives tip deformation rates near 1 m/s (docs/reproduction.md)

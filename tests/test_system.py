@@ -6,8 +6,8 @@ import pytest
 import scipy.linalg as sla
 
 from flexmodal import fd_model, fem_model
-from flexmodal.pde.exact import exact_frequencies
 from flexmodal.params import PAPER
+from flexmodal.pde.exact import exact_frequencies
 from flexmodal.system import INPUTS, MEASUREMENTS
 
 # (factory, discretization tolerance of the three lowest frequencies against the exact ones)
@@ -137,8 +137,9 @@ def test_energy_is_quadratic_form():
     assert s.energy(0 * e, e) == pytest.approx(PAPER.J / 2, rel=1e-13)
 
 
-@pytest.mark.parametrize("factory", [lambda: fd_model(PAPER, 400), lambda: fem_model(PAPER, 200)],
-                         ids=["fd:400", "fem:200"])
+@pytest.mark.parametrize(
+    "factory", [lambda: fd_model(PAPER, 400), lambda: fem_model(PAPER, 200)], ids=["fd:400", "fem:200"]
+)
 def test_sparse_path_matches_dense(factory):
     s = factory()
     assert s.n_dof > 300  # natural_frequencies uses shift-invert eigsh here

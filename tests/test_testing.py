@@ -1,5 +1,6 @@
 """flexmodal.testing: the convergence assertions, the pytest plugin and the user test file of
-docs/testing.md (run here as a user would run it)."""
+docs/testing.md (run here as a user would run it).
+"""
 
 import os
 import shutil
@@ -26,20 +27,22 @@ def test_observed_order_of_power_laws():
     np.testing.assert_allclose(fmt.observed_order([10, 30], [1.0, 1.0 / 27.0]), [3.0], rtol=1e-12)
 
 
-@pytest.mark.parametrize("sizes, errors, match", [
-    ([10], [1.0], "at least two"),
-    ([20, 10], [1.0, 0.5], "increasing"),
-    ([10, 20], [1.0, 0.0], "finite and > 0"),
-    ([10, 20, 40], [1.0, 0.5], "rows for 3 sizes"),
-])
+@pytest.mark.parametrize(
+    "sizes, errors, match",
+    [
+        ([10], [1.0], "at least two"),
+        ([20, 10], [1.0, 0.5], "increasing"),
+        ([10, 20], [1.0, 0.0], "finite and > 0"),
+        ([10, 20, 40], [1.0, 0.5], "rows for 3 sizes"),
+    ],
+)
 def test_observed_order_checks_its_input(sizes, errors, match):
     with pytest.raises(ValueError, match=match):
         fmt.observed_order(sizes, errors)
 
 
 def test_fd_converges_at_second_order_to_the_exact_modes(paper_params):
-    s = fmt.assert_mode_convergence(lambda n: fm.fd_model(paper_params, n), [25, 50, 100], modes=3,
-                                    order=(1.8, 2.2))
+    s = fmt.assert_mode_convergence(lambda n: fm.fd_model(paper_params, n), [25, 50, 100], modes=3, order=(1.8, 2.2))
     assert s.errors.shape == (3, 3) and np.all(s.usable)
     np.testing.assert_allclose(s.reference, fm.exact_frequencies(paper_params, 3))
 
@@ -63,8 +66,9 @@ def test_modes_below_the_roundoff_floor_are_refused(paper_params):
 def test_reference_as_frequencies_or_model(paper_params):
     exact = fm.exact_frequencies(paper_params, 2)
     a = fmt.assert_mode_convergence(lambda n: fm.fem_model(paper_params, n), [2, 4, 8], reference=exact, modes=2)
-    b = fmt.assert_mode_convergence(lambda n: fm.fem_model(paper_params, n), [2, 4, 8],
-                                    reference=fm.galerkin(paper_params, 4), modes=2)
+    b = fmt.assert_mode_convergence(
+        lambda n: fm.fem_model(paper_params, n), [2, 4, 8], reference=fm.galerkin(paper_params, 4), modes=2
+    )
     np.testing.assert_allclose(a.errors, b.errors, rtol=1e-6)
     with pytest.raises(ValueError, match="reference must be"):
         fmt.assert_mode_convergence(lambda n: fm.fem_model(paper_params, n), [2, 4], reference="richardson", modes=2)
@@ -86,14 +90,34 @@ def test_plugin_registers_slow_once(pytestconfig):
 def _run_as_user(tmp_path, *extra):
     shutil.copy(EXAMPLE, tmp_path / EXAMPLE.name)
     env = dict(os.environ, PYTHONPATH=str(ROOT) + os.pathsep + os.environ.get("PYTHONPATH", ""))
-    return subprocess.run([sys.executable, "-m", "pytest", "-q", "-p", "flexmodal.testing.plugin", "-p",
-                           "no:cacheprovider", "--strict-markers", "--rootdir", str(tmp_path), *extra, EXAMPLE.name],
-                          cwd=tmp_path, env=env, capture_output=True, text=True, timeout=120)
+    return subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "pytest",
+            "-q",
+            "-p",
+            "flexmodal.testing.plugin",
+            "-p",
+            "no:cacheprovider",
+            "--strict-markers",
+            "--rootdir",
+            str(tmp_path),
+            *extra,
+            EXAMPLE.name,
+        ],
+        cwd=tmp_path,
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
 
 
 def test_user_test_file_of_the_docs_runs(tmp_path):
     """The complete file of docs/testing.md, in a folder of its own (no flexmodal conftest or
-    configuration): the fixture and the marker come from the plugin alone."""
+    configuration): the fixture and the marker come from the plugin alone.
+    """
     r = _run_as_user(tmp_path, "-m", "not slow")
     assert r.returncode == 0, r.stdout + r.stderr
     assert "4 passed, 1 deselected" in r.stdout

@@ -1,7 +1,8 @@
 """The compiled TR-BDF2 step (flexmodal.engine.trbdf2a_kernel, docs/simulation.md §3.2): the same
 steps as the numpy step, signals equal to rounding, on models, references and disturbances of
 each kind; an attempt whose Newton iterations do not reach the tolerance is repeated by the
-numpy step; the numpy step runs where there is no symbolic form or no modal form."""
+numpy step; the numpy step runs where there is no symbolic form or no modal form.
+"""
 
 import numpy as np
 import pytest
@@ -17,8 +18,11 @@ from flexmodal.engine.trbdf2a import AdaptiveTRBDF2
 from flexmodal.engine.trbdf2a_kernel import trbdf2a_kernel
 
 P = fm.PAPER
-CASES = [("fd:10", 0.5, "constant"), ("galerkin:4", fm.reference.quintic(0.5, 0.5), "sinusoidal"),
-         ("amm:3", fm.reference.filtered(0.5, 0.2, 3), "constant")]
+CASES = [
+    ("fd:10/node", 0.5, "constant"),
+    ("galerkin:4", fm.reference.quintic(0.5, 0.5), "sinusoidal"),
+    ("amm:3", fm.reference.filtered(0.5, 0.2, 3), "constant"),
+]
 
 
 def _runs(spec, ref, dist, t_final=0.6, kernel_iterations=None, monkeypatch=None):
@@ -29,7 +33,7 @@ def _runs(spec, ref, dist, t_final=0.6, kernel_iterations=None, monkeypatch=None
         monkeypatch.setattr(tk, "NEWTON_ITERATIONS", kernel_iterations)
     kern = trbdf2a_kernel(split, d)
     assert kern is not None
-    t = np.linspace(0.0, t_final, int(round(t_final / 1e-3)) + 1)
+    t = np.linspace(0.0, t_final, round(t_final / 1e-3) + 1)
     out = []
     for k in (kern, None):
         ig = AdaptiveTRBDF2(split, cl.shifted(d), modal=mf, kernel=k).run(cl.initial_state(), t)
@@ -49,15 +53,16 @@ def test_compiled_step_takes_the_numpy_steps(spec, ref, dist):
 
 def test_unconverged_compiled_attempts_are_repeated_by_the_numpy_step(monkeypatch):
     """One Newton iteration a stage rarely reaches the tolerance: nearly every attempt is
-    repeated, and the run is the numpy one."""
-    (a, Ya), (b, Yb) = _runs("fd:10", 0.5, "constant", 0.2, kernel_iterations=1, monkeypatch=monkeypatch)
+    repeated, and the run is the numpy one.
+    """
+    (a, Ya), (b, Yb) = _runs("fd:10/node", 0.5, "constant", 0.2, kernel_iterations=1, monkeypatch=monkeypatch)
     assert a.n_repeated >= 0.9 * (a.n_steps + a.n_rejected)
     assert a.n_steps == b.n_steps
     assert np.max(np.abs(Ya - Yb)) <= 1e-12 * np.abs(Yb).max()
 
 
 def test_simulate_records_the_kernel_and_falls_back_without_a_symbolic_form(monkeypatch):
-    model = fm.fd_model(P, 10)
+    model = fm.fd_model(P, 10, tip_shear="node")
     a = simulate(model, AdaptiveBoundary(), 0.3, dt=1e-3, disturbance="constant")
     b = simulate(model, AdaptiveBoundary(), 0.3, dt=1e-3, disturbance=FromCallable(lambda t: (0.5, -0.5)))
     assert (a.meta["step_kernel"], b.meta["step_kernel"]) == ("casadi", "numpy")
@@ -70,7 +75,7 @@ def test_simulate_records_the_kernel_and_falls_back_without_a_symbolic_form(monk
 
 
 def test_the_kernel_needs_modal_coordinates():
-    cl = ClosedLoop(fm.fd_model(P, 6), AdaptiveBoundary(), 0.5)
+    cl = ClosedLoop(fm.fd_model(P, 6, tip_shear="node"), AdaptiveBoundary(), 0.5)
     split, _ = trbdf2a_split(cl)
     d = as_disturbance("constant")
     with pytest.raises(ValueError, match="modal"):

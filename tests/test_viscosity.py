@@ -1,5 +1,6 @@
 """Numerical viscosity on the top of the grid's spectrum (docs/model.md §5.4): uniform closed-loop
-decay under BoundaryPD at every grid, low eigenvalues within the grid's own error of the PDE's."""
+decay under BoundaryPD at every grid, low eigenvalues within the grid's own error of the PDE's.
+"""
 
 import numpy as np
 import pytest
@@ -58,7 +59,8 @@ def test_filter_leaves_the_low_modes_and_only_removes_energy():
 @pytest.mark.slow
 def test_certificate_holds_on_the_fine_viscous_grid():
     """From the plain fd:160's slowest closed-loop mode (a grid mode, docs/lyapunov.md §9) the PDE's
-    certificate fails on the plain grid and holds on the viscous one (same initial state)."""
+    certificate fails on the plain grid and holds on the viscous one (same initial state).
+    """
     plain, visc = fm.fd_model(P, 160), fm.fd_model(P, 160, viscosity="auto")
     cl = ClosedLoop(plain, LAW, 0.0)
     ev, vec = np.linalg.eig(cl.jacobian(cl.equilibrium()))

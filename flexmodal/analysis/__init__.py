@@ -5,9 +5,36 @@ See docs/reductions.md §4.
 """
 
 from flexmodal.analysis.linearize import closed_loop_matrix, closed_loop_poles, max_real, slowest_decay
-from flexmodal.analysis.modal import (ConvergenceStudy, FrequencyTable, bode_compare, convergence_plot, convergence_study,
-                    eigen_plot, exact_tip_zeros, frequency_response, frequency_table, model_size, poles_zeros, transmission_zeros)
+from flexmodal.analysis.modal import (
+    ConvergenceStudy,
+    FrequencyTable,
+    bode_compare,
+    convergence_plot,
+    convergence_study,
+    eigen_plot,
+    exact_tip_zeros,
+    frequency_response,
+    frequency_table,
+    model_size,
+    poles_zeros,
+    transmission_zeros,
+)
 
-__all__ = ["closed_loop_poles", "closed_loop_matrix", "max_real", "slowest_decay", "frequency_table", "FrequencyTable", "poles_zeros", "transmission_zeros", "frequency_response",
-           "bode_compare", "eigen_plot", "convergence_study", "ConvergenceStudy", "convergence_plot",
-           "model_size", "exact_tip_zeros"]
+__all__ = [
+    "ConvergenceStudy",
+    "FrequencyTable",
+    "bode_compare",
+    "closed_loop_matrix",
+    "closed_loop_poles",
+    "convergence_plot",
+    "convergence_study",
+    "eigen_plot",
+    "exact_tip_zeros",
+    "frequency_response",
+    "frequency_table",
+    "max_real",
+    "model_size",
+    "poles_zeros",
+    "slowest_decay",
+    "transmission_zeros",
+]

@@ -16,19 +16,20 @@ import numpy as np
 from matplotlib.figure import Figure
 
 from flexmodal.analysis.linearize import closed_loop_poles
-from flexmodal.controllers.linear import linearize
 from flexmodal.analysis.orders import observed_order
+from flexmodal.controllers.linear import linearize
 from flexmodal.params import Manipulator, check_count
 from flexmodal.pde.transcendental import pde_model
 from flexmodal.specs import build_model
 
-__all__ = ["ClosedLoopConvergence", "closed_loop_convergence", "observed_orders", "closed_loop_convergence_plot"]
+__all__ = ["ClosedLoopConvergence", "closed_loop_convergence", "closed_loop_convergence_plot", "observed_orders"]
 
 
 def observed_orders(sizes, errors) -> np.ndarray:
     """:func:`~flexmodal.analysis.orders.observed_order` (rows: successive pairs, columns:
     eigenvalues), with an error that is exactly 0 (round-off) raised to the smallest double, so
-    that its order is large and finite; callers drop errors below their round-off floor."""
+    that its order is large and finite; callers drop errors below their round-off floor.
+    """
     return observed_order(sizes, np.maximum(np.asarray(errors, dtype=float), np.finfo(float).tiny))
 
 
@@ -45,17 +46,27 @@ class ClosedLoopConvergence:
         return observed_orders(f["sizes"], f["errors"])
 
     def to_dict(self) -> dict:
-        return {"law": self.law, "reference": [[z.real, z.imag] for z in self.reference],
-                "families": {k: {"sizes": list(v["sizes"]), "errors": np.asarray(v["errors"]).tolist(),
-                                 "orders": self.orders(k).tolist()} for k, v in self.families.items()}}
+        return {
+            "law": self.law,
+            "reference": [[z.real, z.imag] for z in self.reference],
+            "families": {
+                k: {
+                    "sizes": list(v["sizes"]),
+                    "errors": np.asarray(v["errors"]).tolist(),
+                    "orders": self.orders(k).tolist(),
+                }
+                for k, v in self.families.items()
+            },
+        }
 
 
 def _nearest_errors(ref, lam):
     return np.array([np.min(np.abs(lam - z)) / abs(z) for z in ref])
 
 
-def closed_loop_convergence(p: Manipulator, controller, families: dict, n: int = 7, theta_d: float = 0.5,
-                            label: str | None = None) -> ClosedLoopConvergence:
+def closed_loop_convergence(
+    p: Manipulator, controller, families: dict, n: int = 7, theta_d: float = 0.5, label: str | None = None
+) -> ClosedLoopConvergence:
     """Relative errors of the n lowest closed-loop eigenvalues of each family against the PDE's.
 
     Parameters
@@ -69,8 +80,9 @@ def closed_loop_convergence(p: Manipulator, controller, families: dict, n: int =
     ref = lam[keep][:n]
     out = ClosedLoopConvergence(label or type(controller).__name__, ref)
     for fam, sizes in families.items():
-        errs = [_nearest_errors(ref, closed_loop_poles(build_model(fam.format(n=N), p), controller, theta_d))
-                for N in sizes]
+        errs = [
+            _nearest_errors(ref, closed_loop_poles(build_model(fam.format(n=N), p), controller, theta_d)) for N in sizes
+        ]
         out.families[fam] = {"sizes": list(sizes), "errors": np.array(errs)}
     return out
 
@@ -83,7 +95,7 @@ def closed_loop_convergence_plot(studies: list, orders: dict | None = None) -> F
     """
     fig = Figure(figsize=(5.2 * len(studies), 4.8), layout="constrained")
     axes = np.atleast_1d(fig.subplots(1, len(studies), sharey=True))
-    for ax, st in zip(axes, studies):
+    for ax, st in zip(axes, studies, strict=True):
         for k, (fam, f) in enumerate(st.families.items()):
             e = np.asarray(f["errors"])
             o = st.orders(fam)[-1] if orders is None else orders[(st.law, fam)]
@@ -96,5 +108,7 @@ def closed_loop_convergence_plot(studies: list, orders: dict | None = None) -> F
         ax.grid(True, which="both", alpha=0.3)
         ax.legend(fontsize=6.5)
     axes[0].set_ylabel("|λ_N − λ_pde| / |λ_pde|: max (solid), min (dotted)")
-    fig.suptitle(f"the {len(studies[0].reference)} lowest closed-loop eigenvalues against the PDE's (Table 1, θd = 0.5)")
+    fig.suptitle(
+        f"the {len(studies[0].reference)} lowest closed-loop eigenvalues against the PDE's (Table 1, θd = 0.5)"
+    )
     return fig

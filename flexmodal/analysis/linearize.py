@@ -1,5 +1,6 @@
 """Closed-loop eigenvalues of any model with any law, linearized at the rest point
-(docs/spillover.md §1)."""
+(docs/spillover.md §1).
+"""
 
 from __future__ import annotations
 
@@ -8,7 +9,7 @@ import numpy as np
 from flexmodal.engine.closed_loop import ClosedLoop
 from flexmodal.params import check_count
 
-__all__ = ["closed_loop_poles", "closed_loop_matrix", "max_real", "slowest_decay"]
+__all__ = ["closed_loop_matrix", "closed_loop_poles", "max_real", "slowest_decay"]
 
 
 def closed_loop_matrix(model, controller, theta_d=0.5) -> np.ndarray:
@@ -44,7 +45,8 @@ def closed_loop_poles(model, controller, theta_d=0.5, n=None) -> np.ndarray:
 
 def max_real(poles, ignore_zero=True, tol=1e-9) -> float:
     """Largest real part; with ``ignore_zero`` an exactly marginal pole (a free adaptive estimate)
-    is skipped."""
+    is skipped.
+    """
     re = np.real(poles)
     if ignore_zero:
         scale = max(1.0, np.abs(poles).max())

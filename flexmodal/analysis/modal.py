@@ -21,27 +21,49 @@ a few modes.
 from __future__ import annotations
 
 import json
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
-from typing import Mapping, Sequence
 
 import numpy as np
+from matplotlib.figure import Figure
+from matplotlib.ticker import MultipleLocator
 from scipy.optimize import brentq
 
 from flexmodal.deferred import deferred
+from flexmodal.lti import check_omega, sort_complex, transmission_zeros
+from flexmodal.lti import frequency_response as lti_frequency_response
+from flexmodal.params import (
+    Manipulator,
+    check_analysable,
+    check_bool,
+    check_choice,
+    check_count,
+    check_manipulator,
+    check_model,
+    check_names,
+    check_positive,
+)
 from flexmodal.pde.exact import exact_frequencies
 from flexmodal.pde.transcendental import pde_model
 from flexmodal.specs import build_model
-from flexmodal.params import Manipulator, check_count
-from flexmodal.lti import frequency_response as lti_frequency_response, sort_complex, transmission_zeros
 from flexmodal.system import INPUTS, SecondOrderSystem
-from matplotlib.figure import Figure
-from matplotlib.ticker import MultipleLocator
 
 control = deferred("control")  # python-control: imported on first use (flexmodal.deferred)
 
-__all__ = ["frequency_table", "FrequencyTable", "poles_zeros", "transmission_zeros", "frequency_response",
-           "bode_compare", "eigen_plot", "convergence_study", "ConvergenceStudy", "convergence_plot",
-           "model_size", "exact_tip_zeros"]
+__all__ = [
+    "ConvergenceStudy",
+    "FrequencyTable",
+    "bode_compare",
+    "convergence_plot",
+    "convergence_study",
+    "eigen_plot",
+    "exact_tip_zeros",
+    "frequency_response",
+    "frequency_table",
+    "model_size",
+    "poles_zeros",
+    "transmission_zeros",
+]
 
 
 # --- helpers ------------------------------------------------------------------------------------------
@@ -51,7 +73,9 @@ def _named(models, p: Manipulator | None = None) -> dict:
         items = list(models.items())
     else:
         seq = [models] if not isinstance(models, Sequence) or isinstance(models, str) else list(models)
-        built = [build_model(m, p) if isinstance(m, str) else m for m in seq]
+        built = [
+            build_model(m, p) if isinstance(m, str) else check_analysable(m, f"models[{i}]") for i, m in enumerate(seq)
+        ]
         items = [(m.name, m) for m in built]
         names = [nm for nm, _ in items]
         dup = sorted({nm for nm in names if names.count(nm) > 1})
@@ -62,11 +86,13 @@ def _named(models, p: Manipulator | None = None) -> dict:
     for nm, m in items:
         if isinstance(m, str):
             raise ValueError(f"model {nm!r} is a spec string; pass the parameters p= to build it")
+        check_analysable(m, f"models[{nm!r}]")
     return dict(items)
 
 
 def model_size(model) -> int:
     """Number of elastic degrees of freedom (n_dof - 1), or elastic states / 2 for a first-order model."""
+    check_model(model)
     if isinstance(model, SecondOrderSystem):
         return model.n_dof - 1
     return (model.first_order().n_states - 2) // 2
@@ -105,9 +131,19 @@ class FrequencyTable:
 
     def to_dict(self) -> dict:
         nan = lambda a: [None if not np.isfinite(v) else float(v) for v in a]
-        return {"parameters": self.p.to_dict(), "unit": "rad/s", "exact": self.exact.tolist(),
-                "models": {nm: {"omega": nan(w), "rel_error": nan(self.rel_error[nm]),
-                                "description": self.descriptions.get(nm, "")} for nm, w in self.omega.items()}}
+        return {
+            "parameters": self.p.to_dict(),
+            "unit": "rad/s",
+            "exact": self.exact.tolist(),
+            "models": {
+                nm: {
+                    "omega": nan(w),
+                    "rel_error": nan(self.rel_error[nm]),
+                    "description": self.descriptions.get(nm, ""),
+                }
+                for nm, w in self.omega.items()
+            },
+        }
 
     def to_json(self, **kw) -> str:
         return json.dumps(self.to_dict(), indent=kw.pop("indent", 2), **kw)
@@ -160,13 +196,17 @@ def frequency_table(models, n: int = 6, p: Manipulator | None = None) -> Frequen
     if len(ps) != 1:
         raise ValueError("frequency_table compares models of one Manipulator; got several parameter sets")
     (pm,) = ps
-    return FrequencyTable(exact_frequencies(pm, n), {nm: _frequencies(m, n) for nm, m in named.items()}, pm,
-                          {nm: getattr(m, "description", "") for nm, m in named.items()})
+    return FrequencyTable(
+        exact_frequencies(pm, n),
+        {nm: _frequencies(m, n) for nm, m in named.items()},
+        pm,
+        {nm: getattr(m, "description", "") for nm, m in named.items()},
+    )
 
 
 # --- poles and zeros -----------------------------------------------------------------------------------
 def _tip_zero_char(y: float) -> float:
-    """sin y + cos y tanh y: zero exactly where tan y = -tanh y (bounded for every y)."""
+    """Sin y + cos y tanh y: zero exactly where tan y = -tanh y (bounded for every y)."""
     return float(np.sin(y) + np.cos(y) * np.tanh(y))
 
 
@@ -190,9 +230,14 @@ def exact_tip_zeros(p: Manipulator, n: int) -> np.ndarray:
     228.486, 564.217, 1049.16 1/s. (An unscaled 3×3 cosh/sinh determinant, used before, lost every
     digit past λ ≈ 25, from the 6th zero on.)
     """
+    check_manipulator(p)
     n = check_count("n", n, 1)
-    y = np.array([brentq(_tip_zero_char, (k - 0.5) * np.pi, k * np.pi, xtol=1e-15, rtol=4 * np.finfo(float).eps)
-                  for k in range(1, n + 1)])
+    y = np.array(
+        [
+            brentq(_tip_zero_char, (k - 0.5) * np.pi, k * np.pi, xtol=1e-15, rtol=4 * np.finfo(float).eps)
+            for k in range(1, n + 1)
+        ]
+    )
     return 2.0 * p.omega0 * y**2
 
 
@@ -216,19 +261,17 @@ def poles_zeros(model, input: str = "tau", output: str = "theta", method: str = 
         Complex, sorted by modulus [rad/s]. Poles via ``control.poles`` of the model's
         ``statespace``.
     """
-
+    check_analysable(model)
+    method = check_choice("zeros method", method, ("pencil", "control"))
     if hasattr(model, "poles_zeros"):  # a model that answers itself (the PDE: transcendental)
         return model.poles_zeros(input, output)
-    if input not in INPUTS:
-        raise ValueError(f"unknown input {input!r}; inputs are {INPUTS}")
+    check_names("input", input, INPUTS, "input")
     sys = model.statespace(inputs=[input], outputs=[output])
     poles = sort_complex(control.poles(sys))
     if method == "pencil":
         zeros = transmission_zeros(sys.A, sys.B, sys.C, sys.D)
-    elif method == "control":
-        zeros = sort_complex(control.zeros(sys))
     else:
-        raise ValueError(f"unknown zeros method {method!r}; use 'pencil' or 'control'")
+        zeros = sort_complex(control.zeros(sys))
     return poles, zeros
 
 
@@ -236,8 +279,12 @@ def frequency_response(model, omega, inputs=None, outputs=None, sigma: float = 0
     """H(sigma + j omega) of any model: complex (n_outputs, n_inputs, len(omega)).
 
     A model with its own ``frequency_response`` (the PDE model, exact) answers itself; every
-    state-space model goes through :func:`flexmodal.lti.frequency_response`.
+    state-space model, and a tuple ``(A, B, C, D)``, goes through
+    :func:`flexmodal.lti.frequency_response`.
     """
+    if isinstance(model, tuple):
+        return lti_frequency_response(model, omega, sigma=sigma)
+    check_analysable(model)
     if hasattr(model, "frequency_response"):
         return model.frequency_response(omega, inputs, outputs, sigma=sigma)
     return lti_frequency_response(model, omega, inputs, outputs, sigma=sigma)
@@ -254,8 +301,9 @@ def _default_omega(p: Manipulator, n_points: int = 3000) -> np.ndarray:
     return np.logspace(np.log10(0.1 * w[0]), np.log10(1.5 * w[-1]), n_points)
 
 
-def bode_compare(models, input: str = "tau", output: str = "theta", omega=None, p: Manipulator | None = None,
-                 reference: bool = True):
+def bode_compare(
+    models, input: str = "tau", output: str = "theta", omega=None, p: Manipulator | None = None, reference: bool = True
+):
     r"""Bode magnitude and phase of one channel for several models, overlaid.
 
     The response is evaluated at :math:`s = \sigma + j\omega` with :math:`\sigma = 10^{-3}\omega_{min}`
@@ -278,10 +326,16 @@ def bode_compare(models, input: str = "tau", output: str = "theta", omega=None, 
     -------
     matplotlib.figure.Figure
     """
-
     named = _named(models, p)
     pm = next(iter(named.values())).p
-    omega = _default_omega(pm) if omega is None else np.asarray(omega, dtype=float)
+    check_names("input", input, INPUTS, "input")
+    for m in named.values():
+        if output not in m.output_names:  # KeyError, as FirstOrderSystem.index
+            raise KeyError(f"model {m.name!r} has no measurement {output!r}; it has {tuple(m.output_names)}")
+    omega = _default_omega(pm) if omega is None else check_omega(omega)
+    if np.any(omega <= 0):
+        raise ValueError("omega must be > 0 [rad/s] (a logarithmic axis)")
+    reference = check_bool("reference", reference)
     fig = Figure(figsize=(8, 6.5), layout="constrained")
     ax_m, ax_p = fig.subplots(2, 1, sharex=True)
     for k, (nm, m) in enumerate(named.items()):
@@ -314,8 +368,9 @@ def _style(k: int) -> dict:
 
 
 # --- eigenvalue plot ------------------------------------------------------------------------------------
-def eigen_plot(models, n_error: int = 10, p: Manipulator | None = None, max_freq: float | None = None,
-               reference: bool = True):
+def eigen_plot(
+    models, n_error: int = 10, p: Manipulator | None = None, max_freq: float | None = None, reference: bool = True
+):
     """Open-loop eigenvalues of several models and their frequency errors vs mode index.
 
     Three panels: (a) eigenvalues with Im > 0 in the complex plane (Re on a symmetric-log axis, so
@@ -339,10 +394,11 @@ def eigen_plot(models, n_error: int = 10, p: Manipulator | None = None, max_freq
     -------
     matplotlib.figure.Figure
     """
-
     named = _named(models, p)
     pm = next(iter(named.values())).p
     n_error = check_count("n_error", n_error, 1)
+    max_freq = None if max_freq is None else check_positive("max_freq", max_freq)
+    reference = check_bool("reference", reference)
     exact = exact_frequencies(pm, n_error)
     fig = Figure(figsize=(15, 5.8), layout="constrained")
     ax_e, ax_l, ax_r = fig.subplots(1, 3, width_ratios=[1.0, 0.8, 1.0])
@@ -354,18 +410,19 @@ def eigen_plot(models, n_error: int = 10, p: Manipulator | None = None, max_freq
         lam = lam[lam.imag > 1e-9]
         if max_freq is not None:
             lam = lam[lam.imag <= max_freq]
-        ax_e.scatter(lam.real, lam.imag, s=sizes[k], facecolors="none", edgecolors=st["color"], marker=st["marker"],
-                     label=f"{nm} ({lam.size})", lw=1.2)
+        kw = dict(s=sizes[k], facecolors="none", edgecolors=st["color"], marker=st["marker"], lw=1.2)
+        ax_e.scatter(lam.real, lam.imag, label=f"{nm} ({lam.size})", **kw)
         ax_l.scatter(np.full(lam.size, k), lam.imag, marker="_", s=400, color=st["color"], lw=1.5)
         err = np.abs(_frequencies(m, n_error) - exact) / exact
         ok = np.isfinite(err)
         ax_r.semilogy(idx[ok], np.maximum(err[ok], 1e-16), marker=st["marker"], color=st["color"], label=nm)
     if reference and "pde" not in named:
-        ref = pde_model(pm).poles(40 if max_freq is None else 2 + 2 * int(np.sum(
-            exact_frequencies(pm, 60) <= max_freq)))
+        ref = pde_model(pm).poles(
+            40 if max_freq is None else 2 + 2 * int(np.sum(exact_frequencies(pm, 60) <= max_freq))
+        )
         ref = ref[ref.imag > 1e-9]
-        ax_e.scatter(ref.real, ref.imag, s=60, marker="+", color="k", lw=1.0, zorder=5,
-                     label=f"pde (exact, reference; {ref.size})")
+        kw = dict(s=60, marker="+", color="k", lw=1.0, zorder=5)
+        ax_e.scatter(ref.real, ref.imag, label=f"pde (exact, reference; {ref.size})", **kw)
     for w in exact:
         ax_l.axhline(w, color="0.75", lw=0.7, zorder=0)
     ax_e.set_xscale("symlog", linthresh=1e-2)
@@ -413,9 +470,11 @@ class ConvergenceStudy:
         out = {"exact": self.exact.tolist(), "families": {}}
         for fam, d in self.families.items():
             err = self.rel_error(fam)
-            out["families"][fam] = {"specs": d["specs"], "sizes": d["sizes"],
-                                    "rel_error": [[None if not np.isfinite(v) else float(v) for v in row]
-                                                  for row in err]}
+            out["families"][fam] = {
+                "specs": d["specs"],
+                "sizes": d["sizes"],
+                "rel_error": [[None if not np.isfinite(v) else float(v) for v in row] for row in err],
+            }
         return out
 
     def to_markdown(self, mode_labels: bool = True) -> str:
@@ -423,7 +482,7 @@ class ConvergenceStudy:
         head = "| model | size | " + " | ".join(f"ω{k + 1} rel. err" for k in range(n)) + " |"
         rows = [head, "|---" * (2 + n) + "|"]
         for fam, d in self.families.items():
-            for spec, size, err in zip(d["specs"], d["sizes"], self.rel_error(fam)):
+            for spec, size, err in zip(d["specs"], d["sizes"], self.rel_error(fam), strict=True):
                 cells = ["–" if not np.isfinite(e) else f"{e:.2e}" for e in err]
                 rows.append(f"| {spec} | {size} | " + " | ".join(cells) + " |")
         return "\n".join(rows)
@@ -442,19 +501,25 @@ def convergence_study(p: Manipulator, families: Mapping[str, Sequence], n: int =
     n : int
         Number of frequencies.
     """
-    n = check_count("n", n, 1)
+    p, n = check_manipulator(p), check_count("n", n, 1)
+    if not isinstance(families, Mapping):
+        raise TypeError(f"families must be a mapping label -> sizes or models, got {type(families).__name__}")
+    if not families:
+        raise ValueError("families is empty: give at least one family label -> sizes")
     exact = exact_frequencies(p, n)
     fams = {}
     for label, entries in families.items():
         models = [build_model(label.format(n=e), p) if isinstance(e, (int, np.integer)) else e for e in entries]
-        fams[label] = {"specs": [m.name for m in models], "sizes": [model_size(m) for m in models],
-                       "omega": np.array([_frequencies(m, n) for m in models])}
+        fams[label] = {
+            "specs": [m.name for m in models],
+            "sizes": [model_size(m) for m in models],
+            "omega": np.array([_frequencies(m, n) for m in models]),
+        }
     return ConvergenceStudy(exact, fams)
 
 
 def convergence_plot(study: ConvergenceStudy):
     """One panel per frequency: relative error against model size (elastic dofs), log-log."""
-
     n = study.exact.size
     fig = Figure(figsize=(4.2 * n, 4.6), layout="constrained")
     axes = np.atleast_1d(fig.subplots(1, n, sharey=True))
@@ -464,8 +529,13 @@ def convergence_plot(study: ConvergenceStudy):
             sizes = np.asarray(study.families[fam]["sizes"], dtype=float)
             err = np.abs(study.rel_error(fam)[:, k])
             ok = np.isfinite(err)
-            ax.loglog(sizes[ok], np.maximum(err[ok], 1e-16), marker=st["marker"], color=st["color"],
-                      label=fam.replace(":{n}", ""))
+            ax.loglog(
+                sizes[ok],
+                np.maximum(err[ok], 1e-16),
+                marker=st["marker"],
+                color=st["color"],
+                label=fam.replace(":{n}", ""),
+            )
         ax.set_title(f"mode {k + 1}: ω = {study.exact[k]:.3f} rad/s")
         ax.set_xlabel("elastic degrees of freedom")
         ax.grid(True, which="both", alpha=0.3)

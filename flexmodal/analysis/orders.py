@@ -13,7 +13,7 @@ import numpy as np
 
 from flexmodal.params import check_count
 
-__all__ = ["observed_order", "check_sizes"]
+__all__ = ["check_sizes", "observed_order"]
 
 
 def check_sizes(sizes) -> np.ndarray:

@@ -10,9 +10,9 @@ import argparse
 import sys
 
 from flexmodal.cli import eig, lyapunov, modes, reproduce, spillover
-from flexmodal.sweep import Interrupted, interruptible
+from flexmodal.sweep import Interrupted, SweepFailed, interruptible
 
-__all__ = ["main", "build_parser", "COMMANDS"]
+__all__ = ["COMMANDS", "build_parser", "main"]
 
 #: (name, module, help) of every command.
 COMMANDS = (
@@ -35,14 +35,19 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv=None) -> int:
-    """Run one command; exit status 0 (or the command's own), 2 for bad input, 128 + signal
+    """Run one command; exit status 0 (or the command's own), 1 when every point of a sweep failed
+    (:class:`flexmodal.sweep.SweepFailed`, its message says why), 2 for bad input, 128 + signal
     number after SIGINT (130) or SIGTERM (143), with worker processes stopped and no temporary
-    files left (docs/architecture.md, "Validation and interruption rules")."""
+    files left (docs/architecture.md, "Validation and interruption rules").
+    """
     ap = build_parser()
     args = ap.parse_args(argv)
     try:
         with interruptible():
             return int(args.func(args) or 0)
+    except SweepFailed as exc:  # every point of a sweep failed: say why
+        print(f"flexmodal {args.command}: {exc}", file=sys.stderr)
+        return 1
     except (ValueError, TypeError) as exc:
         print(f"flexmodal {args.command}: error: {exc}", file=sys.stderr)
         return 2

@@ -1,12 +1,13 @@
-"""What every command shares: the plant-parameter options."""
+"""What every command shares: the plant-parameter options, lists of model specs, exclusive flags."""
 
 from __future__ import annotations
 
 import argparse
 
 from flexmodal.params import PAPER, Manipulator
+from flexmodal.specs import parse_spec
 
-__all__ = ["add_params", "params_from"]
+__all__ = ["add_params", "exclusive", "one_spec", "params_from", "spec_list"]
 
 _NAMES = ("EI", "rho", "L", "Im", "m")
 
@@ -18,15 +19,20 @@ def add_params(ap: argparse.ArgumentParser) -> None:
     either.
     """
     g = ap.add_argument_group("parameters (default: Table 1)")
-    g.add_argument("--params", metavar="FILE", default=None,
-                   help="TOML file with EI, rho, L, Im, m (see Manipulator.to_file); flags override its values")
+    g.add_argument(
+        "--params",
+        metavar="FILE",
+        default=None,
+        help="TOML file with EI, rho, L, Im, m (see Manipulator.to_file); flags override its values",
+    )
     for name in _NAMES:
         g.add_argument(f"--{name}", type=float, default=None, help=f"{name} (default {getattr(PAPER, name):g})")
 
 
 def params_from(args) -> Manipulator:
     """The Manipulator of the parsed options: ``--params FILE`` (or Table 1) with the flags' values
-    replaced."""
+    replaced.
+    """
     path = getattr(args, "params", None)
     try:
         base = PAPER if path is None else Manipulator.from_file(path)
@@ -34,3 +40,39 @@ def params_from(args) -> Manipulator:
         raise ValueError(f"--params {path}: {exc.strerror or exc}") from None
     vals = {n: getattr(args, n, None) for n in _NAMES}
     return base.with_(**{n: v for n, v in vals.items() if v is not None})
+
+
+def spec_list(flag: str, text: str, extra=()) -> list[str]:
+    """The comma-separated model specs of option ``flag``, each checked by
+    :func:`flexmodal.specs.parse_spec` (or one of the words ``extra``); an empty list, an empty
+    entry or a repeated spec is a ``ValueError`` naming the option.
+    """
+    items = [s.strip() for s in text.split(",")]
+    if not any(items):
+        raise ValueError(f"{flag} is empty: give comma-separated model specs such as fem:40,amm:4")
+    if not all(items):
+        raise ValueError(f"{flag} {text!r} has an empty entry: give comma-separated model specs")
+    dup = sorted({s for s in items if items.count(s) > 1})
+    if dup:
+        raise ValueError(f"{flag} names {', '.join(dup)} more than once")
+    for s in items:
+        if s not in extra:
+            try:
+                parse_spec(s)
+            except ValueError as exc:
+                raise ValueError(f"{flag}: {exc}") from None
+    return items
+
+
+def one_spec(flag: str, text: str) -> str:
+    """The single model spec of option ``flag`` (not empty, not a list), checked by parse_spec."""
+    if "," in text:
+        raise ValueError(f"{flag} takes one model spec, got {text!r}")
+    return spec_list(flag, text)[0]
+
+
+def exclusive(args, *flags: str) -> None:
+    """Refuse two of ``flags`` (option names such as ``"--workers"``) given together."""
+    given = [f for f in flags if getattr(args, f.lstrip("-").replace("-", "_")) not in (None, False)]
+    if len(given) > 1:
+        raise ValueError(f"{' and '.join(given)} exclude each other: give one of them")

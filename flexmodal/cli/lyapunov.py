@@ -6,8 +6,8 @@ import argparse
 import json
 import sys
 
-from flexmodal.lyapunov import VARIANTS, ConditionReport, DecayOptimum, best_decay, compare_table, conditions
 from flexmodal.cli.common import add_params, params_from
+from flexmodal.lyapunov import VARIANTS, ConditionReport, DecayOptimum, best_decay, compare_table, conditions
 
 __all__ = ["add_arguments", "run"]
 
@@ -18,10 +18,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> argparse.ArgumentParser:
         (("--kp",), dict(type=float, default=60.0, help="hub proportional gain [N m/rad] (default 60)")),
         (("--kd",), dict(type=float, default=30.0, help="hub derivative gain [N m s/rad] (default 30)")),
         (("--k",), dict(type=float, default=20.0, help="tip gain (default 20)")),
-        (("--alpha",), dict(type=float, default=None,
-                            help="alpha [1/s]; default: the best alpha (best_decay)")),
-        (("--variant",), dict(choices=VARIANTS, default=None,
-                              help="conditions to check; default: paper, with corrected beside it")),
+        (("--alpha",), dict(type=float, default=None, help="alpha [1/s]; default: the best alpha (best_decay)")),
+        (
+            ("--variant",),
+            dict(choices=VARIANTS, default=None, help="conditions to check; default: paper, with corrected beside it"),
+        ),
         (("--delta1",), dict(type=float, default=None, help="corrected variant's delta1 [1/m^2] (1/(2L^2))")),
         (("--delta2",), dict(type=float, default=None, help="corrected variant's delta2 (default 1)")),
         (("--json",), dict(action="store_true", help="print JSON instead of tables")),
@@ -69,8 +70,11 @@ def run(args) -> int:
         if len(results) > 1:
             print(compare_table([_cli_report(r) for r in results.values()]))
             print()
-        verdict = ("certified" if primary.feasible else
-                   f"NOT certified: {primary.failing[0] if args.alpha is not None else _binding(results[variants[0]])}")
+        verdict = (
+            "certified"
+            if primary.feasible
+            else f"NOT certified: {primary.failing[0] if args.alpha is not None else _binding(results[variants[0]])}"
+        )
         print(f"{primary.variant} variant: {verdict}")
     return 0 if primary.feasible else 1
 

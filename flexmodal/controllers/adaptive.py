@@ -1,5 +1,6 @@
 """Reconstruction of ref. [5] (Zhang & Liu 2013): adaptive boundary control estimating the
-payload mass (a reconstruction; docs/controllers.md eq. (C5))."""
+payload mass (a reconstruction; docs/controllers.md eq. (C5)).
+"""
 
 from __future__ import annotations
 
@@ -7,10 +8,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from flexmodal.params import Manipulator
 from flexmodal.controllers.backend import NUMPY
 from flexmodal.controllers.base import positive, reference_rates
 from flexmodal.controllers.boundary import JointPD
+from flexmodal.params import Manipulator
 
 __all__ = ["AdaptiveBoundary"]
 

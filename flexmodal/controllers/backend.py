@@ -1,12 +1,13 @@
 """Array backends for control laws: each law is written once and evaluated with numpy (in
-simulation, possibly batched over time as columns) or with casadi symbols (linearization)."""
+simulation, possibly batched over time as columns) or with casadi symbols (linearization).
+"""
 
 from __future__ import annotations
 
-import numpy as np
 import casadi as ca
+import numpy as np
 
-__all__ = ["NUMPY", "CASADI", "Backend"]
+__all__ = ["CASADI", "NUMPY", "Backend"]
 
 
 class Backend:
@@ -77,7 +78,7 @@ class _Numpy(Backend):
 
     @staticmethod
     def dotrow(c, x):
-        """c' x for a constant row c."""
+        """C' x for a constant row c."""
         return c @ x
 
     @staticmethod
@@ -96,7 +97,8 @@ class _Numpy(Backend):
 
 def _casadi_rbf(x_list, centres, width):
     """Gaussian features exp(-|x - c_j|^2 / (2 width^2)) as casadi expressions, built with a few
-    matrix operations (one Python-level casadi call costs ~20 us; one per scalar was 90 calls)."""
+    matrix operations (one Python-level casadi call costs ~20 us; one per scalar was 90 calls).
+    """
     C = ca.DM(np.asarray(centres, dtype=float))
     X = ca.repmat(ca.vertcat(*x_list), 1, C.shape[1])
     phi = ca.exp(ca.sum1((X - C) ** 2) / (-2.0 * width**2))

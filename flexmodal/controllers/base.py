@@ -17,18 +17,19 @@ the payload's force balance the simulation engine folds it into the closed loop
 
 from __future__ import annotations
 
+from abc import ABC, abstractmethod
 from dataclasses import dataclass, field
 
 import numpy as np
 
-from flexmodal.deferred import deferred
-from flexmodal.params import Manipulator, check_bool, check_positive
 from flexmodal.controllers.backend import NUMPY
 from flexmodal.controllers.projection import projected_rate
+from flexmodal.deferred import deferred
+from flexmodal.params import Manipulator, check_bool, check_positive
 
 control = deferred("control")  # python-control: imported on first use (flexmodal.deferred)
 
-__all__ = ["Controller", "references", "reference_rates", "REFERENCE_RATE_SIGNALS"]
+__all__ = ["REFERENCE_RATE_SIGNALS", "Controller", "OpenLoop", "reference_rates", "references"]
 
 #: Keys under which the engine passes a moving reference's rates to the laws' nonlinear parts,
 #: in the signal dict ``y`` (absent for a constant set-point; docs/controllers.md (C8)).
@@ -37,23 +38,53 @@ REFERENCE_RATE_SIGNALS = ("theta_d_t", "theta_d_tt")
 
 def reference_rates(y) -> tuple:
     """(theta_d_t, theta_d_tt) [rad/s, rad/s^2] of the reference, from the signal dict ``y``;
-    zero for a constant set-point."""
+    zero for a constant set-point.
+    """
     return y.get("theta_d_t", 0.0), y.get("theta_d_tt", 0.0)
 
 
 def references(p: Manipulator, theta_d, theta_d_t=0.0) -> dict:
     """Set-point of each measurement for a hub angle theta_d moving at theta_d_t (rigid rotation;
-    at rest for a constant set-point); arrays give the set-points at several times."""
+    at rest for a constant set-point); arrays give the set-points at several times.
+    """
     return {"theta": theta_d, "theta_t": theta_d_t, "lL": p.L * theta_d, "lL_t": p.L * theta_d_t}
 
 
 @dataclass(frozen=True)
-class Controller:
-    """Base class. Subclasses set ``gains`` and, if they have states, override the nonlinear hooks."""
+class Controller(ABC):
+    """Base class of every law.
 
+    A law must define :meth:`gains` (its linear part; ``{}`` if it has none). A law with states
+    (a non-empty ``state_names``) must also define its state equation, :meth:`nl_state_derivative`
+    or :meth:`nl_all`; a law that is refused this is a ``TypeError`` when it is built.
+    """
+
+    @abstractmethod
     def gains(self, p: Manipulator) -> dict:
         """Linear gains {(input, signal): value} with input in ("tau", "F")."""
-        return {}
+
+    def __init_subclass__(cls, **kwargs):
+        # every law's own __post_init__ (which sets state_names) is followed by the hooks' check
+        super().__init_subclass__(**kwargs)
+        post = cls.__dict__.get("__post_init__")
+        if post is None:
+            return
+
+        def checked(self, *args, _post=post):
+            _post(self, *args)
+            self._check_hooks()
+
+        cls.__post_init__ = checked  # type: ignore[attr-defined]  # the dataclass hook, defined by laws
+
+    def _check_hooks(self) -> None:
+        """Refuse a law with states but no state equation (run after each ``__post_init__``)."""
+        cls = type(self)
+        own = cls.nl_state_derivative is not Controller.nl_state_derivative or cls.nl_all is not Controller.nl_all
+        if self.state_names and not own:
+            raise TypeError(
+                f"{cls.__name__} has states {self.state_names[:3]}... but defines neither nl_state_derivative "
+                "nor nl_all: a law with states must give their equation"
+            )
 
     # --- nonlinear / adaptive part ---------------------------------------------------------
     state_names: tuple = field(default=(), init=False)
@@ -82,7 +113,7 @@ class Controller:
         return 0.0, 0.0, 0.0
 
     def nl_state_derivative(self, xi, y: dict, theta_d, p: Manipulator, xp=NUMPY):
-        """d xi/dt; ``y`` also holds ``lxxx_L_t`` when the law asked for it."""
+        """D xi/dt; ``y`` also holds ``lxxx_L_t`` when the law asked for it."""
         return xp.stack([]) if self.n_states else None
 
     def nl_all(self, xi, y: dict, theta_d, p: Manipulator, xp=NUMPY):
@@ -158,17 +189,22 @@ class Controller:
             have = model.first_order().output_names
             missing = [s for s in reads if s not in have]
             if missing:
-                hint = (" (a force-balance tip shear has no rate: the tip-rate fold exists only for the closed "
-                        "loop, docs/simulation.md §2; use flexmodal.to_iosystem(model, controller))"
-                        if "lxxx_L_t" in missing else "")
-                raise ValueError(f"{type(self).__name__} reads {missing}, which model {model.first_order().name!r} "
-                                 f"does not measure{hint}")
+                hint = (
+                    " (a force-balance tip shear has no rate: the tip-rate fold exists only for the closed "
+                    "loop, docs/simulation.md §2; use flexmodal.to_iosystem(model, controller))"
+                    if "lxxx_L_t" in missing
+                    else ""
+                )
+                raise ValueError(
+                    f"{type(self).__name__} reads {missing}, which model {model.first_order().name!r} "
+                    f"does not measure{hint}"
+                )
         gains = list(self.gains(p).items())
         nl, nx, rate = self.nl_reads(), self.n_states, self.nonlinear_tip_rate
         bounds = self.state_bounds(p)
 
         def signals(u):
-            return dict(zip(reads, u[:-1])), float(u[-1])
+            return dict(zip(reads, u[:-1], strict=True)), float(u[-1])
 
         def outfcn(t, xi, u, params):
             y, th = signals(u)
@@ -184,12 +220,18 @@ class Controller:
             return projected_rate(xi, self.nl_state_derivative(list(xi), {s: y[s] for s in nl}, th, p, NUMPY), bounds)
 
         states = {"states": list(self.state_names)} if nx else {}
-        return control.nlsys(updfcn if nx else None, outfcn, inputs=list(reads) + ["theta_d"], outputs=["tau", "F"],
-                             name=name or type(self).__name__, **states)
+        return control.nlsys(
+            updfcn if nx else None,
+            outfcn,
+            inputs=list(reads) + ["theta_d"],
+            outputs=["tau", "F"],
+            name=name or type(self).__name__,
+            **states,
+        )
 
     def describe(self) -> dict:
         """Name and parameters, for result metadata."""
-        d = {"controller": type(self).__name__}
+        d: dict[str, object] = {"controller": type(self).__name__}
         for k, v in self.__dict__.items():
             if k != "state_names":
                 d[k] = v if isinstance(v, (int, float, str, bool, type(None))) else repr(v)
@@ -212,3 +254,14 @@ def positive(name, value, allow_zero=False):
 def boolean(name, value):
     """A bool (no truthy strings: "False" is refused), else ``TypeError``."""
     return check_bool(name, value)
+
+
+@dataclass(frozen=True)
+class OpenLoop(Controller):
+    r"""No control: :math:`\tau = F = 0` (the free motion, and the law of open-loop runs)."""
+
+    law = "open-loop"
+
+    def gains(self, p: Manipulator) -> dict:
+        """None."""
+        return {}

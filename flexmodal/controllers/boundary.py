@@ -4,8 +4,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from flexmodal.params import Manipulator
 from flexmodal.controllers.base import Controller, boolean, positive
+from flexmodal.params import Manipulator
 
 __all__ = ["BoundaryPD", "JointPD"]
 

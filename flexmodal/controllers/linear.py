@@ -20,16 +20,16 @@ with this K(s).
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
-import numpy as np
 import casadi as ca
+import numpy as np
 
 from flexmodal.controllers.backend import CASADI, NUMPY
 from flexmodal.controllers.base import Controller, references
 from flexmodal.params import Manipulator, check_finite
 
-__all__ = ["LinearizedLaw", "LinearLaw", "linearize"]
+__all__ = ["LinearLaw", "LinearizedLaw", "linearize"]
 
 
 @dataclass(frozen=True, eq=False)
@@ -78,9 +78,9 @@ class LinearizedLaw:
         law = LinearizedLaw(self.signals, Ao, np.reshape(Bo, (k, len(self.signals))), np.reshape(Co, (2, k)), self.D)
         return law, np.concatenate(hidden).astype(complex)
 
-    def as_controller(self) -> "LinearLaw":
+    def as_controller(self) -> LinearLaw:
         """This K(s) as a Controller (runs in ClosedLoop/simulate on any model, around its rest point)."""
-        return LinearLaw(law=self)
+        return LinearLaw(linearized=self)
 
     def transfer(self, s) -> np.ndarray:
         """K(s) at the points ``s``: complex array (len(s), 2, n_y)."""
@@ -96,32 +96,39 @@ class LinearizedLaw:
 @dataclass(frozen=True, eq=False)
 class LinearLaw(Controller):
     r"""A :class:`LinearizedLaw` as a law: :math:`u = D_K(y - y_d) + C_K\xi`,
-    :math:`\dot\xi = A_K\xi + B_K(y - y_d)` (affine, so its Jacobian is the same everywhere)."""
+    :math:`\dot\xi = A_K\xi + B_K(y - y_d)` (affine, so its Jacobian is the same everywhere).
+    """
 
-    law: LinearizedLaw = None
+    linearized: LinearizedLaw = field(kw_only=True)
+    #: the law's kind (Controller.law): a linearization of another law
+    law = "linearized"
 
     def __post_init__(self):
-        if not isinstance(self.law, LinearizedLaw):
-            raise TypeError(f"law must be a LinearizedLaw, got {type(self.law).__name__}")
-        object.__setattr__(self, "state_names", tuple(f"xi_{i}" for i in range(self.law.n_states)))
+        if not isinstance(self.linearized, LinearizedLaw):
+            raise TypeError(f"linearized must be a LinearizedLaw, got {type(self.linearized).__name__}")
+        object.__setattr__(self, "state_names", tuple(f"xi_{i}" for i in range(self.linearized.n_states)))
 
     def gains(self, p: Manipulator) -> dict:
-        L = self.law
-        return {(inp, sig): float(L.D[i, j]) for i, inp in enumerate(("tau", "F"))
-                for j, sig in enumerate(L.signals) if L.D[i, j] != 0.0}
+        L = self.linearized
+        return {
+            (inp, sig): float(L.D[i, j])
+            for i, inp in enumerate(("tau", "F"))
+            for j, sig in enumerate(L.signals)
+            if L.D[i, j] != 0.0
+        }
 
     def nl_reads(self) -> tuple:
-        L = self.law
+        L = self.linearized
         return tuple(sig for j, sig in enumerate(L.signals) if L.n_states and np.any(L.B[:, j] != 0.0))
 
     def nl_output(self, xi, y, theta_d, p: Manipulator, xp=NUMPY):
-        if not self.law.n_states:
+        if not self.linearized.n_states:
             return 0.0, 0.0, 0.0
-        u = xp.matvec(self.law.C, xp.stack(xi))
+        u = xp.matvec(self.linearized.C, xp.stack(xi))
         return u[0], u[1], 0.0
 
     def nl_state_derivative(self, xi, y, theta_d, p: Manipulator, xp=NUMPY):
-        L, refs = self.law, references(p, theta_d)
+        L, refs = self.linearized, references(p, theta_d)
         if not L.n_states:
             return None
         reads = self.nl_reads()
@@ -156,7 +163,7 @@ def _complement(Q):
         return np.zeros((n, 0))
     if Q.shape[1] == 0:
         return np.eye(n)
-    return np.linalg.qr(Q, mode="complete")[0][:, Q.shape[1]:]
+    return np.linalg.qr(Q, mode="complete")[0][:, Q.shape[1] :]
 
 
 def linearize(controller: Controller, p: Manipulator, theta_d: float = 0.5) -> LinearizedLaw:
@@ -197,8 +204,9 @@ def linearize(controller: Controller, p: Manipulator, theta_d: float = 0.5) -> L
     tau_nl, F_nl, c_nl = controller.nl_output(xi_list, ydict, theta_d, p, CASADI)
     if controller.nonlinear_tip_rate:
         F_nl = F_nl + c_nl * ydict["lxxx_L_t"]
-    u = ca.vertcat(ca.MX(tau_nl) if not isinstance(tau_nl, ca.MX) else tau_nl,
-                   ca.MX(F_nl) if not isinstance(F_nl, ca.MX) else F_nl)
+    u = ca.vertcat(
+        ca.MX(tau_nl) if not isinstance(tau_nl, ca.MX) else tau_nl, ca.MX(F_nl) if not isinstance(F_nl, ca.MX) else F_nl
+    )
     refs = references(p, theta_d)
     y0 = np.array([refs.get(nm, 0.0) for nm in signals])
     xi0 = np.asarray(controller.equilibrium_state(p, theta_d), dtype=float).reshape(n)

@@ -1,14 +1,15 @@
 """Reconstruction of ref. [8] (Gao, He, Zhou, Sun 2019): NN backstepping on the collocated outputs
-(theta, l(L)) (a reconstruction; docs/controllers.md eq. (C6))."""
+(theta, l(L)) (a reconstruction; docs/controllers.md eq. (C6)).
+"""
 
 from __future__ import annotations
 
 from dataclasses import dataclass
 
-from flexmodal.params import Manipulator
 from flexmodal.controllers.backend import NUMPY
 from flexmodal.controllers.base import Controller, positive, reference_rates
 from flexmodal.controllers.rbf import RBF_CENTRES, rbf_features
+from flexmodal.params import Manipulator
 
 __all__ = ["RBFNN"]
 
@@ -50,13 +51,19 @@ class RBFNN(Controller):
         object.__setattr__(self, "sigma", positive("sigma", self.sigma, allow_zero=True))
         object.__setattr__(self, "width", positive("width", self.width))
         n = RBF_CENTRES.shape[1]
-        object.__setattr__(self, "state_names", tuple(f"Wtau_{j}" for j in range(n)) + tuple(f"WF_{j}" for j in range(n)))
+        object.__setattr__(
+            self, "state_names", tuple(f"Wtau_{j}" for j in range(n)) + tuple(f"WF_{j}" for j in range(n))
+        )
 
     def gains(self, p: Manipulator) -> dict:
         # u_i = -z1_i - K2_i (xi_t_i + K1_i z1_i)
         (a1, b1), (a2, b2) = self.k1, self.k2
-        return {("tau", "theta"): -(1 + a2 * a1), ("tau", "theta_t"): -a2,
-                ("F", "lL"): -(1 + b2 * b1), ("F", "lL_t"): -b2}
+        return {
+            ("tau", "theta"): -(1 + a2 * a1),
+            ("tau", "theta_t"): -a2,
+            ("F", "lL"): -(1 + b2 * b1),
+            ("F", "lL_t"): -b2,
+        }
 
     def nl_reads(self) -> tuple:
         return ("theta", "theta_t", "lL", "lL_t")
@@ -64,20 +71,25 @@ class RBFNN(Controller):
     def _features(self, y, theta_d, xp):
         th_t, th_tt = reference_rates(y)
         e = y["theta"] - theta_d
-        return rbf_features([e, y["theta_t"] - th_t, theta_d + 0.0 * e, th_t + 0.0 * e, th_tt + 0.0 * e],
-                            width=self.width, xp=xp)
+        return rbf_features(
+            [e, y["theta_t"] - th_t, theta_d + 0.0 * e, th_t + 0.0 * e, th_tt + 0.0 * e], width=self.width, xp=xp
+        )
 
     def nl_output(self, xi, y, theta_d, p, xp=NUMPY):
         S = self._features(y, theta_d, xp)
         n = len(S)
-        return xp.wsum(xi[:n], S), xp.wsum(xi[n:2 * n], S), 0.0
+        return xp.wsum(xi[:n], S), xp.wsum(xi[n : 2 * n], S), 0.0
 
     def nl_state_derivative(self, xi, y, theta_d, p, xp=NUMPY):
         S = self._features(y, theta_d, xp)
         n = len(S)
         th_t = reference_rates(y)[0]
-        z2 = (y["theta_t"] - th_t + self.k1[0] * (y["theta"] - theta_d),
-              y["lL_t"] - p.L * th_t + self.k1[1] * (y["lL"] - p.L * theta_d))
+        z2 = (
+            y["theta_t"] - th_t + self.k1[0] * (y["theta"] - theta_d),
+            y["lL_t"] - p.L * th_t + self.k1[1] * (y["lL"] - p.L * theta_d),
+        )
         g, s = self.gamma, self.sigma
         S_v = xp.vec(S)
-        return xp.join([(-g * z2[0]) * S_v - (g * s) * xp.vec(xi[:n]), (-g * z2[1]) * S_v - (g * s) * xp.vec(xi[n:2 * n])])
+        return xp.join(
+            [(-g * z2[0]) * S_v - (g * s) * xp.vec(xi[:n]), (-g * z2[1]) * S_v - (g * s) * xp.vec(xi[n : 2 * n])]
+        )

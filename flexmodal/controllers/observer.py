@@ -14,14 +14,14 @@ seen through C (observation spillover).
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
-from flexmodal.deferred import deferred
-from flexmodal.params import Manipulator, check_model, check_names, check_positive
 from flexmodal.controllers.backend import NUMPY
 from flexmodal.controllers.base import Controller
+from flexmodal.deferred import deferred
+from flexmodal.params import Manipulator, check_model, check_names, check_positive
 
 control = deferred("control")  # python-control: imported on first use (flexmodal.deferred)
 
@@ -32,13 +32,13 @@ __all__ = ["ObserverLQR", "design_lqg"]
 class ObserverLQR(Controller):
     """Dynamic output feedback u = -K (x_hat - x_hat_d) with a full-order observer."""
 
-    A: np.ndarray = None
-    B: np.ndarray = None
-    C: np.ndarray = None
-    D: np.ndarray = None
-    K: np.ndarray = None
-    L: np.ndarray = None
-    x_ref: np.ndarray = None  # design-model state at theta = 1 rad, at rest
+    A: np.ndarray = field(kw_only=True)
+    B: np.ndarray = field(kw_only=True)
+    C: np.ndarray = field(kw_only=True)
+    D: np.ndarray = field(kw_only=True)
+    K: np.ndarray = field(kw_only=True)
+    L: np.ndarray = field(kw_only=True)
+    x_ref: np.ndarray = field(kw_only=True)  # design-model state at theta = 1 rad, at rest
     inputs: tuple = ("tau",)
     outputs: tuple = ("lL",)
     design_name: str = ""
@@ -46,14 +46,22 @@ class ObserverLQR(Controller):
 
     def __post_init__(self):
         n = self.A.shape[0]
-        for nm, shape in (("B", (n, len(self.inputs))), ("C", (len(self.outputs), n)), ("K", (len(self.inputs), n)),
-                          ("L", (n, len(self.outputs)))):
+        for nm, shape in (
+            ("B", (n, len(self.inputs))),
+            ("C", (len(self.outputs), n)),
+            ("K", (len(self.inputs), n)),
+            ("L", (n, len(self.outputs))),
+        ):
             if np.shape(getattr(self, nm)) != shape:
                 raise ValueError(f"{nm} must have shape {shape}, got {np.shape(getattr(self, nm))}")
         for nm in self.inputs:
             if nm not in ("tau", "F"):
                 raise ValueError(f"inputs must be 'tau' and/or 'F', got {nm!r}")
         object.__setattr__(self, "state_names", tuple(f"xhat_{i}" for i in range(n)))
+
+    def gains(self, p: Manipulator) -> dict:
+        """None: the whole law is the observer and its state feedback (the nonlinear hooks)."""
+        return {}
 
     def nl_reads(self):
         return tuple(self.outputs)
@@ -77,19 +85,31 @@ class ObserverLQR(Controller):
         return xp.matvec(self.A, xh) + xp.matvec(self.B, u) + xp.matvec(self.L, innov)
 
     def describe(self):
-        return {"controller": "ObserverLQR", "design": self.design_name, "inputs": list(self.inputs),
-                "outputs": list(self.outputs), "n_states": self.n_states}
+        return {
+            "controller": "ObserverLQR",
+            "design": self.design_name,
+            "inputs": list(self.inputs),
+            "outputs": list(self.outputs),
+            "n_states": self.n_states,
+        }
 
 
-def design_lqg(design_model, inputs=("tau",), outputs=("lL",), q_theta=100.0, q_rate=1.0, r=1.0,
-               process_noise=1.0, sensor_noise=1e-4) -> ObserverLQR:
+def design_lqg(
+    design_model,
+    inputs=("tau",),
+    outputs=("lL",),
+    q_theta=100.0,
+    q_rate=1.0,
+    r=1.0,
+    process_noise=1.0,
+    sensor_noise=1e-4,
+) -> ObserverLQR:
     r"""Modal LQR plus Kalman observer on ``design_model`` (docs/spillover.md eq. (S1)).
 
     LQR weights: :math:`Q = C_z^T \mathrm{diag}(q_\theta, q_{rate}) C_z + 10^{-6} I` on
     :math:`z = (\theta, \dot l(L))`, :math:`R = r I`. Kalman: process noise on the inputs with
     intensity ``process_noise``, sensor noise ``sensor_noise`` on each measurement.
     """
-
     fo = check_model(design_model, "design_model").first_order()
     inputs = check_names("inputs", inputs, ("tau", "F"), "control input")
     outputs = check_names("outputs", outputs, None, "measurement")
@@ -110,5 +130,15 @@ def design_lqg(design_model, inputs=("tau",), outputs=("lL",), q_theta=100.0, q_
     rhs = np.zeros(Mx.shape[0])
     rhs[-1] = 1.0
     x_ref = np.linalg.lstsq(Mx, rhs, rcond=None)[0]
-    return ObserverLQR(A=A, B=B, C=C, D=D, K=np.asarray(K), L=np.asarray(Lg), x_ref=x_ref, inputs=tuple(inputs),
-                       outputs=tuple(outputs), design_name=fo.name)
+    return ObserverLQR(
+        A=A,
+        B=B,
+        C=C,
+        D=D,
+        K=np.asarray(K),
+        L=np.asarray(Lg),
+        x_ref=x_ref,
+        inputs=tuple(inputs),
+        outputs=tuple(outputs),
+        design_name=fo.name,
+    )

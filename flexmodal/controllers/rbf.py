@@ -1,4 +1,6 @@
-r"""The paper's proposed law: boundary PD plus an RBF-network disturbance compensator (paper eq. (11)-(15); docs/controllers.md (C2)-(C4)).
+r"""The paper's proposed law: boundary PD plus an RBF-network disturbance compensator.
+
+Paper eq. (11)-(15); docs/controllers.md (C2)-(C4).
 
 Network (docs/controllers.md eq. (C2)): input :math:`x_{nn} = (e, e_t, \theta_d, \dot\theta_d,
 \ddot\theta_d)`, five Gaussian neurons
@@ -14,21 +16,23 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from flexmodal.params import Manipulator
 from flexmodal.controllers.backend import NUMPY
-from flexmodal.controllers.boundary import BoundaryPD
 from flexmodal.controllers.base import boolean, positive, reference_rates
+from flexmodal.controllers.boundary import BoundaryPD
+from flexmodal.params import Manipulator
 
-__all__ = ["RBF_CENTRES", "rbf_features", "BoundaryPDRBF"]
+__all__ = ["RBF_CENTRES", "BoundaryPDRBF", "rbf_features"]
 
 #: Centre matrix: row i belongs to input i, column j is the centre of neuron j (docs/controllers.md (C2)).
-RBF_CENTRES = np.array([
-    [-2.5, -1.5, 0.0, 1.5, 2.5],
-    [-2.0, -1.0, 0.0, 1.0, 2.0],
-    [-1.5, -0.75, 0.0, 0.75, 1.5],
-    [-1.0, -0.5, 0.0, 0.5, 1.0],
-    [-0.5, -0.25, 0.0, 0.25, 0.5],
-])
+RBF_CENTRES = np.array(
+    [
+        [-2.5, -1.5, 0.0, 1.5, 2.5],
+        [-2.0, -1.0, 0.0, 1.0, 2.0],
+        [-1.5, -0.75, 0.0, 0.75, 1.5],
+        [-1.0, -0.5, 0.0, 0.5, 1.0],
+        [-0.5, -0.25, 0.0, 0.25, 0.5],
+    ]
+)
 
 
 def rbf_features(x_nn, centres=RBF_CENTRES, width=0.5, xp=NUMPY):
@@ -94,14 +98,17 @@ class BoundaryPDRBF(BoundaryPD):
     def _features(self, y, theta_d, xp):
         th_t, th_tt = reference_rates(y)
         e, e_t = y["theta"] - theta_d, y["theta_t"] - th_t
-        return e, e_t, rbf_features([e, e_t, theta_d + 0.0 * e, th_t + 0.0 * e, th_tt + 0.0 * e], width=self.width,
-                                    xp=xp)
+        return (
+            e,
+            e_t,
+            rbf_features([e, e_t, theta_d + 0.0 * e, th_t + 0.0 * e, th_tt + 0.0 * e], width=self.width, xp=xp),
+        )
 
     def estimates(self, xi, y, theta_d, xp=NUMPY, _features=None):
         """(p1_hat, p2_hat) = (W1' phi, W2' phi)."""
         _, _, phi = _features or self._features(y, theta_d, xp)
         n = len(phi)
-        return xp.wsum(xi[:n], phi), xp.wsum(xi[n:2 * n], phi)
+        return xp.wsum(xi[:n], phi), xp.wsum(xi[n : 2 * n], phi)
 
     def nl_output(self, xi, y, theta_d, p: Manipulator, xp=NUMPY, _features=None):
         p1, p2 = self.estimates(xi, y, theta_d, xp, _features)
@@ -119,5 +126,9 @@ class BoundaryPDRBF(BoundaryPD):
         s = -1.0 if self.paper_sign else 1.0
         lam, sig, n = self.learning_rate, self.sigma, len(phi)
         phi_v = xp.vec(phi)
-        return xp.join([(s * lam * r1) * phi_v - (lam * sig) * xp.vec(xi[:n]),
-                        (s * lam * u_alpha) * phi_v - (lam * sig) * xp.vec(xi[n:2 * n])])
+        return xp.join(
+            [
+                (s * lam * r1) * phi_v - (lam * sig) * xp.vec(xi[:n]),
+                (s * lam * u_alpha) * phi_v - (lam * sig) * xp.vec(xi[n : 2 * n]),
+            ]
+        )

@@ -9,4 +9,4 @@ from flexmodal.engine.integrate import SimulationDiverged
 from flexmodal.engine.result import Result, load_result
 from flexmodal.engine.run import simulate
 
-__all__ = ["ClosedLoop", "SimulationDiverged", "Result", "load_result", "simulate"]
+__all__ = ["ClosedLoop", "Result", "SimulationDiverged", "load_result", "simulate"]

@@ -26,15 +26,15 @@ and the Jacobian/linearization (casadi symbols).
 
 from __future__ import annotations
 
+import casadi as ca
 import numpy as np
 import scipy.linalg as sla
 
 from flexmodal.controllers.backend import CASADI, NUMPY
 from flexmodal.controllers.base import Controller, references
-from flexmodal.reference import Step, as_reference
 from flexmodal.params import check_finite, check_model
+from flexmodal.reference import Step, as_reference
 from flexmodal.system import INPUTS
-import casadi as ca
 
 __all__ = ["ClosedLoop"]
 
@@ -104,8 +104,10 @@ class ClosedLoop:
         reads = set(controller.reads(p))
         missing = sorted(r for r in reads if r not in self.names and not (r == "lxxx_L_t" and self.folded))
         if missing:
-            raise ValueError(f"controller {type(controller).__name__} reads {missing}, which model "
-                             f"{fo.name!r} does not measure (it has {list(self.names)})")
+            raise ValueError(
+                f"controller {type(controller).__name__} reads {missing}, which model "
+                f"{fo.name!r} does not measure (it has {list(self.names)})"
+            )
         self.c_lin = float(gains.get(("F", "lxxx_L_t"), 0.0))
         ny = len(self.names)
         G = np.zeros((2, ny))
@@ -119,13 +121,16 @@ class ClosedLoop:
         r = np.array([refs.get(nm, 0.0) for nm in self.names])
         self._G = G
         if self.moving:
-            alike = np.array_equal(fo.B[:, _TAU], fo.B[:, _P1]) and np.array_equal(fo.B[:, _F], fo.B[:, _P2]) and \
-                np.array_equal(D[:, _TAU], D[:, _P1]) and np.array_equal(D[:, _F], D[:, _P2])
+            alike = (
+                np.array_equal(fo.B[:, _TAU], fo.B[:, _P1])
+                and np.array_equal(fo.B[:, _F], fo.B[:, _P2])
+                and np.array_equal(D[:, _TAU], D[:, _P1])
+                and np.array_equal(D[:, _F], D[:, _P2])
+            )
             if not alike:
                 raise ValueError(f"a moving reference needs tau, p1 (and F, p2) to enter model {fo.name!r} alike")
         A, B, C = fo.A, fo.B, fo.C
-        self.nl_rows = [self.names.index(s) for s in controller.nl_reads()
-                        if not (s == "lxxx_L_t" and self.folded)]
+        self.nl_rows = [self.names.index(s) for s in controller.nl_reads() if not (s == "lxxx_L_t" and self.folded)]
         self.n_xi = controller.n_states
         if self.folded:
             if not (np.array_equal(D[:, _F], D[:, _P2]) and np.array_equal(D[:, _TAU], D[:, _P1])):
@@ -144,16 +149,18 @@ class ClosedLoop:
         else:
             Dc, Dp = D[:, [_TAU, _F]], D[:, [_P1, _P2]]
             if self.nl_rows and np.any(Dc[self.nl_rows] != 0):
-                raise ValueError(f"controller {type(controller).__name__}'s nonlinear part reads a measurement "
-                                 f"with input feedthrough on model {fo.name!r}; not supported without the tip-rate fold")
+                raise ValueError(
+                    f"controller {type(controller).__name__}'s nonlinear part reads a measurement "
+                    f"with input feedthrough on model {fo.name!r}; not supported without the tip-rate fold"
+                )
             H = np.linalg.inv(np.eye(2) - G @ Dc)
             self.Kx, self.Kp, self.kr, self.H = H @ G @ C, H @ G @ Dp, -H @ G @ r, H
             self.Cy, self.Dc, self.Dp = C, Dc, Dp
             self.A, self.Bc, self.Bp = A, B[:, [_TAU, _F]], B[:, [_P1, _P2]]
             self.n_z = self.n + self.n_xi
         self.i_xi = self.n_z - self.n_xi
-        self._jac = None
-        self._kref = None  # reference_shift_matrix(), on first use
+        self._jac: tuple | None = None
+        self._kref: np.ndarray | None = None  # reference_shift_matrix(), on first use
 
     # ------------------------------------------------------------------------------------------
     def initial_state(self, x0=None) -> np.ndarray:
@@ -161,14 +168,14 @@ class ClosedLoop:
         z = np.zeros(self.n_z)
         if x0 is not None:
             z[: self.n] = x0
-        z[self.i_xi:] = self.controller.initial_state(self.p, self.theta_d)
+        z[self.i_xi :] = self.controller.initial_state(self.p, self.theta_d)
         return z
 
     def project(self, z) -> np.ndarray:
         """Clip the controller states onto the law's bounds (projection), in place; returns z."""
         b = self.controller.state_bounds(self.p)
         if b is not None:
-            z[self.i_xi:] = np.clip(z[self.i_xi:], b[0], b[1])
+            z[self.i_xi :] = np.clip(z[self.i_xi :], b[0], b[1])
         return z
 
     def equilibrium(self) -> np.ndarray:
@@ -199,10 +206,12 @@ class ClosedLoop:
         try:
             x_r = sla.solve(K, rhs)[:n] * S
         except np.linalg.LinAlgError as exc:
-            raise ValueError(f"model {fo.name!r}: no rigid rest state (A x = 0 with theta = 1 is singular: {exc})") from None
+            raise ValueError(
+                f"model {fo.name!r}: no rigid rest state (A x = 0 with theta = 1 is singular: {exc})"
+            ) from None
         z = np.zeros(self.n_z)
         z[:n] = self.theta_d * x_r
-        z[self.i_xi:] = self.controller.equilibrium_state(self.p, self.theta_d)
+        z[self.i_xi :] = self.controller.equilibrium_state(self.p, self.theta_d)
         return z
 
     # ------------------------------------------------------------------------------------------
@@ -251,7 +260,12 @@ class ClosedLoop:
             parts = [xdot, (s_rate - xp.dotrow(self.Cs, xdot)) / self.d_s]
         else:
             n_F = F_nl + (c_nl * sig_nl["lxxx_L_t"] if ctrl.nonlinear_tip_rate else 0.0)
-            u_c = mv(self.Kx, x) + mv(self.Kp, pp) + col(self.kr, x) + mv(self.H, xp.stack([tau_nl + 0.0 * p1, n_F + 0.0 * p1]))
+            u_c = (
+                mv(self.Kx, x)
+                + mv(self.Kp, pp)
+                + col(self.kr, x)
+                + mv(self.H, xp.stack([tau_nl + 0.0 * p1, n_F + 0.0 * p1]))
+            )
             u = [u_c[0], u_c[1], p1, p2]
             if signals:
                 y = mv(self.Cy, x) + mv(self.Dc, u_c) + mv(self.Dp, pp)
@@ -267,7 +281,7 @@ class ClosedLoop:
         sig = {nm: y[i] for i, nm in enumerate(self.names)}
         if self.folded:
             sig["lxxx_L_t"] = s_rate
-        sig.update(zip(INPUTS, u))
+        sig.update(zip(INPUTS, u, strict=True))
         return zdot, sig
 
     def rhs(self, z, d):
@@ -289,18 +303,20 @@ class ClosedLoop:
     # ------------------------------------------------------------------------------------------
     def _casadi_rhs(self, n_d):
         """Symbols z, d and the right-hand side f(z, d) in casadi; d = (p1, p2), or (p1, p2, t) under
-        a moving reference (its time)."""
+        a moving reference (its time).
+        """
         z, d = ca.MX.sym("z", self.n_z), ca.MX.sym("d", n_d)
         return z, d, self.evaluate(z, [d[i] for i in range(n_d)], CASADI, signals=False)[0]
 
     def rhs_function(self, n_d=2):
-        """casadi Function f(z, d) of the right-hand side, d of length ``n_d`` (see
-        :meth:`_casadi_rhs`); the explicit leapfrog evaluates it (flexmodal.engine.kernel)."""
+        """Casadi Function f(z, d) of the right-hand side, d of length ``n_d`` (see
+        :meth:`_casadi_rhs`); the explicit leapfrog evaluates it (flexmodal.engine.kernel).
+        """
         z, d, f = self._casadi_rhs(n_d)
         return ca.Function("f", [z, d], [f])
 
     def casadi_functions(self):
-        """casadi Functions f(z, d) and J(z, d) = df/dz of the same closed loop."""
+        """Casadi Functions f(z, d) and J(z, d) = df/dz of the same closed loop."""
         if self._jac is None:
             z, d, f = self._casadi_rhs(2)
             self._jac = (ca.Function("f", [z, d], [f]), ca.Function("J", [z, d], [ca.jacobian(f, z)]))
@@ -314,7 +330,8 @@ class ClosedLoop:
     # --- a moving reference (docs/controllers.md (C8)) -------------------------------------------
     def reference_signals(self, t) -> dict:
         """``{"theta_d", "theta_d_t", "theta_d_tt"}`` at time(s) t for a moving reference; empty for
-        a set-point or t None (the laws then see the final set-point at rest)."""
+        a set-point or t None (the laws then see the final set-point at rest).
+        """
         if not self.moving or t is None:
             return {}
         th, th_t, th_tt = self.reference(t)
@@ -326,14 +343,16 @@ class ClosedLoop:
         L\dot\theta_d)` on ``theta, theta_t, lL, lL_t``; shape (2,) or (2, n_t).
 
         tau enters every model like p1 and F like p2, so the engine applies it as a shift of the
-        disturbance (:meth:`shifted`), which leaves every integrator and split unchanged."""
+        disturbance (:meth:`shifted`), which leaves every integrator and split unchanged.
+        """
         th, th_t, _ = self.reference(np.asarray(t, dtype=float))
         K = self.reference_shift_matrix()
         return np.multiply.outer(K[:, 0], th - self.theta_d) + np.multiply.outer(K[:, 1], th_t)
 
     def reference_shift_matrix(self) -> np.ndarray:
         r""":math:`K` (2×2) with :math:`\Delta u = K\,(\theta_d - \theta_f, \dot\theta_d)`: the
-        reference shift is linear in the reference (:meth:`reference_shift`)."""
+        reference shift is linear in the reference (:meth:`reference_shift`).
+        """
         if self._kref is not None:
             return self._kref
         K = np.zeros((2, 2))
@@ -352,7 +371,8 @@ class ClosedLoop:
     def with_time(self, disturbance):
         """``t -> (p1 + du_tau, p2 + du_F, t)``: the shifted disturbance and the time, for the
         fixed-step integrators of a nonlinear law under a moving reference (:meth:`evaluate` reads
-        the reference at that time)."""
+        the reference at that time).
+        """
         return _Drive(self, disturbance, True)
 
     @property

@@ -26,11 +26,12 @@ points of a run: its long steps) are evaluated apart, with the polynomial of deg
 
 from __future__ import annotations
 
+import itertools
 import math
 
 import numpy as np
 
-__all__ = ["dense_output", "SLOW", "DEGREE"]
+__all__ = ["DEGREE", "SLOW", "dense_output"]
 
 #: |h lambda| below which a mode is evaluated by its Taylor polynomial.
 SLOW = 0.1
@@ -42,12 +43,15 @@ _BINOM = np.array([[math.comb(l, d) for l in range(DEGREE + 1)] for d in range(D
 _CHUNK = 1 << 20
 _LONG = 1024  # longest piece (points)
 _LMD = np.clip(np.arange(DEGREE + 1)[None, :] - np.arange(DEGREE + 1)[:, None], 0, None)  # l - d
-_UPPER = (np.arange(DEGREE + 1)[None, :] >= np.arange(DEGREE + 1)[:, None])[None]  # l >= d  # complex entries per block of the per-segment coefficient arrays
+_UPPER = (np.arange(DEGREE + 1)[None, :] >= np.arange(DEGREE + 1)[:, None])[
+    None
+]  # l >= d  # complex entries per block of the per-segment coefficient arrays
 
 
 def _segments(t_out, t0):
     """Split sorted output times into runs of equally spaced points inside one step:
-    (step index, first point index, count, spacing)."""
+    (step index, first point index, count, spacing).
+    """
     K = len(t0)
     k = np.clip(np.searchsorted(t0, t_out, side="right") - 1, 0, K - 1)
     n = len(t_out)
@@ -69,7 +73,7 @@ def _powers(x, m):
     j = 2
     while j < m:
         c = min(j, m - j)
-        out[j:j + c] = out[:c] * (out[j - 1] * x)  # x^(j + i) = x^i x^j
+        out[j : j + c] = out[:c] * (out[j - 1] * x)  # x^(j + i) = x^i x^j
         j += c
     return out
 
@@ -123,17 +127,21 @@ def dense_output(lam, C, t0, h, W, B0, B1, B2, t_out):
     # few points a step and many rows (the frames, the full state): the modal state at each point
     # and one product with C; otherwise the per-step coefficients of each row (module docstring)
     pointwise = len(t_out) < 0.6 * rows * len(ks)
+    chunks: list  # of slices or of index arrays into the steps
     if pointwise:  # chunks of segments holding at most _CHUNK / n points (one segment at least)
         csum = np.cumsum(count)
         cuts = [0]
         while cuts[-1] < len(ks):
             j = int(np.searchsorted(csum, (csum[cuts[-1] - 1] if cuts[-1] else 0) + _CHUNK // n, side="right"))
             cuts.append(max(j, cuts[-1] + 1))
-        chunks = [slice(a, b) for a, b in zip(cuts[:-1], cuts[1:])]
+        chunks = [slice(a, b) for a, b in itertools.pairwise(cuts)]
     else:  # the segments with slow modes apart: the others need the quadratic only
         per = max(1, _CHUNK // max(1, n * max(rows, DEGREE + 1)))
-        chunks = [c[a:a + per] for c in (np.flatnonzero(n_slow > 0), np.flatnonzero(n_slow == 0))
-                  for a in range(0, len(c), per)]
+        chunks = [
+            c[a : a + per]
+            for c in (np.flatnonzero(n_slow > 0), np.flatnonzero(n_slow == 0))
+            for a in range(0, len(c), per)
+        ]
     for seg in chunks:
         k, hk, nsl, f0 = ks[seg], h[ks[seg]][:, None], n_slow[seg], first[seg]
         lo, hi = int(nsl.min()), int(nsl.max())  # this chunk's fast modes start at lo, slow end at hi
@@ -207,8 +215,9 @@ def dense_output(lam, C, t0, h, W, B0, B1, B2, t_out):
             # the polynomial re-centred at the piece's start: c'_d = sum_l binom(l, d) s^(l-d) c_l
             d1 = deg + 1
             spT = _powers(t_out[start] - t0[k[sel]], d1).T  # (S, deg + 1)
-            cpoly = np.matmul(np.where(_UPPER[:, :d1, :d1], _BINOM[None, :d1, :d1] * spT[:, _LMD[:d1, :d1]], 0.0),
-                              coef[sel])
+            cpoly = np.matmul(
+                np.where(_UPPER[:, :d1, :d1], _BINOM[None, :d1, :d1] * spT[:, _LMD[:d1, :d1]], 0.0), coef[sel]
+            )
             Y = (VM[:M, :d1] @ cpoly.transpose(1, 0, 2).reshape(d1, S * rows)).reshape(M, S, rows)
             if M >= rows:  # (powers) @ (free parts times C): the smaller elementwise product
                 frr, fri = fr.real.T[:, :, None], fr.imag.T[:, :, None]
@@ -217,6 +226,8 @@ def dense_output(lam, C, t0, h, W, B0, B1, B2, t_out):
                 Y += (PWr[:M, o:] @ Xr - PWi[:M, o:] @ Xi).reshape(M, S, rows)
             else:  # (powers times free parts) @ C
                 G = (PW[:M, None, o:] * fr[None, :, :]).reshape(M * S, nf)
-                Y += (np.ascontiguousarray(G.real) @ Cfr[o:] - np.ascontiguousarray(G.imag) @ Cfi[o:]).reshape(M, S, rows)
+                Y += (np.ascontiguousarray(G.real) @ Cfr[o:] - np.ascontiguousarray(G.imag) @ Cfi[o:]).reshape(
+                    M, S, rows
+                )
             out[start[None, :] + np.arange(M)[:, None]] = Y
     return out

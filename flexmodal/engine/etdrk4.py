@@ -41,11 +41,12 @@ import math
 
 import numpy as np
 
+from flexmodal.engine.adaptive import DEFAULT_H0, MAX_ATTEMPTS, AdaptiveIntegrator, too_many_steps
 from flexmodal.engine.etd_dense import dense_output
 from flexmodal.engine.integrate import SimulationDiverged, check_state
 from flexmodal.engine.modal import KeptModes, ModalForm, phi_functions
 
-__all__ = ["AdaptiveETD", "DEFAULT_RTOL", "quantized", "step_table"]
+__all__ = ["DEFAULT_RTOL", "AdaptiveETD", "quantized", "step_table"]
 
 #: Default relative tolerance of ``method="etdrk4"`` (docs/simulation.md §6: meets the accuracy
 #: of scipy Radau at rtol = 1e-4 on the paper scenario).
@@ -56,14 +57,11 @@ DEFAULT_RTOL = 3e-7
 #: (docs/simulation.md §6 measures it).
 UNMONITORED = ("lxxx_L_t", "F")
 
-_SAFETY, _GROW, _SHRINK = 0.9, 4.0, 0.2
-_MAX_STEPS = 200_000
-
 
 class _Step:
     """One accepted step: start t0, size h, modal state w at the start (all coordinates)."""
 
-    __slots__ = ("t0", "h", "w")
+    __slots__ = ("h", "t0", "w")
 
     def __init__(self, t0, h, w):
         self.t0, self.h, self.w = t0, h, w
@@ -72,14 +70,16 @@ class _Step:
 def quantized(h):
     """The step size used for a proposal h: the largest 2^(j/8) s <= h (integer j), so that
     steps repeat and their phi-function tables are computed once (a step at most 9 % below the
-    proposal)."""
+    proposal).
+    """
     return 2.0 ** (math.floor(8.0 * math.log2(h) + 1e-9) / 8.0)
 
 
 def step_table(lam, h):
     """The step's coefficient arrays on the modes lam (complex, rows):
     E, h phi1, h phi2, 2h phi3 (at h lam); E2, (h/2) phi1 (at h lam / 2); R0, s R1, 0.75 s R2,
-    1.125 s R3 (at s lam, s = 3h/4); h(4 phi3 - phi2), h(6 phi4 - 3 phi3 + phi2 / 2)."""
+    1.125 s R3 (at s lam, s = 3h/4); h(4 phi3 - phi2), h(6 phi4 - 3 phi3 + phi2 / 2).
+    """
     m = len(lam)
     x = np.concatenate([h * lam, 0.5 * h * lam, 0.75 * h * lam])
     E, P1, P2, P3, P4 = (p.reshape(3, m) for p in phi_functions(x, kmax=4))  # one call for all three
@@ -87,11 +87,25 @@ def step_table(lam, h):
     E2, Q1 = E[1], P1[1]
     R0, R1, R2, R3 = E[2], P1[2], P2[2], P3[2]
     E, P1, P2, P3, P4 = E[0], P1[0], P2[0], P3[0], P4[0]
-    return np.array([E, h * P1, h * P2, 2.0 * h * P3, E2, 0.5 * h * Q1, R0, s4 * R1, 0.75 * s4 * R2,
-                     1.125 * s4 * R3, h * (4.0 * P3 - P2), h * (6.0 * P4 - 3.0 * P3 + 0.5 * P2)])
+    return np.array(
+        [
+            E,
+            h * P1,
+            h * P2,
+            2.0 * h * P3,
+            E2,
+            0.5 * h * Q1,
+            R0,
+            s4 * R1,
+            0.75 * s4 * R2,
+            1.125 * s4 * R3,
+            h * (4.0 * P3 - P2),
+            h * (6.0 * P4 - 3.0 * P3 + 0.5 * P2),
+        ]
+    )
 
 
-class AdaptiveETD:
+class AdaptiveETD(AdaptiveIntegrator):
     """Integrate a split closed loop adaptively; evaluate any linear output on any grid.
 
     Only one mode of each conjugate pair is carried (its partner is its conjugate), so every
@@ -103,7 +117,8 @@ class AdaptiveETD:
     disturbance : callable
         t -> (p1, p2).
     rtol : float
-        Relative tolerance on every signal and controller state (scaled by its running maximum).
+        Relative tolerance on every signal and controller state (scaled by its running maximum),
+        in :data:`flexmodal.engine.adaptive.RTOL_RANGE`.
     modal : ModalForm, optional
         Reuse a decomposition.
     h_max : float, optional
@@ -112,10 +127,11 @@ class AdaptiveETD:
         The step as one compiled function (:mod:`flexmodal.engine.kernel`); None: numpy.
     """
 
+    method = "etdrk4"
+    error_order = 3
+
     def __init__(self, split, disturbance, rtol=DEFAULT_RTOL, modal=None, h_max=None, kernel=None):
-        if not (isinstance(rtol, (int, float)) and math.isfinite(rtol) and 1e-13 <= rtol <= 1e-1):
-            raise ValueError(f"rtol must be a number in [1e-13, 0.1], got {rtol!r}")
-        self.split, self.dist, self.rtol = split, disturbance, float(rtol)
+        super().__init__(split, disturbance, rtol, h_max, modal, kernel)
         self.mf = mf = modal or ModalForm(split)
         self.kept = km = KeptModes(mf)
         self.lam, self.Bm = km.lam, km.Bm
@@ -132,10 +148,8 @@ class AdaptiveETD:
         self.signal_rows = mf.rows(split.Sz)  # every signal (original modal columns, for dense)
         keep = [i for i, nm in enumerate(split.names) if nm not in UNMONITORED]
         self.monitor = rows(np.vstack([split.Sz[keep], sel]))  # the error is measured on these
-        self.n_rejected, self.n_nu = 0, 0
-        self.h_max = h_max
+        self.n_nu = 0
         self.bounds = split.cl.controller.state_bounds(split.cl.p)
-        self.kernel = kernel
         self._tables = {}
 
     # ------------------------------------------------------------------------------------------
@@ -166,7 +180,7 @@ class AdaptiveETD:
         """Controller states share one scale (weights of one network are one vector)."""
         if self.n_xi:
             y = y.copy()
-            y[-self.n_xi:] = y[-self.n_xi:].max()
+            y[-self.n_xi :] = y[-self.n_xi :].max()
         return y
 
     def full(self, w) -> np.ndarray:
@@ -187,7 +201,8 @@ class AdaptiveETD:
 
     def attempt(self, w, nu0, t, h, tab, ymax):
         """One ETDRK4 step of size h from (t, w) with nu0 = nu(w, t) (numpy): returns
-        (err, w1, (beta0, beta1, beta2), nu1, |monitor w1| grouped)."""
+        (err, w1, (beta0, beta1, beta2), nu1, |monitor w1| grouped).
+        """
         Bm = self.Bm
         E, hP1, hP2, hP3, E2, Q1, R0, R1, R2, R3, K1, K2 = tab
         Ew2 = E2 * w
@@ -215,22 +230,26 @@ class AdaptiveETD:
         err = float(np.max(np.abs(est) / scale)) if est.size else 0.0
         return err, w1, beta, nu1, self.group(y1)
 
-    def run(self, z0, t_final, h0=None, progress=None, fixed_h=None):
-        """Integrate from z0 at t = 0 to t_final; keeps the dense-output data of every step.
-        ``fixed_h`` switches the step control off (every step of that size is accepted: for
+    def run(self, z0, t_out, progress=None, h0=None, fixed_h=None):
+        """Integrate from z0 at ``t_out[0]`` to ``t_out[-1]``; keeps the dense-output data of every
+        step. ``fixed_h`` switches the step control off (every step of that size is accepted: for
         order checks); otherwise steps are :func:`quantized`.
 
-        Raises SimulationDiverged (naming the time and the signal) if a signal exceeds 1e12 or
-        the step size collapses."""
+        Raises SimulationDiverged (naming the time and the signal) if a signal exceeds 1e12, the
+        step size collapses or the run needs more than ``MAX_ATTEMPTS`` attempts.
+        """
+        t_out = self.output_times(t_out)
         w = self.mf.to_modal(np.asarray(z0, dtype=float))[self.kept.index]
-        t, T = 0.0, float(t_final)
-        h = min(fixed_h or h0 or 1e-3, T)
+        t, T = float(t_out[0]), float(t_out[-1])
+        span = T - t
+        h = min(fixed_h or h0 or DEFAULT_H0, span)
+        self.n_rejected = 0
         if self.h_max:
             h = min(h, self.h_max)
         kern = self.kernel
         if kern is not None:
             kern.start(self)
-        nu0 = self._nu(w, 0.0) if kern is None else kern.forcing(w, 0.0)
+        nu0 = self._nu(w, t) if kern is None else kern.forcing(w, t)
         ymax = self.group(np.abs((self.monitor @ w).real))
         # storage of the steps: start states W[k] (W[k + 1] is the attempt's result) and forcing
         # coefficients B[k]
@@ -242,8 +261,8 @@ class AdaptiveETD:
             kern.load(w)
         n_att = 0
         while t < T * (1 - 1e-14):
-            if n_att > _MAX_STEPS:
-                raise RuntimeError(f"more than {_MAX_STEPS} steps before t = {t:g} s")
+            if n_att >= MAX_ATTEMPTS:
+                raise too_many_steps(self.method, t, h, MAX_ATTEMPTS)
             n_att += 1
             hq = fixed_h or quantized(h)
             if hq >= T - t:
@@ -273,11 +292,11 @@ class AdaptiveETD:
                     Bst = np.concatenate([Bst, np.empty((cap, 3, n), dtype=complex)])
                     cap *= 2
                 if progress is not None:
-                    progress(t / T)
-                fac = 1.0 if fixed_h else _GROW if err == 0.0 else min(_GROW, _SAFETY * err ** -0.25)
+                    progress(1.0 - (T - t) / span)
+                fac = 1.0 if fixed_h else self.controller.factor(err)
             else:
                 self.n_rejected += 1
-                fac = max(_SHRINK, _SAFETY * err ** -0.25)
+                fac = self.controller.factor(err)
                 if hq * fac < 1e-12 * max(T, 1.0):
                     self._diverged(Wst[k + 1], Wst[k], t + hq)
             h = hq * fac
@@ -293,24 +312,26 @@ class AdaptiveETD:
     def dense(self, C_modal, t_out):
         r"""Real outputs :math:`\mathrm{Re}(C_m w(t))` at the sorted times ``t_out`` (within the run),
         shape (len(t_out), rows of C_m), from the steps' exact forcing polynomials
-        (:func:`flexmodal.engine.etd_dense.dense_output`); ``C_m`` is on all modal coordinates."""
+        (:func:`flexmodal.engine.etd_dense.dense_output`); ``C_m`` is on all modal coordinates.
+        """
         C = self.kept.restrict(C_modal)
         out = np.zeros((len(np.atleast_1d(t_out)), C.shape[0]))
         nz = np.abs(C) > 0
         rows, cols = np.flatnonzero(nz.any(axis=1)), np.flatnonzero(nz.any(axis=0))
         if not (len(rows) and len(cols)):
             return out
+        B0, B1, B2 = self.B
         if len(cols) == self.n_used:  # every mode: the step arrays as they are (no copies)
-            parts = (self.lam, self.W, *self.B)
+            lam, W = self.lam, self.W
         else:  # only the modes the rows read (the controller states of a plain split read 10 of 114)
-            parts = (self.lam[cols], self.W[:, cols], *(b[:, cols] for b in self.B))
-        out[:, rows] = dense_output(parts[0], C[np.ix_(rows, cols)], self.t0, self.h, *parts[1:], t_out)
+            lam, W, B0, B1, B2 = self.lam[cols], self.W[:, cols], B0[:, cols], B1[:, cols], B2[:, cols]
+        out[:, rows] = dense_output(lam, C[np.ix_(rows, cols)], self.t0, self.h, W, B0, B1, B2, t_out)
         return out
 
     @property
     def steps(self) -> list:
         """The accepted steps (t0, h, w on all modal coordinates)."""
-        return [_Step(t, h, self.full(w)) for t, h, w in zip(self.t0, self.h, self.W)]
+        return [_Step(t, h, self.full(w)) for t, h, w in zip(self.t0, self.h, self.W, strict=True)]
 
     @property
     def n_steps(self) -> int:

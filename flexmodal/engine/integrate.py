@@ -37,8 +37,17 @@ from flexmodal.disturbances import Constant
 from flexmodal.engine.kernel import compiled_rhs
 from flexmodal.engine.split import affine_split
 
-__all__ = ["METHODS", "FIXED_STEP", "SimulationDiverged", "integrate", "on_grid", "explicit_step_limit", "check_state", "fixed_step_method",
-           "Progress"]
+__all__ = [
+    "FIXED_STEP",
+    "METHODS",
+    "Progress",
+    "SimulationDiverged",
+    "check_state",
+    "explicit_step_limit",
+    "fixed_step_method",
+    "integrate",
+    "on_grid",
+]
 
 METHODS = ("auto", "etdrk4", "trbdf2a", "exact", "etd2", "trbdf2", "trapezoidal", "explicit")
 #: The methods of this module: fixed steps on the output grid (``"etdrk4"`` and ``"trbdf2a"``
@@ -53,7 +62,8 @@ class SimulationDiverged(RuntimeError):
 
 class Progress:
     """A progress bar on stderr: ``update(k)`` of ``total`` steps, or ``fraction(f)`` of the span
-    (the adaptive methods), ``done()`` at the end."""
+    (the adaptive methods), ``done()`` at the end.
+    """
 
     def __init__(self, total: int, enabled: bool, label: str = ""):
         self.total, self.enabled, self.label = total, enabled, label
@@ -93,7 +103,8 @@ def explicit_step_limit(closed_loop) -> float:
 
 def check_state(cl, z, t, z_prev):
     """Raise :class:`SimulationDiverged` naming the time and the signal if z is non-finite or
-    exploding (|z| >= 1e12)."""
+    exploding (|z| >= 1e12).
+    """
     if np.all(np.isfinite(z)) and np.abs(z).max() < 1e12:
         return
     # name the signal that blew up: the first non-finite one, else the largest
@@ -102,16 +113,19 @@ def check_state(cl, z, t, z_prev):
     vals = {nm: float(np.asarray(v)) for nm, v in sig.items() if nm not in ("p1", "p2")}
     bad = [nm for nm, v in vals.items() if not math.isfinite(v)]
     worst = bad[0] if bad else max(vals, key=lambda nm: abs(vals[nm]))
-    raise SimulationDiverged(f"simulation diverged at t = {t:.6g} s: signal {worst!r} = {vals[worst]:.3g} "
-                             f"(state norm {np.abs(z_prev).max():.3g} one step before); reduce dt, use an "
-                             "implicit method, or check the closed loop's stability and the inputs (x0, gains) "
-                             "(flexmodal.analysis.closed_loop_poles)")
+    raise SimulationDiverged(
+        f"simulation diverged at t = {t:.6g} s: signal {worst!r} = {vals[worst]:.3g} "
+        f"(state norm {np.abs(z_prev).max():.3g} one step before); reduce dt, use an "
+        "implicit method, or check the closed loop's stability and the inputs (x0, gains) "
+        "(flexmodal.analysis.closed_loop_poles)"
+    )
 
 
 def fixed_step_method(cl) -> str:
     """The fixed-step method for ``cl``: ``"exact"`` for a linear law, ``"trbdf2"`` where the
     nonlinearity reaches the stiff tip dynamics (a folded tip rate or a state-dependent tip-rate
-    gain), ``"etd2"`` otherwise."""
+    gain), ``"etd2"`` otherwise.
+    """
     if cl.is_linear:
         return "exact"
     if cl.folded or cl.controller.nonlinear_tip_rate:
@@ -121,7 +135,8 @@ def fixed_step_method(cl) -> str:
 
 def on_grid(dist, t):
     """Disturbance on the grid, shape (2, n_t) (3 with the time row of ClosedLoop.with_time):
-    vectorized for the closed loop's drive and a constant, pointwise otherwise."""
+    vectorized for the closed loop's drive and a constant, pointwise otherwise.
+    """
     if hasattr(dist, "on_grid"):
         return dist.on_grid(t, on_grid)
     if isinstance(dist, Constant):
@@ -132,7 +147,8 @@ def on_grid(dist, t):
 def integrate(cl, z0, t, disturbance, method="auto", progress=False, newton_tol=1e-9, max_newton=10):
     """Integrate the closed loop ``cl`` on the uniform grid ``t`` with a fixed-step method (the
     grid's step); returns the states (n_t, n_z). ``"auto"`` here chooses among the fixed-step
-    methods only (:func:`flexmodal.simulate` chooses ``"etdrk4"`` where it applies)."""
+    methods only (:func:`flexmodal.simulate` chooses ``"etdrk4"`` where it applies).
+    """
     if method not in METHODS or method in ("etdrk4", "trbdf2a"):
         raise ValueError(f"method must be one of {('auto',) + FIXED_STEP}, got {method!r}")
     h = float(t[1] - t[0])
@@ -151,8 +167,9 @@ def integrate(cl, z0, t, disturbance, method="auto", progress=False, newton_tol=
         return Z
     if method == "exact":
         if not cl.is_linear:
-            raise ValueError(f"method='exact' needs a linear law; {type(cl.controller).__name__} is nonlinear "
-                             "(use 'trbdf2')")
+            raise ValueError(
+                f"method='exact' needs a linear law; {type(cl.controller).__name__} is nonlinear (use 'trbdf2')"
+            )
         _exact(cl, Z, D, t, h, bar)
         return Z
     stepper = _Implicit(cl, method, newton_tol, max_newton)
@@ -166,7 +183,8 @@ def integrate(cl, z0, t, disturbance, method="auto", progress=False, newton_tol=
 
 class _Implicit:
     """TR-BDF2 or trapezoidal steps by simplified Newton, one LU per step size, with step halving
-    (down to h/64) where Newton does not converge (a non-smooth or fast adaptation law)."""
+    (down to h/64) where Newton does not converge (a non-smooth or fast adaptation law).
+    """
 
     MAX_HALVINGS = 6
 
@@ -188,7 +206,7 @@ class _Implicit:
         self.lu[h] = [sla.lu_factor(np.eye(len(z)) - self._a(h) * J, check_finite=False), 0]
 
     def _solve(self, h, rhs, guess, d):
-        """z - a f(z, d) = rhs; returns (z, iterations) or None if Newton does not converge."""
+        """Z - a f(z, d) = rhs; returns (z, iterations) or None if Newton does not converge."""
         lu, a, z = self.lu[h][0], self._a(h), guess
         prev = np.inf
         for it in range(self.max_newton):
@@ -234,9 +252,11 @@ class _Implicit:
         if out is not None:
             return out[0]
         if self.linear or depth >= self.MAX_HALVINGS:
-            raise SimulationDiverged(f"Newton iteration did not converge at t = {t:.6g} s even with the step "
-                                     f"divided by {2 ** depth} (dt = {h:g} s); the closed loop may be "
-                                     "unstable or the adaptation law non-smooth there")
+            raise SimulationDiverged(
+                f"Newton iteration did not converge at t = {t:.6g} s even with the step "
+                f"divided by {2**depth} (dt = {h:g} s); the closed loop may be "
+                "unstable or the adaptation law non-smooth there"
+            )
         hh = h / 2
         dm = dist(t + hh)
         zm = self.cl.project(self.advance(z, None, t, hh, dist, d0, dm, depth + 1))
@@ -251,10 +271,10 @@ def exact_step(J, E, f0, h):
     """
     n, m = J.shape[0], E.shape[1]
     Ma = np.zeros((n + 1 + 2 * m, n + 1 + 2 * m))
-    Ma[:n, :n], Ma[:n, n], Ma[:n, n + 1:n + 1 + m] = J, f0, E
-    Ma[n + 1:n + 1 + m, n + 1 + m:] = np.eye(m) / h
+    Ma[:n, :n], Ma[:n, n], Ma[:n, n + 1 : n + 1 + m] = J, f0, E
+    Ma[n + 1 : n + 1 + m, n + 1 + m :] = np.eye(m) / h
     Ea = sla.expm(Ma * h)
-    return Ea[:n, :n], Ea[:n, n], Ea[:n, n + 1:n + 1 + m], Ea[:n, n + 1 + m:]
+    return Ea[:n, :n], Ea[:n, n], Ea[:n, n + 1 : n + 1 + m], Ea[:n, n + 1 + m :]
 
 
 def _exact(cl, Z, D, t, h, bar):
@@ -277,12 +297,13 @@ def _exact(cl, Z, D, t, h, bar):
 def phi_blocks(A, W):
     """(e^A, phi1(A) W, phi2(A) W) from one exponential of the (n + 2r) block matrix
     [[A, W, 0], [0, 0, I], [0, 0, 0]]: augmenting with W's r columns (not an n x n identity)
-    keeps the exponential accurate when A is stiff."""
+    keeps the exponential accurate when A is stiff.
+    """
     n, r = W.shape
     M = np.zeros((n + 2 * r, n + 2 * r))
-    M[:n, :n], M[:n, n:n + r], M[n:n + r, n + r:] = A, W, np.eye(r)
+    M[:n, :n], M[:n, n : n + r], M[n : n + r, n + r :] = A, W, np.eye(r)
     E = sla.expm(M)
-    return E[:n, :n], E[:n, n:n + r], E[:n, n + r:]
+    return E[:n, :n], E[:n, n : n + r], E[:n, n + r :]
 
 
 def _etd2(cl, Z, D, t, h, disturbance, bar):
@@ -308,7 +329,7 @@ def _etd2(cl, Z, D, t, h, disturbance, bar):
         split = affine_split(cl)
         A, BN = split.A, split.BN
         P, q = split.input_rows, split.R.shape[0]
-        nu = lambda z, d: split.forcing_from(P @ z, q, d[:2], d[2] if len(d) > 2 else None)  # noqa: E731
+        nu = lambda z, d: split.forcing_from(P @ z, q, d[:2], d[2] if len(d) > 2 else None)
     Phi, G1, G2 = phi_blocks(h * A, h * BN)
     z = Z[0]
     v = nu(z, D[0])
@@ -330,12 +351,15 @@ def _leapfrog(cl, Z, D, t, h, bar):
     """Central differences in time on the mechanical coordinates, forward Euler on the rest."""
     model = cl.model
     if not hasattr(model, "n_dof"):
-        raise ValueError("method='explicit' needs a second-order model (M q'' + D q' + K q = B u); "
-                         f"{cl.fo.name!r} is first-order")
+        raise ValueError(
+            f"method='explicit' needs a second-order model (M q'' + D q' + K q = B u); {cl.fo.name!r} is first-order"
+        )
     limit = explicit_step_limit(cl)
     if h > limit:
-        raise ValueError(f"dt = {h:g} s exceeds the explicit (leapfrog) stability limit 2/omega_max = "
-                         f"{limit:.4g} s of model {cl.fo.name!r}; use dt <= {limit:.4g} s or method='trbdf2'")
+        raise ValueError(
+            f"dt = {h:g} s exceeds the explicit (leapfrog) stability limit 2/omega_max = "
+            f"{limit:.4g} s of model {cl.fo.name!r}; use dt <= {limit:.4g} s or method='trbdf2'"
+        )
     n = model.n_dof
     q_prev = Z[0, :n].copy()
     rhs = compiled_rhs(cl, D.shape[1]) or cl.rhs  # the same right-hand side, compiled where it can be
@@ -344,9 +368,9 @@ def _leapfrog(cl, Z, D, t, h, bar):
         f = rhs(z, D[k])
         z_new = z + h * f  # Euler for the extra states
         q = z[:n]
-        q_next = 2 * q - q_prev + h * h * f[n:2 * n] if k > 0 else q + h * z[n:2 * n] + 0.5 * h * h * f[n:2 * n]
+        q_next = 2 * q - q_prev + h * h * f[n : 2 * n] if k > 0 else q + h * z[n : 2 * n] + 0.5 * h * h * f[n : 2 * n]
         z_new[:n] = q_next
-        z_new[n:2 * n] = (q_next - q) / h
+        z_new[n : 2 * n] = (q_next - q) / h
         cl.project(z_new)
         q_prev = q
         check_state(cl, z_new, t[k + 1], z)

@@ -23,14 +23,15 @@ import casadi as ca
 import numpy as np
 
 from flexmodal.engine import symbolic
-from flexmodal.engine.symbolic import cadd, cmul, forcing_function, interleave, pair, re_rows
+from flexmodal.engine.symbolic import bind_arg, bind_res, cadd, cmul, forcing_function, interleave, pair, re_rows
 
-__all__ = ["StepKernel", "step_kernel", "CompiledRHS", "compiled_rhs"]
+__all__ = ["CompiledRHS", "StepKernel", "compiled_rhs", "step_kernel"]
 
 
 def step_kernel(split, disturbance):
     """A :class:`StepKernel` for the split closed loop under ``disturbance``, or None when the
-    disturbance or the reference has no symbolic form."""
+    disturbance or the reference has no symbolic form.
+    """
     nu = forcing_function(split, disturbance)
     return None if nu is None else StepKernel(nu)
 
@@ -52,7 +53,8 @@ class StepKernel:
 
     def start(self, ig):
         """Build the step for integrator ``ig`` (its modes, forcing columns, readout and monitor
-        rows, projection and tolerance)."""
+        rows, projection and tolerance).
+        """
         n, r = ig.n_used, ig.Bm.shape[1]
         Bm, P, mon = ig.Bm, ig.readout_rows, ig.monitor
         n_mon, n_xi = mon.shape[0], ig.n_xi
@@ -60,7 +62,7 @@ class StepKernel:
         tab_in, ymax = ca.MX.sym("tab", 24 * n), ca.MX.sym("ymax", n_mon)
         t, h = th[0], th[1]
         w = pair(w_in, n)
-        tab = [pair(tab_in[2 * n * j:2 * n * (j + 1)], n) for j in range(12)]
+        tab = [pair(tab_in[2 * n * j : 2 * n * (j + 1)], n) for j in range(12)]
         E, hP1, hP2, hP3, E2, Q1, R0, R1, R2, R3, K1, K2 = tab
         # constant matrices as MX nodes made once: a DM in each product would be a node of its own,
         # copied into the work vector at every evaluation
@@ -104,10 +106,9 @@ class StepKernel:
         finite = 0.0 * (ca.sum1(w1[0]) + ca.sum1(w1[1]))
         err = ca.if_else(ca.mmax(y1) < 1e12, err + finite, ca.inf) if n_mon else err + finite
         if n_xi:
-            y1 = ca.vertcat(y1[:n_mon - n_xi], ca.repmat(ca.mmax(y1[n_mon - n_xi:]), n_xi, 1))
+            y1 = ca.vertcat(y1[: n_mon - n_xi], ca.repmat(ca.mmax(y1[n_mon - n_xi :]), n_xi, 1))
         beta = ca.vertcat(*[interleave(x, n) for x in (b0, b1, b2)])
-        self.fn = ca.Function("etdrk4_step", [w_in, nu0, th, tab_in, ymax],
-                              [interleave(w1, n), beta, nu1, err, y1])
+        self.fn = ca.Function("etdrk4_step", [w_in, nu0, th, tab_in, ymax], [interleave(w1, n), beta, nu1, err, y1])
         self._buf, self._eval = self.fn.buffer()
         self._n, self._r, self._n_mon = n, r, n_mon
         # the kernel's own buffers, bound once: the state w, the forcing, times, table and scale in;
@@ -117,10 +118,15 @@ class StepKernel:
         self._nu1, self._y1 = np.zeros(r), np.zeros(n_mon)
         buf = self._buf
         for i, a in ((0, self._w.view(np.float64)), (1, self._nu0), (2, self._th), (4, self._ymax)):
-            buf.set_arg(i, memoryview(a))
-        for i, a in ((0, self._w1.view(np.float64)), (1, self._beta.view(np.float64).reshape(-1)),
-                     (2, self._nu1), (3, self._err), (4, self._y1)):
-            buf.set_res(i, memoryview(a))
+            bind_arg(buf, i, a)
+        for i, a in (
+            (0, self._w1.view(np.float64)),
+            (1, self._beta.view(np.float64).reshape(-1)),
+            (2, self._nu1),
+            (3, self._err),
+            (4, self._y1),
+        ):
+            bind_res(buf, i, a)
         self._tab = None
         self._P = P
 
@@ -135,7 +141,8 @@ class StepKernel:
 
     def accept(self, w1_out, beta_out):
         """Keep the last attempt: its state and forcing coefficients copied out, and its state the
-        one the next attempts step from."""
+        one the next attempts step from.
+        """
         w1_out[:] = self._w1
         beta_out[:] = self._beta
         self._w[:] = self._w1
@@ -148,14 +155,15 @@ class StepKernel:
     def attempt(self, nu0, t, h, tab, ymax):
         """:meth:`AdaptiveETD.attempt` from the loaded state: the new state and beta stay in the
         kernel (:attr:`w1`, :meth:`accept`); returns (err, nu1, |monitor w1| grouped), err = inf for
-        a diverging step."""
+        a diverging step.
+        """
         self._nu0[:] = nu0
         self._ymax[:] = ymax
         th = self._th
         th[0], th[1] = t, h
         if tab is not self._tab:
             self._tab = tab
-            self._buf.set_arg(3, memoryview(tab.view(np.float64).reshape(-1)))
+            bind_arg(self._buf, 3, tab.view(np.float64).reshape(-1))
         self._eval()
         err = float(self._err[0])
         return (err if err == err else float("inf")), self._nu1.copy(), self._y1.copy()
@@ -163,7 +171,8 @@ class StepKernel:
 
 def compiled_rhs(cl, n_d):
     """:class:`CompiledRHS` of the closed loop ``cl`` for disturbance vectors of length ``n_d`` (2, or
-    3 with the time of a moving reference), or None when that reference has no symbolic form."""
+    3 with the time of a moving reference), or None when that reference has no symbolic form.
+    """
     if not symbolic.HAS_BUFFER or (n_d > 2 and not hasattr(cl.reference, "symbolic")):
         return None
     return CompiledRHS(cl, n_d)
@@ -172,15 +181,16 @@ def compiled_rhs(cl, n_d):
 class CompiledRHS:
     """``ClosedLoop.rhs(z, d)`` as one casadi function (the same ``evaluate``, casadi symbols)
     called through a buffer: the right-hand side of the explicit leapfrog, which evaluates it once a
-    step (40 000 times in a 20 s paper run)."""
+    step (40 000 times in a 20 s paper run).
+    """
 
     def __init__(self, cl, n_d):
         self.fn = cl.rhs_function(n_d)
         self._z, self._d, self._f = np.zeros(cl.n_z), np.zeros(n_d), np.zeros(cl.n_z)
         self._buf, self._eval = self.fn.buffer()
-        self._buf.set_arg(0, memoryview(self._z))
-        self._buf.set_arg(1, memoryview(self._d))
-        self._buf.set_res(0, memoryview(self._f))
+        bind_arg(self._buf, 0, self._z)
+        bind_arg(self._buf, 1, self._d)
+        bind_res(self._buf, 0, self._f)
 
     def __call__(self, z, d) -> np.ndarray:
         self._z[:] = z

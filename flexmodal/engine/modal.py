@@ -16,7 +16,7 @@ import math
 import numpy as np
 import scipy.linalg as sla
 
-__all__ = ["phi_functions", "conjugate_weights", "KeptModes", "ModalForm", "MAX_CONDITION"]
+__all__ = ["MAX_CONDITION", "KeptModes", "ModalForm", "conjugate_weights", "phi_functions"]
 
 #: Largest accepted condition number of the (balanced, column-normalized) eigenvector matrix;
 #: above it (a defective or nearly defective plant block, e.g. an open-loop rigid mode) the modal
@@ -46,7 +46,7 @@ def phi_functions(x, kmax=3):
         powers = np.empty((len(xs), _N_SERIES), dtype=complex)
         powers[:, 0] = 1.0
         powers[:, 1:] = xs[:, None]
-        series = np.cumprod(powers, axis=1) @ _COEF[:, :kmax + 1]
+        series = np.cumprod(powers, axis=1) @ _COEF[:, : kmax + 1]
         for k in range(kmax + 1):
             out[k][small] = series[:, k]
     return out
@@ -55,14 +55,19 @@ def phi_functions(x, kmax=3):
 def conjugate_weights(lam, T):
     """Modes to carry and their weights: real modes once, one of each conjugate pair twice (its
     partner is its conjugate). Returns (mask of the modes kept, weights, index of each mode's
-    kept partner)."""
+    kept partner).
+    """
     n = len(lam)
     used, weight = np.ones(n, bool), np.ones(n)
     partner = np.arange(n)
     i = 0
     while i < n:
-        if lam[i].imag > 0 and i + 1 < n and lam[i + 1] == np.conj(lam[i]) \
-                and np.array_equal(T[:, i + 1], np.conj(T[:, i])):
+        if (
+            lam[i].imag > 0
+            and i + 1 < n
+            and lam[i + 1] == np.conj(lam[i])
+            and np.array_equal(T[:, i + 1], np.conj(T[:, i]))
+        ):
             used[i + 1], weight[i] = False, 2.0
             partner[i + 1] = i
             i += 2
@@ -153,8 +158,10 @@ class ModalForm:
         self._Vb, self._cond = Vb, None
         cond = bound if np.isfinite(bound) and bound <= MAX_CONDITION else self.condition
         if not np.isfinite(cond) or cond > MAX_CONDITION:
-            raise ValueError(f"the closed loop's linear part is (nearly) defective: eigenvector condition "
-                             f"{cond:.3g} > {MAX_CONDITION:g}; use method='exact' or 'trbdf2'")
+            raise ValueError(
+                f"the closed loop's linear part is (nearly) defective: eigenvector condition "
+                f"{cond:.3g} > {MAX_CONDITION:g}; use method='exact' or 'trbdf2'"
+            )
         Vp = scale[:, None] * Vb
         Vp_inv = Vb_inv / scale[None, :]
         self.n = n
@@ -175,8 +182,7 @@ class ModalForm:
     def residual(self) -> float:
         """max|A_p V - V Lambda| relative to max|A_p| max|V| (computed on first use)."""
         Ap, Vp, lam_p = self._check
-        return float(np.abs(Ap @ Vp - Vp * lam_p).max() / max(np.abs(Ap).max(), 1e-300)
-                     / max(np.abs(Vp).max(), 1e-300))
+        return float(np.abs(Ap @ Vp - Vp * lam_p).max() / max(np.abs(Ap).max(), 1e-300) / max(np.abs(Vp).max(), 1e-300))
 
     @property
     def condition(self) -> float:

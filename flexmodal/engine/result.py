@@ -1,5 +1,6 @@
 """Simulation results: named signals, plant and controller states, the field y(x, t) and its
-derivatives, metrics, plots, files (docs/simulation.md §4)."""
+derivatives, metrics, plots, files (docs/simulation.md §4).
+"""
 
 from __future__ import annotations
 
@@ -7,18 +8,19 @@ import json
 import os
 import zipfile
 import zlib
+from collections.abc import Mapping
 from dataclasses import dataclass, field
-from typing import Mapping
 
 import numpy as np
 
 from flexmodal.deferred import deferred
 from flexmodal.io import atomic_write, to_jsonable, write_npz
 from flexmodal.params import check_positions
+from flexmodal.system import FirstOrderSystem
 
 plt = deferred("matplotlib.pyplot")  # for Result.plot only: imported on first use (flexmodal.deferred)
 
-__all__ = ["Result", "ControllerRecord", "load_result", "settling_time", "SETTLING_BAND"]
+__all__ = ["SETTLING_BAND", "ControllerRecord", "Result", "load_result", "settling_time"]
 
 #: The response time is the first time after which |theta - theta_d| stays within this fraction of
 #: |theta_d| (the 2 % band).
@@ -30,7 +32,8 @@ _LAW_INPUTS = ("tau", "F")
 
 def settling_time(t, theta, final: float, band: float = SETTLING_BAND) -> float:
     """First time [s] after which |theta - final| <= band |final| holds to the end (band itself
-    for final = 0); 0 if always, inf if never."""
+    for final = 0); 0 if always, inf if never.
+    """
     t, theta = np.asarray(t), np.asarray(theta)
     out = np.abs(theta - final) > (band * abs(final) if final != 0 else band)
     if out[-1]:
@@ -70,29 +73,42 @@ class ControllerRecord:
     linear: bool | None = None
 
     @classmethod
-    def of(cls, controller, p) -> "ControllerRecord":
+    def of(cls, controller, p) -> ControllerRecord:
         """The record of ``controller`` (a :class:`flexmodal.controllers.Controller`) on parameters ``p``."""
         desc = dict(controller.describe())
         name = desc.pop("controller", type(controller).__name__)
-        gains = {inp: {} for inp in _LAW_INPUTS}
+        gains: dict[str, dict[str, float]] = {inp: {} for inp in _LAW_INPUTS}
         for (inp, sig), v in controller.gains(p).items():
             gains[inp][sig] = float(v)
         return cls(name, controller.law, desc, gains, tuple(controller.state_names), bool(controller.is_linear))
 
     @classmethod
-    def from_dict(cls, d: Mapping) -> "ControllerRecord":
+    def from_dict(cls, d: Mapping) -> ControllerRecord:
         """Inverse of :meth:`to_dict`; a plain ``describe()`` dict (old files) gives law = None."""
         d = dict(d)
         if "parameters" not in d:  # a describe() dict: {"controller": name, **parameters}
             name = d.pop("controller", "?")
             return cls(name, None, d, {}, (), None)
-        return cls(d["name"], d.get("law"), dict(d["parameters"]), {k: dict(v) for k, v in d["gains"].items()},
-                   tuple(d.get("state_names", ())), d.get("linear"))
+        return cls(
+            d["name"],
+            d.get("law"),
+            dict(d["parameters"]),
+            {k: dict(v) for k, v in d["gains"].items()},
+            tuple(d.get("state_names", ())),
+            d.get("linear"),
+        )
 
     def to_dict(self) -> dict:
-        return to_jsonable({"name": self.name, "law": self.law, "parameters": dict(self.parameters),
-                            "gains": {k: dict(v) for k, v in self.gains.items()},
-                            "state_names": list(self.state_names), "linear": self.linear})
+        return to_jsonable(
+            {
+                "name": self.name,
+                "law": self.law,
+                "parameters": dict(self.parameters),
+                "gains": {k: dict(v) for k, v in self.gains.items()},
+                "state_names": list(self.state_names),
+                "linear": self.linear,
+            }
+        )
 
     def gain(self, inp: str, signal: str) -> float:
         """The linear gain from ``signal`` to ``inp`` (0 when the law has none)."""
@@ -139,7 +155,7 @@ class Result:
     field_y: np.ndarray
     states: np.ndarray | None = None
     state_names: tuple = ()
-    model: object = field(default=None, repr=False)
+    model: FirstOrderSystem | None = field(default=None, repr=False)
     controller: ControllerRecord | None = None
 
     def __post_init__(self):
@@ -153,8 +169,9 @@ class Result:
         if states is None:
             return
         if states.ndim != 2 or states.shape[0] != len(self.t_frames):
-            raise ValueError(f"states must have shape (len(t_frames) = {len(self.t_frames)}, n_states), "
-                             f"got {states.shape}")
+            raise ValueError(
+                f"states must have shape (len(t_frames) = {len(self.t_frames)}, n_states), got {states.shape}"
+            )
         if self.model is not None and self.model.n_states != states.shape[1]:
             raise ValueError(f"model {self.model.name!r} has {self.model.n_states} states, the run {states.shape[1]}")
 
@@ -219,11 +236,15 @@ class Result:
     def _missing(self, what: str) -> str | None:
         """Why ``what`` cannot be evaluated from the model (None if it can)."""
         if self.states is None:
-            return (f"{what} needs the plant states at the frames; this Result has none (a file written "
-                    "before results kept them)")
+            return (
+                f"{what} needs the plant states at the frames; this Result has none (a file written "
+                "before results kept them)"
+            )
         if self.model is None:
-            return (f"{what} needs the model's field map; pass the model to load_result(path, model=...) "
-                    "for a loaded result")
+            return (
+                f"{what} needs the model's field map; pass the model to load_result(path, model=...) "
+                "for a loaded result"
+            )
         return None
 
     def _length(self) -> float:
@@ -241,7 +262,9 @@ class Result:
         x = check_positions("field positions x", x, self._length())
         why = self._missing(f"field(x, derivative={derivative!r})")
         if why is None:
-            return self.model.field(self.states.T, x, derivative).T
+            model, states = self.model, self.states
+            assert model is not None and states is not None  # what _missing checked
+            return model.field(states.T, x, derivative).T
         if derivative != 0:
             raise ValueError(why)
         return np.array([np.interp(x, self.field_x, row) for row in self.field_y])
@@ -251,7 +274,9 @@ class Result:
         why = self._missing("field_rate")
         if why is not None:
             raise ValueError(why)
-        return self.model.field_rate(self.states.T, np.atleast_1d(np.asarray(x, dtype=float)), derivative).T
+        model, states = self.model, self.states
+        assert model is not None and states is not None  # what _missing checked
+        return model.field_rate(states.T, np.atleast_1d(np.asarray(x, dtype=float)), derivative).T
 
     # ------------------------------------------------------------------------------------------
     def metrics(self) -> dict:
@@ -280,15 +305,19 @@ class Result:
     # ------------------------------------------------------------------------------------------
     def plot(self, fig=None, label=None):
         """Paper-style panels: hub angle, hub rate, tip deflection, deformation rate, tau, F."""
-
         if fig is None:
             fig, _ = plt.subplots(3, 2, figsize=(10, 8), sharex=True, constrained_layout=True)
         axes = fig.axes
         lab = label or self.meta.get("model", {}).get("name", "")
-        panels = [("theta", "hub angle θ [rad]"), ("theta_t", "hub rate θ_t [rad/s]"),
-                  ("yL", "tip deflection y(L) [m]"), ("yL_t", "deformation rate y_t(L) [m/s]"),
-                  ("tau", "hub torque τ [N·m]"), ("F", "tip force F [N]")]
-        for ax, (nm, yl) in zip(axes, panels):
+        panels = [
+            ("theta", "hub angle θ [rad]"),
+            ("theta_t", "hub rate θ_t [rad/s]"),
+            ("yL", "tip deflection y(L) [m]"),
+            ("yL_t", "deformation rate y_t(L) [m/s]"),
+            ("tau", "hub torque τ [N·m]"),
+            ("F", "tip force F [N]"),
+        ]
+        for ax, (nm, yl) in zip(axes, panels, strict=True):
             ax.plot(self.t, self[nm], label=lab, lw=1.2)
             ax.set_ylabel(yl)
             ax.grid(True, alpha=0.3)
@@ -304,24 +333,43 @@ class Result:
         path = os.fspath(path)
         if not path.endswith(".npz"):
             path += ".npz"
-        meta = dict(self.meta, theta_d=self.theta_d, signal_names=list(self.signals),
-                    state_names=list(self.state_names))
+        meta = dict(
+            self.meta, theta_d=self.theta_d, signal_names=list(self.signals), state_names=list(self.state_names)
+        )
         if self.controller is not None:
             meta["controller_record"] = self.controller.to_dict()
         arrays = {f"sig_{k}": np.asarray(v) for k, v in self.signals.items()}
         if self.states is not None:
             arrays["states"] = self.states
-        return atomic_write(path, lambda fh: write_npz(fh, dict(
-            t=self.t, t_frames=self.t_frames, field_x=self.field_x, field_y=self.field_y,
-            meta=np.array(json.dumps(to_jsonable(meta))), **arrays)), binary=True, suffix=".npz.tmp")
+        return atomic_write(
+            path,
+            lambda fh: write_npz(
+                fh,
+                dict(
+                    t=self.t,
+                    t_frames=self.t_frames,
+                    field_x=self.field_x,
+                    field_y=self.field_y,
+                    meta=np.array(json.dumps(to_jsonable(meta))),
+                    **arrays,
+                ),
+            ),
+            binary=True,
+            suffix=".npz.tmp",
+        )
 
 
 _ARRAYS = ("t", "t_frames", "field_x", "field_y", "meta")
 
 # ``states`` and ``field_y`` are dataclass fields backed by properties, so that either may be a
 # callable evaluated on first access (Result's docstring)
-Result.states = property(lambda self: self._resolve("states"), lambda self, v: self._defer("states", v))
-Result.field_y = property(lambda self: self._resolve("field_y"), lambda self, v: self._defer("field_y", v))
+# (set after the class, so the dataclass sees plain fields; mypy is told the assignment is meant)
+Result.states = property(  # type: ignore[assignment]
+    lambda self: self._resolve("states"), lambda self, v: self._defer("states", v)
+)
+Result.field_y = property(  # type: ignore[assignment]
+    lambda self: self._resolve("field_y"), lambda self, v: self._defer("field_y", v)
+)
 
 
 def load_result(path, model=None) -> Result:
@@ -386,20 +434,35 @@ def load_result(path, model=None) -> Result:
     if short:
         raise bad(f"signals {short[:3]} do not match the {n} time points")
     fo = None if model is None else _check_model(model.first_order(), meta, states)
-    return Result(arrays["t"], signals, theta_d, meta, arrays["t_frames"], arrays["field_x"], arrays["field_y"],
-                  states, state_names, fo, None if record is None else ControllerRecord.from_dict(record))
+    return Result(
+        arrays["t"],
+        signals,
+        theta_d,
+        meta,
+        arrays["t_frames"],
+        arrays["field_x"],
+        arrays["field_y"],
+        states,
+        state_names,
+        fo,
+        None if record is None else ControllerRecord.from_dict(record),
+    )
 
 
 def _check_model(fo, meta: dict, states):
     """``fo`` if it is the model of the run described by ``meta``; ValueError naming what differs."""
     run = meta.get("model", {})
     if fo.name != run.get("name") or fo.n_states != run.get("n_states"):
-        raise ValueError(f"model {fo.name!r} ({fo.n_states} states) is not the run's model "
-                         f"{run.get('name')!r} ({run.get('n_states')} states)")
+        raise ValueError(
+            f"model {fo.name!r} ({fo.n_states} states) is not the run's model "
+            f"{run.get('name')!r} ({run.get('n_states')} states)"
+        )
     if fo.p.to_dict() != meta.get("parameters"):
-        raise ValueError(f"model {fo.name!r} has other parameters than the run: {fo.p.to_dict()} "
-                         f"!= {meta.get('parameters')}")
+        raise ValueError(
+            f"model {fo.name!r} has other parameters than the run: {fo.p.to_dict()} != {meta.get('parameters')}"
+        )
     if states is None:
-        raise ValueError("the file has no plant states (written before results kept them): a model "
-                         "gives it no field derivatives")
+        raise ValueError(
+            "the file has no plant states (written before results kept them): a model gives it no field derivatives"
+        )
     return fo

@@ -4,15 +4,26 @@ from __future__ import annotations
 
 import functools
 import math
+import warnings
+from collections.abc import Callable
+from dataclasses import dataclass
 
 import numpy as np
 
-from flexmodal.engine.closed_loop import ClosedLoop
 from flexmodal.disturbances import as_disturbance
+from flexmodal.engine.adaptive import DEFAULT_H0, AdaptiveIntegrator, check_rtol
+from flexmodal.engine.closed_loop import ClosedLoop
 from flexmodal.engine.etdrk4 import DEFAULT_RTOL, AdaptiveETD
+from flexmodal.engine.integrate import (
+    FIXED_STEP,
+    METHODS,
+    Progress,
+    SimulationDiverged,
+    fixed_step_method,
+    integrate,
+    on_grid,
+)
 from flexmodal.engine.kernel import step_kernel
-from flexmodal.engine.integrate import (FIXED_STEP, METHODS, Progress, SimulationDiverged, fixed_step_method, integrate,
-                                        on_grid)
 from flexmodal.engine.lazy import LazySignals
 from flexmodal.engine.modal import ModalForm
 from flexmodal.engine.provenance import versions
@@ -20,14 +31,26 @@ from flexmodal.engine.result import ControllerRecord, Result
 from flexmodal.engine.split import affine_split, can_split
 from flexmodal.engine.trbdf2a import DEFAULT_RTOL_TRBDF2, AdaptiveTRBDF2
 from flexmodal.engine.trbdf2a_kernel import trbdf2a_kernel
+from flexmodal.params import (
+    check_array,
+    check_bool,
+    check_choice,
+    check_model,
+    check_positive,
+    check_range,
+    check_size,
+)
 from flexmodal.reference import as_reference
-from flexmodal.params import check_array, check_bool, check_choice, check_positive, check_range, check_size
 
-__all__ = ["simulate", "choose_method", "modal_split"]
+__all__ = ["ADAPTIVE", "AdaptiveMethod", "choose_method", "modal_split", "simulate"]
 
 _MAX_FRAMES = 801
 #: Largest stored y(x, t) grid.
 MAX_FIELD_POINTS = 10_001
+#: Smallest output step dt [s] (and so t_final).
+MIN_DT = 1e-12
+#: A fixed step must sample a reference's motion (its ``transition_time``) at least this often.
+MIN_STEPS_PER_TRANSITION = 4
 #: Largest |theta_d| [rad]: beyond it the states exceed the divergence guard of the integrator.
 MAX_THETA_D = 1e6
 #: Largest stored trajectory (time steps x closed-loop states x 8 bytes).
@@ -76,7 +99,8 @@ def choose_method(cl: ClosedLoop):
 def trbdf2a_split(cl: ClosedLoop):
     """(split, ModalForm or None) for ``"trbdf2a"``: the plain split, in modal coordinates where
     its linear part is diagonalizable (Newton's matrix is then diagonal plus low rank), else in
-    the closed loop's own (Newton's matrix inverted densely)."""
+    the closed loop's own (Newton's matrix inverted densely).
+    """
     split = affine_split(cl)
     try:
         return split, ModalForm(split)
@@ -84,14 +108,26 @@ def trbdf2a_split(cl: ClosedLoop):
         return split, None
 
 
-def simulate(model, controller, t_final, dt=5e-4, theta_d=0.5, disturbance=None, method="auto",
-             progress=False, x0=None, n_field=51, rtol=None) -> Result:
+def simulate(
+    model,
+    controller,
+    t_final,
+    dt=5e-4,
+    theta_d=0.5,
+    disturbance=None,
+    method="auto",
+    progress=False,
+    x0=None,
+    n_field=51,
+    rtol=None,
+) -> Result:
     r"""Run ``controller`` on ``model`` from rest at theta = 0 towards the set-point ``theta_d``.
 
     Parameters
     ----------
-    model : SecondOrderSystem or FirstOrderSystem
-        Any flexmodal model (FD, FEM, assumed-mode, Galerkin, balanced).
+    model : flexmodal.system.Model
+        Any simulable flexmodal model (FD, FEM, assumed-mode, Galerkin, balanced). The PDE
+        itself (:class:`flexmodal.PDEModel`) has no finite state and is refused (``TypeError``).
     controller : flexmodal.controllers.Controller
     t_final : float
         Duration [s], > 0.
@@ -126,10 +162,14 @@ def simulate(model, controller, t_final, dt=5e-4, theta_d=0.5, disturbance=None,
         If the run diverges (names the time and the signal). Inputs are validated first
         (ValueError/TypeError), so a divergence is the step or the closed loop's stability.
     """
-    if not hasattr(model, "first_order"):
-        raise TypeError(f"model must be a flexmodal system (fd_model, fem_model, ...), got {type(model).__name__}")
+    check_model(model)
     t_final = check_positive("t_final", t_final)
     dt = check_positive("dt", dt)
+    if dt < MIN_DT:
+        raise ValueError(
+            f"dt = {dt:g} s is below {MIN_DT:g} s, a millionth of the fastest closed-loop time scale of "
+            "the models (|lambda| ~ 1e6 1/s on FD-100); below it the step's powers underflow"
+        )
     if dt > t_final:
         raise ValueError(f"dt = {dt:g} s must not exceed t_final = {t_final:g} s")
     reference = as_reference(theta_d)
@@ -138,57 +178,98 @@ def simulate(model, controller, t_final, dt=5e-4, theta_d=0.5, disturbance=None,
     progress = check_bool("progress", progress)
     n_field = check_size("n_field", n_field, MAX_FIELD_POINTS, 2)
     if rtol is not None:
-        rtol = check_range("rtol", rtol, 1e-14, 1e-1)
+        rtol = check_rtol(rtol)
     if rtol is not None and method in FIXED_STEP:
         raise ValueError(f"rtol applies to the adaptive methods 'etdrk4' and 'trbdf2a', not to method={method!r}")
     dist = as_disturbance(disturbance)
     cl = ClosedLoop(model, controller, reference)
     if x0 is not None:
         x0 = check_array("x0", x0, (cl.n,))
-    n_steps = int(round(t_final / dt))
+    n_steps = round(t_final / dt)
     if not math.isclose(n_steps * dt, t_final, rel_tol=1e-9):
         raise ValueError(f"t_final = {t_final:g} s is not a whole number of steps dt = {dt:g} s")
     size = 8.0 * (n_steps + 1) * cl.n_z
     if size > MAX_TRAJECTORY_BYTES:
-        raise ValueError(f"t_final/dt = {n_steps} steps of {cl.n_z} states would store {size / 1e9:.3g} GB, over the "
-                         f"limit {MAX_TRAJECTORY_BYTES / 1e9:g} GB: increase dt or shorten t_final")
+        raise ValueError(
+            f"t_final/dt = {n_steps} steps of {cl.n_z} states would store {size / 1e9:.3g} GB, over the "
+            f"limit {MAX_TRAJECTORY_BYTES / 1e9:g} GB: increase dt or shorten t_final"
+        )
     t = np.linspace(0.0, n_steps * dt, n_steps + 1)
+    _check_sampling(reference, method, dt)
     z0 = cl.initial_state(x0)
     try:
         return _run(cl, z0, t, dist, method, rtol, dt, n_field, progress)
     except SimulationDiverged as exc:
-        raise SimulationDiverged(f"{exc}. The inputs passed validation (|theta_d| = {abs(cl.theta_d):g} rad, "
-                                 f"max |x0| = {np.abs(z0[:cl.n]).max():g}), so the likely cause is the step "
-                                 f"dt = {dt:g} s or an unstable closed loop") from None
+        raise SimulationDiverged(
+            f"{exc}. The inputs passed validation (|theta_d| = {abs(cl.theta_d):g} rad, "
+            f"max |x0| = {np.abs(z0[: cl.n]).max():g}), so the likely cause is the step "
+            f"dt = {dt:g} s or an unstable closed loop"
+        ) from None
+
+
+@dataclass(frozen=True)
+class AdaptiveMethod:
+    """How ``simulate`` runs one adaptive method: its integrator, the split it needs, its
+    compiled step (or None), its default ``rtol`` and what it adds to ``result.meta``.
+    """
+
+    integrator: type[AdaptiveIntegrator]
+    split: Callable  # ClosedLoop -> (split, ModalForm or None)
+    kernel: Callable  # (split, ModalForm or None, disturbance) -> compiled step or None
+    default_rtol: float
+    stats: Callable = lambda ig: {}
+
+
+#: The adaptive methods, by name (docs/simulation.md §3).
+ADAPTIVE = {
+    "etdrk4": AdaptiveMethod(AdaptiveETD, modal_split, lambda s, mf, d: step_kernel(s, d), DEFAULT_RTOL),
+    "trbdf2a": AdaptiveMethod(
+        AdaptiveTRBDF2,
+        trbdf2a_split,
+        lambda s, mf, d: None if mf is None else trbdf2a_kernel(s, d),
+        DEFAULT_RTOL_TRBDF2,
+        lambda ig: {"coordinates": ig.lin.name, "repeated": ig.n_repeated},
+    ),
+}
+
+
+def _check_sampling(reference, method, dt) -> None:
+    """Warn when a fixed step cannot sample the reference's motion (it would lose its impulse)."""
+    tr = getattr(reference, "transition_time", None)
+    if method in FIXED_STEP and tr and tr < MIN_STEPS_PER_TRANSITION * dt:
+        warnings.warn(
+            f"the reference ({reference.describe()}) moves on a time scale of {tr:g} s, under "
+            f"{MIN_STEPS_PER_TRANSITION} steps dt = {dt:g} s: method={method!r} samples it at the steps "
+            "and misses most of its motion; use dt <= "
+            f"{tr / MIN_STEPS_PER_TRANSITION:g} s or an adaptive method",
+            RuntimeWarning,
+            stacklevel=3,
+        )
+
+
+def _first_step(reference) -> float:
+    """The adaptive methods' first step: DEFAULT_H0, or less for a reference that moves faster."""
+    tr = getattr(reference, "transition_time", None)
+    return min(DEFAULT_H0, tr / 8.0) if tr else DEFAULT_H0
 
 
 def _run(cl, z0, t, dist, method, rtol, dt, n_field, progress):
     modal = None
     if method == "auto":
         method, modal = choose_method(cl)
-    elif method == "etdrk4":
-        modal = modal_split(cl)
-    elif method == "trbdf2a":
-        modal = trbdf2a_split(cl)
-    bar = Progress(100, progress, f"{cl.fo.name} {type(cl.controller).__name__}")
-    if method in ("etdrk4", "trbdf2a"):
+    if method in ADAPTIVE:
+        how = ADAPTIVE[method]
+        split, mf = modal or how.split(cl)
+        rtol = how.default_rtol if rtol is None else rtol
         drive = cl.shifted(dist)
-        if method == "etdrk4":
-            rtol = DEFAULT_RTOL if rtol is None else rtol
-            kern = step_kernel(modal[0], dist)
-            ig = AdaptiveETD(modal[0], drive, rtol=rtol, modal=modal[1], kernel=kern).run(z0, t[-1],
-                                                                                      progress=bar.fraction)
-        else:
-            rtol = DEFAULT_RTOL_TRBDF2 if rtol is None else rtol
-            kern = None if modal[1] is None else trbdf2a_kernel(modal[0], dist)
-            ig = AdaptiveTRBDF2(modal[0], drive, rtol=rtol, modal=modal[1], kernel=kern).run(z0, t,
-                                                                                           progress=bar.fraction)
+        bar = Progress(100, progress, f"{cl.fo.name} {type(cl.controller).__name__}")
+        ig = how.integrator(split, drive, rtol=rtol, modal=mf, kernel=how.kernel(split, mf, dist))
+        ig.run(z0, t, progress=bar.fraction, h0=_first_step(cl.reference))
         bar.done()
         sig, xi, frames, energy = _adaptive_signals(cl, ig, t, drive)
         stats = {"rtol": rtol, "steps": ig.n_steps, "rejected": ig.n_rejected}
         stats["step_kernel"] = "casadi" if ig.kernel is not None else "numpy"
-        if method == "trbdf2a":
-            stats["coordinates"], stats["repeated"] = ig.lin.name, ig.n_repeated
+        stats.update(how.stats(ig))
         return _make_result(cl, t, sig, xi, frames, energy, dist, method, dt, n_field, stats)
     drive = cl.with_time(dist) if cl.moving and not cl.is_linear else cl.shifted(dist)
     Z = integrate(cl, z0, t, drive, method=method, progress=progress)
@@ -199,18 +280,19 @@ def _run(cl, z0, t, dist, method, rtol, dt, n_field, progress):
     energy = None
     if fo.energy_matrix is not None:
         energy = 0.5 * np.sum((X @ fo.energy_matrix) * X, axis=1)
-    return _make_result(cl, t, sig, Z[:, cl.i_xi:], X[_frame_index(t)], energy, dist, method, dt, n_field)
+    return _make_result(cl, t, sig, Z[:, cl.i_xi :], X[_frame_index(t)], energy, dist, method, dt, n_field)
 
 
 def _frame_index(t):
-    step = max(1, int(math.ceil((len(t) - 1) / (_MAX_FRAMES - 1))))
+    step = max(1, math.ceil((len(t) - 1) / (_MAX_FRAMES - 1)))
     return np.arange(0, len(t), step)
 
 
 def _adaptive_signals(cl, ig, t, dist):
     """Signals on the output grid from the adaptive run's dense output: signals = S_z z + S_nu nu,
     with nu from the law at every output time; the frames and the energy from the state, both
-    on first use."""
+    on first use.
+    """
     split = ig.split
     D = on_grid(dist, t)
     Y = ig.dense(np.vstack([ig.signal_rows, ig.mf.rows(split.xi_selector)]), t)
@@ -235,8 +317,8 @@ def _adaptive_signals(cl, ig, t, dist):
     def energy():
         out = np.empty(len(t))
         for a in range(0, len(t), 4096):  # in blocks: the full state is never stored
-            X = ig.dense(Tx, t[a:a + 4096])
-            out[a:a + 4096] = 0.5 * np.sum((X @ Q) * X, axis=1)
+            X = ig.dense(Tx, t[a : a + 4096])
+            out[a : a + 4096] = 0.5 * np.sum((X @ Q) * X, axis=1)
         return out
 
     return sig, xi, frames, (energy if Q is not None else None)
@@ -271,10 +353,17 @@ def _make_result(cl, t, sig, xi_states, frames, energy, dist, method, dt, n_fiel
     signals = LazySignals(signals, lazy)
     idx = _frame_index(t)
     xg = np.linspace(0.0, fo.p.L, n_field)
+    field_y: np.ndarray | Callable  # the stored grid, or a function giving it on first use
     if not fo.has_field:
         field_y = np.full((len(idx), n_field), np.nan)
     elif callable(frames):  # deferred with the frames: evaluated from the result's own states
-        field_y = lambda: fo.field(res.states.T, xg).T  # noqa: E731  (res: the Result made below)
+
+        def field_frames():
+            states = res.states
+            assert states is not None  # the result keeps the frames it was given
+            return fo.field(states.T, xg).T
+
+        field_y = field_frames
     else:
         field_y = fo.field(frames.T, xg).T
     meta = {
@@ -290,6 +379,17 @@ def _make_result(cl, t, sig, xi_states, frames, energy, dist, method, dt, n_fiel
     }
     if stats:
         meta.update(stats)
-    res = Result(t, signals, cl.theta_d, meta, t[idx], xg, field_y, frames, tuple(fo.state_names), fo,
-                 ControllerRecord.of(ctrl, fo.p))
+    res = Result(
+        t,
+        signals,
+        cl.theta_d,
+        meta,
+        t[idx],
+        xg,
+        field_y,  # type: ignore[arg-type]  # a callable is evaluated on first access (Result's docstring)
+        frames,
+        tuple(fo.state_names),
+        fo,
+        ControllerRecord.of(ctrl, fo.p),
+    )
     return res

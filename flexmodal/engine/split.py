@@ -38,9 +38,10 @@ __all__ = ["AffineSplit", "affine_split", "can_split"]
 @dataclass(frozen=True)
 class _Frozen(Controller):
     """The linear part of ``base`` (its gains, states and tip-rate fold), with the nonlinear
-    outputs held at the constants ``out`` and an extra tip-rate gain ``c0``: an affine law."""
+    outputs held at the constants ``out`` and an extra tip-rate gain ``c0``: an affine law.
+    """
 
-    base: Controller = None
+    base: Controller = field(kw_only=True)
     out: tuple = (0.0, 0.0)
     c0: float = 0.0
 
@@ -72,13 +73,14 @@ class _Frozen(Controller):
 
 def can_split(cl: ClosedLoop) -> bool:
     """Whether :func:`affine_split` applies: every law except a state-dependent tip-rate gain on a
-    folded model."""
+    folded model.
+    """
     return not (cl.controller.nonlinear_tip_rate and cl.folded)
 
 
 @dataclass
 class AffineSplit:
-    """:math:`\\dot z = Az + B_N\\nu`, signals :math:`= S_z z + S_\\nu\\nu` (module docstring).
+    r""":math:`\\dot z = Az + B_N\\nu`, signals :math:`= S_z z + S_\\nu\\nu` (module docstring).
 
     Attributes
     ----------
@@ -109,9 +111,9 @@ class AffineSplit:
             self.A0 = self.A  # the plain split's linear part
         self.i_xi, self.n_xi = cl.i_xi, cl.n_xi
         rows = [self.names.index(s) for s in self.reads]
-        self.R, self.Rd = self.Sz[rows], self.Snu[rows][:, self.n_nl:self.n_nl + 2]
+        self.R, self.Rd = self.Sz[rows], self.Snu[rows][:, self.n_nl : self.n_nl + 2]
         self.Rc = self.Snu[rows][:, self.n_nl + 2]  # set-point offsets of the readouts
-        if np.any(self.Snu[rows][:, :self.n_nl]):
+        if np.any(self.Snu[rows][:, : self.n_nl]):
             raise ValueError("the law's nonlinear part reads a signal with feedthrough of its own outputs")
         ctrl, p, th = cl.controller, cl.p, cl.theta_d
         self._ctrl, self._p, self._th = ctrl, p, th
@@ -121,20 +123,22 @@ class AffineSplit:
     @property
     def signals_read_rates(self) -> bool:
         """Whether a signal reads the controller-state rates in nu (a nonzero column of S_nu);
-        if not, the signals need only the law's outputs (:meth:`nu` with ``outputs_only``)."""
-        return bool(np.any(self.Snu[:, 2:2 + self.n_xi]))
+        if not, the signals need only the law's outputs (:meth:`nu` with ``outputs_only``).
+        """
+        return bool(np.any(self.Snu[:, 2 : 2 + self.n_xi]))
 
     @property
     def xi_selector(self) -> np.ndarray:
         """Rows reading the controller states off the closed-loop state, shape (n_xi, n_z)."""
         sel = np.zeros((self.n_xi, self.A.shape[0]))
-        sel[:, self.i_xi:] = np.eye(self.n_xi)
+        sel[:, self.i_xi :] = np.eye(self.n_xi)
         return sel
 
     @property
     def input_rows(self) -> np.ndarray:
         """Rows reading the law's inputs u = (R z, xi) of :meth:`forcing_from` off the
-        closed-loop state: the readouts without their offsets, then the controller states."""
+        closed-loop state: the readouts without their offsets, then the controller states.
+        """
         return np.vstack([self.R, self.xi_selector])
 
     def nu(self, s, xi, d, t=None, outputs_only=False):
@@ -142,10 +146,11 @@ class AffineSplit:
         controller states ``xi`` and the disturbance ``d`` at time(s) ``t``; batched if ``s`` has
         columns. A moving reference enters here, through t (its linear-part term is already in
         the shifted disturbance ``d``, :meth:`ClosedLoop.shifted`). ``outputs_only``: the
-        controller-state rates are left at zero (the signals :math:`S_\nu\nu` do not read them)."""
+        controller-state rates are left at zero (the signals :math:`S_\nu\nu` do not read them).
+        """
         sig = self.cl.reference_signals(t)
         th = sig.pop("theta_d", self._th)
-        sig.update(zip(self.reads, s))
+        sig.update(zip(self.reads, s, strict=True))
         ctrl, nx = self._ctrl, self.n_xi
         if nx and not outputs_only:
             tau_nl, F_nl, c_nl, xidot = ctrl.nl_all(xi, sig, th, self._p, NUMPY)
@@ -154,12 +159,13 @@ class AffineSplit:
         if self._rate:
             F_nl = F_nl + (c_nl - self.c0) * sig["lxxx_L_t"]
         out = np.empty((self.r,) + np.shape(s)[1:])
-        out[0], out[1], out[2:2 + nx], out[2 + nx:4 + nx], out[4 + nx] = tau_nl, F_nl, xidot, d, 1.0
+        out[0], out[1], out[2 : 2 + nx], out[2 + nx : 4 + nx], out[4 + nx] = tau_nl, F_nl, xidot, d, 1.0
         return out
 
     def forcing(self, s, xi, d, t=None):
         """The integrator's nonlinear input: nu, less its linearization where the split was
-        re-centred (:meth:`linearized`)."""
+        re-centred (:meth:`linearized`).
+        """
         v = self.nu(s, xi, d, t)
         if self.J is not None:
             v = v - self.J @ np.concatenate([s - self.Rd @ d - self.Rc, xi])
@@ -174,7 +180,8 @@ class AffineSplit:
     def forcing_symbolic(self, u, d, ref=None):
         """:meth:`forcing_from` in casadi symbols: ``u`` = (R z, xi) (a vector), ``d`` the shifted
         disturbance (2), ``ref`` the reference triple (theta_d, theta_d_t, theta_d_tt) of a moving
-        reference (None: the set-point)."""
+        reference (None: the set-point).
+        """
         q, nx = len(self.reads), self.n_xi
         s = u[:q] + ca.mtimes(ca.DM(self.Rd), d) + ca.DM(self.Rc)
         sig = {nm: s[i] for i, nm in enumerate(self.reads)}
@@ -193,13 +200,14 @@ class AffineSplit:
         out = ca.vertcat(tau_nl, F_nl, *([xidot] if nx else []), d[0], d[1], 1.0)
         return out if self.J is None else out - ca.mtimes(ca.DM(self.J), u)
 
-    def linearized(self, z, d) -> "AffineSplit":
+    def linearized(self, z, d) -> AffineSplit:
         r"""The same closed loop with :math:`\partial\nu/\partial(s, \xi)` at (z, d) moved into the
         linear part, :math:`A' = A + B_N J P`, :math:`\nu' = \nu - J P z` (an exact rewriting:
         :math:`\dot z = A'z + B_N\nu'`); the forcing left is then second order in the distance
-        from z. Central differences on the readouts and controller states."""
+        from z. Central differences on the readouts and controller states.
+        """
         s0 = self.readouts(z, d)
-        x0 = np.asarray(z[self.i_xi:], dtype=float)
+        x0 = np.asarray(z[self.i_xi :], dtype=float)
         v0 = np.concatenate([s0, x0])
         k = len(v0)
         eps = 1e-6 * np.maximum(1.0, np.abs(v0))
@@ -212,11 +220,22 @@ class AffineSplit:
         J = (F[:, :k] - F[:, k:]) / (2 * eps)
         P = np.zeros((k, self.A.shape[0]))
         P[:q] = self.R
-        P[q:, self.i_xi:] = np.eye(self.n_xi)
+        P[q:, self.i_xi :] = np.eye(self.n_xi)
         # nu is always the law's own, so J and A' are relative to the plain split
         A = self.A0 + self.BN @ J @ P
-        return AffineSplit(self.cl, A, self.BN, self.Sz, self.Snu, self.names, c0=self.c0, n_nl=self.n_nl,
-                           reads=self.reads, J=J, A0=self.A0)
+        return AffineSplit(
+            self.cl,
+            A,
+            self.BN,
+            self.Sz,
+            self.Snu,
+            self.names,
+            c0=self.c0,
+            n_nl=self.n_nl,
+            reads=self.reads,
+            J=J,
+            A0=self.A0,
+        )
 
     def readouts(self, z, d):
         """Values of the signals the law reads, at closed-loop state(s) z and disturbance(s) d."""
@@ -246,10 +265,12 @@ def affine_split(cl: ClosedLoop, c0: float | None = None) -> AffineSplit:
     """
     ctrl = cl.controller
     if not can_split(cl):
-        raise ValueError(f"{type(ctrl).__name__} on {cl.fo.name!r}: a state-dependent tip-rate gain on a folded "
-                         "model is not a readout; use method='trbdf2'")
+        raise ValueError(
+            f"{type(ctrl).__name__} on {cl.fo.name!r}: a state-dependent tip-rate gain on a folded "
+            "model is not a readout; use method='trbdf2'"
+        )
     if ctrl.nonlinear_tip_rate:
-        c0 = float(cl.initial_state()[cl.i_xi:][0] if c0 is None else c0)
+        c0 = float(cl.initial_state()[cl.i_xi :][0] if c0 is None else c0)
     else:
         c0 = 0.0
     model = cl.model
@@ -259,8 +280,8 @@ def affine_split(cl: ClosedLoop, c0: float | None = None) -> AffineSplit:
     F, S, names = _affine_parts(base)
     n = cl.n_z
     f0, s0 = F[:, 0], S[:, 0]
-    A, Sz = F[:, 1:n + 1] - f0[:, None], S[:, 1:n + 1] - s0[:, None]
-    E, Sd = F[:, n + 1:] - f0[:, None], S[:, n + 1:] - s0[:, None]
+    A, Sz = F[:, 1 : n + 1] - f0[:, None], S[:, 1 : n + 1] - s0[:, None]
+    E, Sd = F[:, n + 1 :] - f0[:, None], S[:, n + 1 :] - s0[:, None]
     cols_f, cols_s = [], []
     for out in ((1.0, 0.0), (0.0, 1.0)):  # columns of tau_nl and F_nl
         Fp, Sp, names_p = _affine_parts(ClosedLoop(model, _Frozen(base=ctrl, out=out, c0=c0), cl.theta_d))
@@ -269,10 +290,10 @@ def affine_split(cl: ClosedLoop, c0: float | None = None) -> AffineSplit:
         cols_s.append(Sp[:, 0] - s0)
     nx = cl.n_xi
     Bxi = np.zeros((n, nx))
-    Bxi[cl.i_xi:, :] = np.eye(nx)
+    Bxi[cl.i_xi :, :] = np.eye(nx)
     BN = np.column_stack(cols_f + [Bxi, E, f0])
     Snu = np.column_stack(cols_s + [np.zeros((len(names), nx)), Sd, s0])
-    if np.abs(A[:, cl.i_xi:]).max(initial=0.0) or np.abs(A[cl.i_xi:]).max(initial=0.0):
+    if np.abs(A[:, cl.i_xi :]).max(initial=0.0) or np.abs(A[cl.i_xi :]).max(initial=0.0):
         raise ValueError("controller states enter the law's linear part")  # pragma: no cover
     reads = tuple(ctrl.nl_reads())
     for s in reads:

@@ -9,16 +9,46 @@ from __future__ import annotations
 
 import casadi as ca
 
-__all__ = ["HAS_BUFFER", "time_inputs", "forcing_function", "pair", "add", "sub", "mul", "cmul", "cadd",
-           "csub", "cscale", "re_rows", "interleave"]
+__all__ = [
+    "HAS_BUFFER",
+    "add",
+    "bind_arg",
+    "bind_res",
+    "cadd",
+    "cmul",
+    "cscale",
+    "csub",
+    "forcing_function",
+    "interleave",
+    "mul",
+    "pair",
+    "re_rows",
+    "sub",
+    "time_inputs",
+]
 
 #: casadi's zero-copy evaluation (``Function.buffer``); without it (an old casadi) the numpy paths run.
 HAS_BUFFER = hasattr(ca.Function, "buffer")
 
 
+def bind_arg(buf, i: int, a) -> None:
+    """Bind the contiguous float64 array ``a`` as input ``i`` of a ``Function.buffer()``.
+
+    casadi's typemap takes the buffer alone and reads its size from it; its type stub asks for a
+    size too, and numpy's stubs do not declare the buffer protocol: both are told here, once.
+    """
+    buf.set_arg(i, memoryview(a))
+
+
+def bind_res(buf, i: int, a) -> None:
+    """Bind the contiguous float64 array ``a`` as output ``i`` of a ``Function.buffer()``."""
+    buf.set_res(i, memoryview(a))
+
+
 def time_inputs(cl, disturbance):
     """(t, d(t), reference triple or None) as casadi expressions of a symbol t, or None when the
-    disturbance or a moving reference has no symbolic form (``symbolic(t)``)."""
+    disturbance or a moving reference has no symbolic form (``symbolic(t)``).
+    """
     t = ca.SX.sym("t")
     sym = getattr(disturbance, "symbolic", None)
     d = sym(t) if sym is not None else None
@@ -38,7 +68,8 @@ def time_inputs(cl, disturbance):
 def forcing_function(split, disturbance, jacobian=False):
     """The split's forcing (:meth:`flexmodal.engine.split.AffineSplit.forcing_symbolic`) as a
     casadi Function (u, t) -> nu, u = (readouts without offsets, controller states); with
-    ``jacobian`` also (u, t) -> d nu / d u. None when the time inputs have no symbolic form."""
+    ``jacobian`` also (u, t) -> d nu / d u. None when the time inputs have no symbolic form.
+    """
     if not HAS_BUFFER:
         return None
     parts = time_inputs(split.cl, disturbance)
@@ -53,7 +84,7 @@ def forcing_function(split, disturbance, jacobian=False):
 
 def pair(x, n):
     """(re, im) of an interleaved vector of n complex numbers."""
-    return x[0:2 * n:2], x[1:2 * n:2]
+    return x[0 : 2 * n : 2], x[1 : 2 * n : 2]
 
 
 # elementwise MX operations through MX.binary: the operators' Python dispatch costs ~25 us a node,

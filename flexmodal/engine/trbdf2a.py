@@ -44,13 +44,15 @@ methods do.
 from __future__ import annotations
 
 import math
+from typing import Any, cast
 
 import numpy as np
 
-from flexmodal.engine.integrate import SimulationDiverged, check_state
+from flexmodal.engine.adaptive import DEFAULT_H0, MAX_ATTEMPTS, AdaptiveIntegrator, StepSizeController, too_many_steps
+from flexmodal.engine.integrate import check_state
 from flexmodal.engine.modal import KeptModes
 
-__all__ = ["AdaptiveTRBDF2", "DEFAULT_RTOL_TRBDF2", "GAMMA", "STAGE2", "EMBEDDED", "NEWTON_TOL"]
+__all__ = ["DEFAULT_RTOL_TRBDF2", "EMBEDDED", "GAMMA", "NEWTON_TOL", "STAGE2", "AdaptiveTRBDF2"]
 
 #: Default relative tolerance of ``method="trbdf2a"`` (docs/simulation.md §6: no less accurate
 #: in theta, y(L) and F than the fixed-step ``"trbdf2"`` at dt = 5e-4 on the paper scenario).
@@ -68,14 +70,12 @@ _W = math.sqrt(2.0) / 4.0
 EMBEDDED = ((1.0 - _W) / 3.0, (3.0 * _W + 1.0) / 3.0, GAMMA / 6.0)
 #: Newton's tolerance: the last update at most NEWTON_TOL (1 + max|state|).
 NEWTON_TOL = 1e-10
-_SAFETY, _GROW, _SHRINK = 0.9, 4.0, 0.2
 _QUANT = 4  # step sizes h_ref 2^(j/_QUANT)
-_MAX_STEPS = 400_000
 _MAX_NEWTON = 8
 _MAX_EVENT_REJECTIONS = 4
 
 
-class AdaptiveTRBDF2:
+class AdaptiveTRBDF2(AdaptiveIntegrator):
     """Integrate a split closed loop adaptively with TR-BDF2; states on any grid.
 
     Parameters
@@ -84,7 +84,8 @@ class AdaptiveTRBDF2:
     disturbance : callable
         t -> (p1, p2) (the shifted disturbance of a moving reference, ClosedLoop.shifted).
     rtol : float
-        Relative tolerance on every monitored signal and controller state, in [1e-10, 0.1].
+        Relative tolerance on every monitored signal and controller state, in
+        :data:`flexmodal.engine.adaptive.RTOL_RANGE`.
     h_max : float, optional
         Largest step [s].
     modal : flexmodal.engine.modal.ModalForm, optional
@@ -93,10 +94,11 @@ class AdaptiveTRBDF2:
         The step as one compiled function (modal coordinates only); None: numpy.
     """
 
+    method = "trbdf2a"
+    error_order = 2
+
     def __init__(self, split, disturbance, rtol=DEFAULT_RTOL_TRBDF2, h_max=None, modal=None, kernel=None):
-        if not (isinstance(rtol, (int, float)) and math.isfinite(rtol) and 1e-10 <= rtol <= 1e-1):
-            raise ValueError(f"rtol must be a number in [1e-10, 0.1], got {rtol!r}")
-        self.split, self.dist, self.rtol, self.h_max = split, disturbance, float(rtol), h_max
+        super().__init__(split, disturbance, rtol, h_max, modal, kernel)
         self.cl = cl = split.cl
         self.n_xi = split.n_xi
         P, self.q = split.input_rows, split.R.shape[0]
@@ -104,7 +106,7 @@ class AdaptiveTRBDF2:
         monitor = np.vstack([split.Sz[keep], split.xi_selector])
         self.lin = lin = _Dense(split) if modal is None else _Modal(split, modal)
         # T and rows(C) on all modal coordinates: the outputs of a run are formed like those of "etdrk4"
-        self.mf = lin if modal is None else modal
+        self.mf: Any = cast(Any, lin if modal is None else modal)  # a _Dense or a ModalForm: both have T, rows
         self.P, self.monitor, self.xi = lin.on(P), lin.on(monitor), lin.xi
         self.bounds = cl.controller.state_bounds(cl.p)
         if self.bounds is not None:  # within rounding of a bound counts as at it
@@ -112,14 +114,13 @@ class AdaptiveTRBDF2:
             tol = 1e-12 * np.maximum(1.0, np.maximum(np.abs(b0), np.abs(b1)))
             self._near = (b0 + tol, b1 - tol)
         self.signal_rows = self.mf.rows(split.Sz)
-        self.kernel = kernel
         if kernel is not None:
             if modal is None:
                 raise ValueError("the compiled TR-BDF2 step runs in modal coordinates: pass modal")
             kernel.start(self)
         self._held = None
         self._cache = {}  # quantized step index -> factors of Newton's matrix
-        self.n_steps = self.n_rejected = self.n_factor = 0
+        self._accepted = self.n_factor = 0
         self.n_repeated = 0  # compiled attempts repeated by the numpy step (Newton not converged)
 
     # --- the split's right-hand side and Newton's matrix --------------------------------------
@@ -132,10 +133,11 @@ class AdaptiveTRBDF2:
 
     def f(self, w, t, d):
         """f(w, t) = A w + B_N nu(P w, t) (in the integrator's coordinates, :attr:`lin`), with the
-        rates of the controller states held at a bound zeroed (the projection)."""
+        rates of the controller states held at a bound zeroed (the projection).
+        """
         v = self.split.forcing_from(self._u(w), self.q, d, t)
         if self._held is not None:
-            v[2:2 + self.n_xi][self._held] = 0.0
+            v[2 : 2 + self.n_xi][self._held] = 0.0
         return self.lin.apply(w, v)
 
     def _at_bounds(self, z):
@@ -150,12 +152,12 @@ class AdaptiveTRBDF2:
             return
         lo, hi = self._at_bounds(z)
         if (lo | hi).any():
-            rate = self.split.forcing_from(self._u(z), self.q, d, t)[2:2 + self.n_xi]
+            rate = self.split.forcing_from(self._u(z), self.q, d, t)[2 : 2 + self.n_xi]
             held = (lo & (rate < 0)) | (hi & (rate > 0))
             self._held = held if held.any() else None
 
     def _jac_nu(self, z, t, d):
-        """d nu / d (P z) at z by central differences (one batched evaluation of the law)."""
+        """D nu / d (P z) at z by central differences (one batched evaluation of the law)."""
         u0 = self._u(z)
         k = len(u0)
         eps = 1e-6 * np.maximum(1.0, np.abs(u0))
@@ -167,7 +169,7 @@ class AdaptiveTRBDF2:
         F = sp.forcing(U[:q] + sp.Rd @ D + sp.Rc[:, None], U[q:], D, None if t is None else np.full(2 * k, t))
         J = (F[:, :k] - F[:, k:]) / (2 * eps)
         if self._held is not None:
-            J[2:2 + self.n_xi][self._held] = 0.0
+            J[2 : 2 + self.n_xi][self._held] = 0.0
         return J
 
     def _factors(self, j, h):
@@ -177,7 +179,7 @@ class AdaptiveTRBDF2:
         return self._cache[j]
 
     def _solver(self, fac, Jnu, a):
-        """x -> (I - a(A + B_N J_nu P))^-1 x by the Woodbury identity on M^-1 = (I - aA)^-1."""
+        """X -> (I - a(A + B_N J_nu P))^-1 x by the Woodbury identity on M^-1 = (I - aA)^-1."""
         Minv, W, PW = fac
         WJ = a * (W @ Jnu)
         C = np.linalg.inv(np.eye(Jnu.shape[1]) - a * (PW @ Jnu))
@@ -186,11 +188,13 @@ class AdaptiveTRBDF2:
         def solve(x):  # the readouts P y are real (in modal coordinates: to rounding, taken real so
             y = minv(Minv, x)  # that a conjugate-antisymmetric rounding error is not fed back)
             return y + WJ @ (C @ (P @ y).real)
+
         return solve
 
     def _newton(self, solve, a, r, guess, t, d, scale):
         """Solve z - a f(z, t) = r by Newton (``solve`` applies the inverse of its matrix);
-        returns z or None."""
+        returns z or None.
+        """
         z = guess
         for _ in range(_MAX_NEWTON):
             dz = solve(z - a * self.f(z, t, d) - r)
@@ -207,7 +211,8 @@ class AdaptiveTRBDF2:
         """One step from (z, fz) at t: (z1, f1, the monitored rows of the error estimate, d(t + h)),
         or None where Newton does not converge. The compiled step where there is one (its Newton
         iterations fixed in number, checked after), the numpy step otherwise or where it did not
-        converge."""
+        converge.
+        """
         scale = 1.0 + np.abs(z).max()
         if self.kernel is not None:
             out = self.kernel.attempt(z, fz, t, h, fac[0], self._held, scale)
@@ -254,22 +259,29 @@ class AdaptiveTRBDF2:
         released inside the step (its rate at the end points inwards). Either is O(h), so the
         steps shrink onto the instant the projection switches (at most ``_MAX_EVENT_REJECTIONS``
         times in a row: where the rate chatters at the bound, with the grid modes in
-        l_xxxt(L), the step is then accepted)."""
+        l_xxxt(L), the step is then accepted).
+        """
         if self.bounds is None or (hit is None and self._held is None):
             return 0.0
         ev = np.zeros(self.n_xi)
         if hit is not None:
             ev = np.where(hit, np.abs(raw - z1[self.xi].real), 0.0)
         if self._held is not None:
-            rate = self.split.forcing_from(self._u(z1), self.q, d1, t1)[2:2 + self.n_xi]
+            rate = self.split.forcing_from(self._u(z1), self.q, d1, t1)[2 : 2 + self.n_xi]
             lo, hi = self._at_bounds(z1)
             inward = (lo & (rate > 0)) | (hi & (rate < 0))
             ev = np.maximum(ev, np.where(self._held & inward, np.abs(rate) * h, 0.0))
         return float(np.max(ev / floor)) / self.rtol
 
-    def run(self, z0, t_out, h0=1e-5, progress=None):
-        """Integrate from t_out[0] to t_out[-1]; returns self (outputs on any grid: :meth:`dense`)."""
-        t_out = np.asarray(t_out, dtype=float)
+    def run(self, z0, t_out, progress=None, h0=None):
+        """Integrate from t_out[0] to t_out[-1]; returns self (outputs on any grid: :meth:`dense`).
+
+        Raises SimulationDiverged if a state exceeds 1e12 or the run needs more than
+        ``MAX_ATTEMPTS`` attempts.
+        """
+        t_out = self.output_times(t_out)
+        h0 = DEFAULT_H0 if h0 is None else float(h0)
+        self._accepted = self.n_rejected = self.n_repeated = 0
         t, t_end = float(t_out[0]), float(t_out[-1])
         h_max = self.h_max or (t_end - t) / 8
         z = self.lin.from_state(np.asarray(z0, dtype=float))
@@ -279,12 +291,11 @@ class AdaptiveTRBDF2:
         mon = self.monitor
         peak = np.abs((mon @ z).real)
         h_ref = 1e-6
-        j = int(math.floor(_QUANT * math.log2(h0 / h_ref)))
+        j = math.floor(_QUANT * math.log2(h0 / h_ref))
         n_ev = 0  # consecutive rejections for the projection's switch
         while t < t_end:
-            if self.n_steps + self.n_rejected >= _MAX_STEPS:
-                raise SimulationDiverged(f"trbdf2a: more than {_MAX_STEPS} steps by t = {t:.6g} s (the step "
-                                         f"fell to {h_ref * 2 ** (j / _QUANT):.3g} s)")
+            if self._accepted + self.n_rejected >= MAX_ATTEMPTS:
+                raise too_many_steps(self.method, t, h_ref * 2 ** (j / _QUANT), MAX_ATTEMPTS)
             h = h_ref * 2.0 ** (j / _QUANT)
             last = t + h >= t_end - 1e-12 * max(1.0, t_end)
             if last:
@@ -310,14 +321,15 @@ class AdaptiveTRBDF2:
             floor = np.maximum(peak, m1)
             floor = np.maximum(np.maximum(floor, 1e-3 * floor.max()), 1e-300)
             err = np.abs(em / floor).max() / self.rtol
-            ev = self._event_error(z1, raw, hit, t + h, d1, h, floor[len(floor) - self.n_xi:])
+            ev = self._event_error(z1, raw, hit, t + h, d1, h, floor[len(floor) - self.n_xi :])
             if n_ev >= _MAX_EVENT_REJECTIONS:
                 ev = 0.0  # a chattering projection: accept rather than chase every switch
             if max(err, ev) > 1.0:
                 self.n_rejected += 1
                 n_ev = n_ev + 1 if ev > 1.0 else 0
-                fct = max(_SHRINK, min(_SAFETY * err ** (-1.0 / 3.0), _SAFETY / max(ev, 1e-300)))
-                j += min(-1, int(math.floor(_QUANT * math.log2(fct))))
+                # the smaller of the error's factor and the projection event's (its error is O(h))
+                fct = min(self.controller.factor(err), max(StepSizeController.SHRINK, 0.9 / max(ev, 1e-300)))
+                j += min(-1, math.floor(_QUANT * math.log2(fct)))
                 continue
             if hit is not None:
                 f1 = self.f(z1, t + h, d1)
@@ -329,25 +341,31 @@ class AdaptiveTRBDF2:
             T.append(t)
             Zs.append(z)
             Fs.append(fz)
-            self.n_steps += 1
+            self._accepted += 1
             if progress is not None:
                 progress((t - t_out[0]) / (t_end - t_out[0]))
-            fct = _GROW if err == 0 else min(_GROW, max(_SHRINK, _SAFETY * err ** (-1.0 / 3.0)))
-            j += int(math.floor(_QUANT * math.log2(fct)))
-            j = min(j, int(math.floor(_QUANT * math.log2(h_max / h_ref))))
+            fct = self.controller.factor(err)
+            j += math.floor(_QUANT * math.log2(fct))
+            j = min(j, math.floor(_QUANT * math.log2(h_max / h_ref)))
         self.t_steps, self._Z, self._F = np.array(T), np.array(Zs), np.array(Fs)
         return self
 
+    @property
+    def n_steps(self) -> int:
+        return self._accepted
+
     def dense(self, C, t_out):
         """Real outputs C w on the times t_out (within the run) from the cubic Hermite dense
-        output, shape (n_t, rows of C); C is on all modal coordinates (``mf.rows``)."""
+        output, shape (n_t, rows of C); C is on all modal coordinates (``mf.rows``).
+        """
         C = self.lin.restrict(np.atleast_2d(C))
         return hermite(self.t_steps, (self._Z @ C.T).real, (self._F @ C.T).real, t_out)
 
 
 class _Dense:
     """The linear part in the closed loop's own coordinates (z = w): Newton's matrix
-    I - aA inverted densely, once per step size."""
+    I - aA inverted densely, once per step size.
+    """
 
     name = "state"
 
@@ -389,7 +407,8 @@ class _Modal:
     one mode of each conjugate pair carried (its partner is its conjugate; the rows reading the
     state weight it twice): A is the diagonal :math:`\Lambda`, so :math:`I - a\Lambda` is inverted
     elementwise and a Newton iteration costs O(n k) instead of O(n^2). The controller states keep
-    their own coordinates (the modal form leaves the states on which A is zero alone)."""
+    their own coordinates (the modal form leaves the states on which A is zero alone).
+    """
 
     name = "modal"
 
@@ -397,10 +416,13 @@ class _Modal:
         self._km = km = KeptModes(mf)
         self.lam, self.B = km.lam, km.Bm
         self.on, self.restrict = km.rows, km.restrict  # rows of the state / of all modal coordinates
-        sel = mf.T[split.i_xi:]  # rows of the controller states: unit vectors of the modal form
+        sel = mf.T[split.i_xi :]  # rows of the controller states: unit vectors of the modal form
         xi_full = np.abs(sel).argmax(axis=1)
-        if not np.array_equal(sel[np.arange(len(xi_full)), xi_full], np.ones(len(xi_full))) \
-                or np.count_nonzero(sel) != len(xi_full) or not np.isin(xi_full, km.index).all():
+        if (
+            not np.array_equal(sel[np.arange(len(xi_full)), xi_full], np.ones(len(xi_full)))
+            or np.count_nonzero(sel) != len(xi_full)
+            or not np.isin(xi_full, km.index).all()
+        ):
             raise ValueError("the modal form does not keep the controller states as coordinates")
         self.xi = np.searchsorted(km.index, xi_full)
 
@@ -426,12 +448,13 @@ class _Modal:
 
 def hermite(T, Z, F, t_out):
     """Cubic Hermite interpolation of the states Z (slopes F) at the step times T onto t_out
-    (sorted): per step one product of the (points x 4) basis with its 4 end values."""
+    (sorted): per step one product of the (points x 4) basis with its 4 end values.
+    """
     t_out = np.asarray(t_out, dtype=float)
     k = np.clip(np.searchsorted(T, t_out, side="right") - 1, 0, len(T) - 2)
     out = np.empty((len(t_out), Z.shape[1]))
     edges = np.flatnonzero(np.diff(k)) + 1
-    for a, b in zip(np.concatenate([[0], edges]), np.concatenate([edges, [len(k)]])):
+    for a, b in zip(np.concatenate([[0], edges]), np.concatenate([edges, [len(k)]]), strict=True):
         j = k[a]
         h = T[j + 1] - T[j]
         s = (t_out[a:b] - T[j]) / h

@@ -23,10 +23,23 @@ from __future__ import annotations
 import casadi as ca
 import numpy as np
 
-from flexmodal.engine.symbolic import add, cadd, cmul, cscale, csub, forcing_function, interleave, mul, pair, re_rows
+from flexmodal.engine.symbolic import (
+    add,
+    bind_arg,
+    bind_res,
+    cadd,
+    cmul,
+    cscale,
+    csub,
+    forcing_function,
+    interleave,
+    mul,
+    pair,
+    re_rows,
+)
 from flexmodal.engine.trbdf2a import EMBEDDED, GAMMA, NEWTON_TOL, STAGE2
 
-__all__ = ["TRBDF2Kernel", "trbdf2a_kernel", "NEWTON_ITERATIONS"]
+__all__ = ["NEWTON_ITERATIONS", "TRBDF2Kernel", "trbdf2a_kernel"]
 
 #: Newton iterations per stage inside the compiled step (the numpy step needs about two to its
 #: tolerance; a third costs one more evaluation of the law and settles the rest).
@@ -35,7 +48,8 @@ NEWTON_ITERATIONS = 3
 
 def trbdf2a_kernel(split, disturbance):
     """A :class:`TRBDF2Kernel` for the split closed loop under ``disturbance``, or None when the
-    disturbance or the reference has no symbolic form (or casadi has no buffers)."""
+    disturbance or the reference has no symbolic form (or casadi has no buffers).
+    """
     fns = forcing_function(split, disturbance, jacobian=True)
     return None if fns is None else TRBDF2Kernel(*fns)
 
@@ -57,7 +71,8 @@ class TRBDF2Kernel:
 
     def start(self, ig):
         """Build the step for integrator ``ig`` (its modes, forcing columns, readout and monitor
-        rows)."""
+        rows).
+        """
         lin = ig.lin
         n, r = len(lin.lam), lin.B.shape[1]
         P, mon = ig.P, ig.monitor
@@ -68,8 +83,7 @@ class TRBDF2Kernel:
         a = GAMMA / 2 * h
         w, fw, dinv = pair(w_in, n), pair(f_in, n), pair(dinv_in, n)
         lam = (ca.MX(ca.DM(lin.lam.real)), ca.MX(ca.DM(lin.lam.imag)))
-        Br, Bi, Pr, Pi, Mr, Mi = (ca.MX(ca.DM(x)) for x in (lin.B.real, lin.B.imag, P.real, P.imag,
-                                                              mon.real, mon.imag))
+        Br, Bi, Pr, Pi, Mr, Mi = (ca.MX(ca.DM(x)) for x in (lin.B.real, lin.B.imag, P.real, P.imag, mon.real, mon.imag))
 
         def readout(z):  # the real readouts P z
             return re_rows(Pr, Pi, z)
@@ -103,32 +117,39 @@ class TRBDF2Kernel:
         r2 = csub(cscale(STAGE2[0], zg), cscale(STAGE2[1], w))
         z1, s2 = newton(cadd(zg, cscale((1.0 - GAMMA) * h, fg)), r2, t + h)
         f1 = cscale(1.0 / a, csub(z1, r2))
-        est = csub(cscale(h, cadd(cscale(EMBEDDED[0], fw), cscale(EMBEDDED[1], fg), cscale(EMBEDDED[2], f1))),
-                    csub(z1, w))
+        est = csub(
+            cscale(h, cadd(cscale(EMBEDDED[0], fw), cscale(EMBEDDED[1], fg), cscale(EMBEDDED[2], f1))), csub(z1, w)
+        )
         e = solve(est)
         em = re_rows(Mr, Mi, e)
         conv = ca.fmax(s1, s2) / scl
-        self.fn = ca.Function("trbdf2_step", [w_in, f_in, th, dinv_in, keep, scl],
-                              [interleave(z1, n), interleave(f1, n), em, conv])
+        self.fn = ca.Function(
+            "trbdf2_step", [w_in, f_in, th, dinv_in, keep, scl], [interleave(z1, n), interleave(f1, n), em, conv]
+        )
         self._buf, self._eval = self.fn.buffer()
         # the kernel's own buffers, bound once (complex vectors as their interleaved real view)
         self._w, self._f, self._z1, self._f1 = (np.zeros(n, complex) for _ in range(4))
         self._th, self._keep, self._scl = np.zeros(2), np.ones(r), np.zeros(1)
         self._em, self._conv = np.zeros(n_mon), np.zeros(1)
         buf = self._buf
-        for i, x in ((0, self._w.view(np.float64)), (1, self._f.view(np.float64)), (2, self._th),
-                     (4, self._keep), (5, self._scl)):
-            buf.set_arg(i, memoryview(x))
-        for i, x in ((0, self._z1.view(np.float64)), (1, self._f1.view(np.float64)), (2, self._em),
-                     (3, self._conv)):
-            buf.set_res(i, memoryview(x))
+        for i, x in (
+            (0, self._w.view(np.float64)),
+            (1, self._f.view(np.float64)),
+            (2, self._th),
+            (4, self._keep),
+            (5, self._scl),
+        ):
+            bind_arg(buf, i, x)
+        for i, x in ((0, self._z1.view(np.float64)), (1, self._f1.view(np.float64)), (2, self._em), (3, self._conv)):
+            bind_res(buf, i, x)
         self._dinv = None
         self._rates = slice(2, 2 + ig.n_xi)  # the controller-state rates in nu
 
     def attempt(self, z, fz, t, h, dinv, held, scale):
         """One step from (z, fz) at t of size h, with (I - a Lambda)^-1 = ``dinv`` and the
         controller states ``held`` (mask or None): (z1, f1, monitored error rows), or None where
-        Newton's last update is above its tolerance or not finite."""
+        Newton's last update is above its tolerance or not finite.
+        """
         self._w[:] = z
         self._f[:] = fz
         self._th[0], self._th[1] = t, h
@@ -139,7 +160,7 @@ class TRBDF2Kernel:
             keep[self._rates][held] = 0.0
         if dinv is not self._dinv:
             self._dinv = dinv
-            self._buf.set_arg(3, memoryview(dinv.view(np.float64)))
+            bind_arg(self._buf, 3, dinv.view(np.float64))
         self._eval()
         if not self._conv[0] <= NEWTON_TOL:  # NaN too
             return None

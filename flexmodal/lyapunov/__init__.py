@@ -46,8 +46,8 @@ Modules:
 - :mod:`~flexmodal.lyapunov.region` — the gain-region figure :func:`region_plot` (§8).
 """
 
-from flexmodal.lyapunov.alpha import FeasibleAlpha, feasible_alpha
 from flexmodal.lyapunov.algebra import ALPHA1_MARGIN, CHECKS, FREE, VARIANTS
+from flexmodal.lyapunov.alpha import FeasibleAlpha, feasible_alpha
 from flexmodal.lyapunov.conditions import ConditionReport, compare_table, conditions
 from flexmodal.lyapunov.functional import EnergyBalance, Functional, energy_balance, functional
 from flexmodal.lyapunov.optimize import DecayOptimum, best_decay, default_bounds
@@ -55,9 +55,26 @@ from flexmodal.lyapunov.region import region_plot
 from flexmodal.lyapunov.verify import DECAY_FLOOR, DecayCheck, PTermDrift, p_term_drift, verify_decay
 
 __all__ = [
-    "VARIANTS", "CHECKS", "FREE", "ALPHA1_MARGIN", "ConditionReport", "FeasibleAlpha", "DecayOptimum",
-    "conditions", "feasible_alpha", "best_decay", "default_bounds", "region_plot",
+    "ALPHA1_MARGIN",
+    "CHECKS",
+    "DECAY_FLOOR",
+    "FREE",
+    "VARIANTS",
+    "ConditionReport",
+    "DecayCheck",
+    "DecayOptimum",
+    "EnergyBalance",
+    "FeasibleAlpha",
+    "Functional",
+    "PTermDrift",
+    "best_decay",
     "compare_table",
-    "DECAY_FLOOR", "Functional", "functional", "EnergyBalance", "energy_balance", "DecayCheck", "verify_decay",
-    "PTermDrift", "p_term_drift",
+    "conditions",
+    "default_bounds",
+    "energy_balance",
+    "feasible_alpha",
+    "functional",
+    "p_term_drift",
+    "region_plot",
+    "verify_decay",
 ]

@@ -14,18 +14,35 @@ the package's ``__all__``.
 
 from __future__ import annotations
 
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from functools import reduce
-from typing import Callable, Mapping
 
 import numpy as np
 
 from flexmodal.params import Manipulator, check_positive
 
 __all__ = [
-    "VARIANTS", "CHECKS", "FREE", "ALPHA1_MARGIN", "GAINS", "CANCELLATION", "Term", "Variant", "get_variant",
-    "check_params", "scalar_inputs", "variant_terms", "total", "numeric_total", "eta1_of", "rates", "evaluate",
-    "checks", "margins", "alpha_max_of",
+    "ALPHA1_MARGIN",
+    "CANCELLATION",
+    "CHECKS",
+    "FREE",
+    "GAINS",
+    "VARIANTS",
+    "Term",
+    "Variant",
+    "alpha_max_of",
+    "check_params",
+    "checks",
+    "eta1_of",
+    "evaluate",
+    "get_variant",
+    "margins",
+    "numeric_total",
+    "rates",
+    "scalar_inputs",
+    "total",
+    "variant_terms",
 ]
 
 #: Names of the two coefficient sets.
@@ -62,23 +79,30 @@ def _paper_terms(p: Manipulator, kp, kd, k, a, d1, d2) -> dict:
     EI, rho, L, Im = p.EI, p.rho, p.L, p.Im
     T = Term
     return {
-        "eps1": (T("3/2*alpha", 1.5 * a, "from (Walpha1)_t, eq. (27)"),
-                 T("-2*alpha*L^2", -2 * a * L**2, _TIP_YOUNG),
-                 T("-2*alpha*L^3/EI", -2 * a * L**3 / EI, _E2)),
+        "eps1": (
+            T("3/2*alpha", 1.5 * a, "from (Walpha1)_t, eq. (27)"),
+            T("-2*alpha*L^2", -2 * a * L**2, _TIP_YOUNG),
+            T("-2*alpha*L^3/EI", -2 * a * L**3 / EI, _E2),
+        ),
         "eps2": (T("alpha/2", 0.5 * a, "from (Walpha2)_t, eq. (28)"),),
-        "eps3": (T("kd", kd, "hub damping"),
-                 T("-alpha*Im", -a * Im, "from (Walpha3)_t, eq. (29)"),
-                 T("-alpha*kd", -a * kd, _HUB_YOUNG)),
-        "eps4": (T("alpha*kp", a * kp, "from (Walpha3)_t, eq. (29)"),
-                 T("-alpha*kd", -a * kd, _HUB_YOUNG),
-                 T("-2*alpha*EI*L", -2 * a * EI * L, _TIP_YOUNG),
-                 T("-2*alpha*L^2", -2 * a * L**2, _E2)),
-        "eta2": (T("EI", EI, "tip shear dissipation, eq. (26)"),
-                 T("-alpha*EI*L", -a * EI * L, _TIP_YOUNG)),
-        "alpha1": (T("2*alpha*L", 2 * a * L, "rho*l_t^2 entry"),
-                   T("2*alpha*rho*L^3/EI", 2 * a * rho * L**3 / EI, "EI*y_xx^2 entry as printed, E3"),
-                   T("2*alpha*(Im + 2*rho*L^2)/kp", 2 * a * (Im + 2 * rho * L**2) / kp, "kp*e^2 entry"),
-                   T("2*alpha", 2 * a, "Im*e_t^2 entry")),
+        "eps3": (
+            T("kd", kd, "hub damping"),
+            T("-alpha*Im", -a * Im, "from (Walpha3)_t, eq. (29)"),
+            T("-alpha*kd", -a * kd, _HUB_YOUNG),
+        ),
+        "eps4": (
+            T("alpha*kp", a * kp, "from (Walpha3)_t, eq. (29)"),
+            T("-alpha*kd", -a * kd, _HUB_YOUNG),
+            T("-2*alpha*EI*L", -2 * a * EI * L, _TIP_YOUNG),
+            T("-2*alpha*L^2", -2 * a * L**2, _E2),
+        ),
+        "eta2": (T("EI", EI, "tip shear dissipation, eq. (26)"), T("-alpha*EI*L", -a * EI * L, _TIP_YOUNG)),
+        "alpha1": (
+            T("2*alpha*L", 2 * a * L, "rho*l_t^2 entry"),
+            T("2*alpha*rho*L^3/EI", 2 * a * rho * L**3 / EI, "EI*y_xx^2 entry as printed, E3"),
+            T("2*alpha*(Im + 2*rho*L^2)/kp", 2 * a * (Im + 2 * rho * L**2) / kp, "kp*e^2 entry"),
+            T("2*alpha", 2 * a, "Im*e_t^2 entry"),
+        ),
     }
 
 
@@ -87,21 +111,25 @@ def _corrected_terms(p: Manipulator, kp, kd, k, a, d1, d2) -> dict:
     EI, rho, L, Im = p.EI, p.rho, p.L, p.Im
     T = Term
     return {
-        "eps1": (T("3/2*alpha", 1.5 * a, "from (Walpha1)_t"),
-                 T("-2*alpha*delta1*L^2", -2 * a * d1 * L**2, _TIP_YOUNG)),
+        "eps1": (T("3/2*alpha", 1.5 * a, "from (Walpha1)_t"), T("-2*alpha*delta1*L^2", -2 * a * d1 * L**2, _TIP_YOUNG)),
         "eps2": (T("alpha/2", 0.5 * a, "from (Walpha2)_t"),),
-        "eps3": (T("kd", kd, "hub damping"),
-                 T("-alpha*Im", -a * Im, "from (Walpha3)_t"),
-                 T("-alpha*kd/(4*delta2)", -a * kd / (4 * d2), _HUB_YOUNG)),
-        "eps4": (T("alpha*kp", a * kp, "from (Walpha3)_t"),
-                 T("-alpha*kd*delta2", -a * kd * d2, _HUB_YOUNG),
-                 T("-2*alpha*EI*L*delta1", -2 * a * EI * L * d1, _TIP_YOUNG)),
-        "eta2": (T("EI", EI, "tip shear dissipation"),
-                 T("-alpha*EI*L/(4*delta1)", -a * EI * L / (4 * d1), _TIP_YOUNG)),
-        "alpha1": (T("alpha*L", a * L, "rho*l_t^2 entry"),
-                   T("2*alpha*rho*L^3/EI", 2 * a * rho * L**3 / EI, "EI*y_xx^2 entry"),
-                   T("alpha*(Im + 2*rho*L^2)/kp", a * (Im + 2 * rho * L**2) / kp, "kp*e^2 entry"),
-                   T("alpha", a, "Im*e_t^2 entry")),
+        "eps3": (
+            T("kd", kd, "hub damping"),
+            T("-alpha*Im", -a * Im, "from (Walpha3)_t"),
+            T("-alpha*kd/(4*delta2)", -a * kd / (4 * d2), _HUB_YOUNG),
+        ),
+        "eps4": (
+            T("alpha*kp", a * kp, "from (Walpha3)_t"),
+            T("-alpha*kd*delta2", -a * kd * d2, _HUB_YOUNG),
+            T("-2*alpha*EI*L*delta1", -2 * a * EI * L * d1, _TIP_YOUNG),
+        ),
+        "eta2": (T("EI", EI, "tip shear dissipation"), T("-alpha*EI*L/(4*delta1)", -a * EI * L / (4 * d1), _TIP_YOUNG)),
+        "alpha1": (
+            T("alpha*L", a * L, "rho*l_t^2 entry"),
+            T("2*alpha*rho*L^3/EI", 2 * a * rho * L**3 / EI, "EI*y_xx^2 entry"),
+            T("alpha*(Im + 2*rho*L^2)/kp", a * (Im + 2 * rho * L**2) / kp, "kp*e^2 entry"),
+            T("alpha", a, "Im*e_t^2 entry"),
+        ),
     }
 
 
@@ -126,22 +154,34 @@ _SHARED_FORMULAS = {
 }
 
 _VARIANT_TABLE = {
-    "paper": Variant("paper", "paper eq. (32), (34), as printed", _paper_terms, {
-        **_SHARED_FORMULAS,
-        "alpha1": "max(2*alpha*L, 2*alpha*rho*L^3/EI, 2*alpha*(Im + 2*rho*L^2)/kp, 2*alpha)",
-        "eps1": "alpha*(3/2 - 2L^2 - 2L^3/EI)",
-        "eps3": "kd - alpha*Im - alpha*kd",
-        "eps4": "alpha*(kp - kd - 2*EI*L - 2L^2)",
-        "eta2": "EI - alpha*EI*L",
-    }, uses_delta=False),
-    "corrected": Variant("corrected", "docs/lyapunov.md §2", _corrected_terms, {
-        **_SHARED_FORMULAS,
-        "alpha1": "alpha*max(L, 2*rho*L^3/EI, (Im + 2*rho*L^2)/kp, 1)",
-        "eps1": "alpha*(3/2 - 2*delta1*L^2)",
-        "eps3": "kd - alpha*Im - alpha*kd/(4*delta2)",
-        "eps4": "alpha*(kp - kd*delta2 - 2*EI*L*delta1)",
-        "eta2": "EI*(1 - alpha*L/(4*delta1))",
-    }, uses_delta=True),
+    "paper": Variant(
+        "paper",
+        "paper eq. (32), (34), as printed",
+        _paper_terms,
+        {
+            **_SHARED_FORMULAS,
+            "alpha1": "max(2*alpha*L, 2*alpha*rho*L^3/EI, 2*alpha*(Im + 2*rho*L^2)/kp, 2*alpha)",
+            "eps1": "alpha*(3/2 - 2L^2 - 2L^3/EI)",
+            "eps3": "kd - alpha*Im - alpha*kd",
+            "eps4": "alpha*(kp - kd - 2*EI*L - 2L^2)",
+            "eta2": "EI - alpha*EI*L",
+        },
+        uses_delta=False,
+    ),
+    "corrected": Variant(
+        "corrected",
+        "docs/lyapunov.md §2",
+        _corrected_terms,
+        {
+            **_SHARED_FORMULAS,
+            "alpha1": "alpha*max(L, 2*rho*L^3/EI, (Im + 2*rho*L^2)/kp, 1)",
+            "eps1": "alpha*(3/2 - 2*delta1*L^2)",
+            "eps3": "kd - alpha*Im - alpha*kd/(4*delta2)",
+            "eps4": "alpha*(kp - kd*delta2 - 2*EI*L*delta1)",
+            "eta2": "EI*(1 - alpha*L/(4*delta1))",
+        },
+        uses_delta=True,
+    ),
 }
 
 
@@ -172,8 +212,9 @@ def scalar_inputs(var: Variant, p: Manipulator, kp, kd, k, alpha, delta1, delta2
         x["delta2"] = 1.0 if delta2 is None else check_positive("delta2", delta2)
     else:
         if delta1 is not None or (delta2 is not None and float(delta2) != 1.0):
-            raise ValueError("delta1/delta2 belong to variant='corrected'; the paper variant uses the "
-                             "unweighted Lemma 1 (delta = 1)")
+            raise ValueError(
+                "delta1/delta2 belong to variant='corrected'; the paper variant uses the unweighted Lemma 1 (delta = 1)"
+            )
         x["delta1"] = x["delta2"] = None
     return x
 
@@ -199,7 +240,8 @@ CANCELLATION = 1e-13
 def numeric_total(terms):
     """:func:`total` for numeric terms, a cancellation to round-off (:data:`CANCELLATION`) being 0:
     a condition on its boundary, such as eps1 = alpha*(3/2 - 2*delta1*L^2) at delta1*L^2 = 3/4,
-    then fails alike for every alpha instead of by the sign of a rounding error."""
+    then fails alike for every alpha instead of by the sign of a rounding error.
+    """
     vals = [t.value for t in terms]
     s = sum(vals)
     mag = sum(np.abs(v) for v in vals)
@@ -225,8 +267,13 @@ def _rate(eps, weight):
 
 
 def rates(ev: Mapping, p: Manipulator, kp) -> dict:
-    return {"eps1": 2 * ev["eps1"], "eps2": 2 * ev["eps2"], "eps3": _rate(ev["eps3"], p.Im),
-            "eps4": _rate(ev["eps4"], kp), "eps5": _rate(ev["eps5"], p.m)}
+    return {
+        "eps1": 2 * ev["eps1"],
+        "eps2": 2 * ev["eps2"],
+        "eps3": _rate(ev["eps3"], p.Im),
+        "eps4": _rate(ev["eps4"], kp),
+        "eps5": _rate(ev["eps5"], p.m),
+    }
 
 
 def evaluate(terms: Mapping, p: Manipulator, x: Mapping) -> dict:
@@ -247,8 +294,15 @@ def evaluate(terms: Mapping, p: Manipulator, x: Mapping) -> dict:
 
 def checks(ev: Mapping) -> dict:
     """Each condition of :data:`CHECKS` as ``value > 0`` (eps5 = -inf when eta2 <= eta1)."""
-    return {"alpha1<1": 1 - ev["alpha1"], "eps1": ev["eps1"], "eps2": ev["eps2"], "eps3": ev["eps3"],
-            "eps4": ev["eps4"], "eta2>eta1": ev["gap"], "eps5": ev["eps5"]}
+    return {
+        "alpha1<1": 1 - ev["alpha1"],
+        "eps1": ev["eps1"],
+        "eps2": ev["eps2"],
+        "eps3": ev["eps3"],
+        "eps4": ev["eps4"],
+        "eta2>eta1": ev["gap"],
+        "eps5": ev["eps5"],
+    }
 
 
 def margins(ev: Mapping, x: Mapping) -> dict:

@@ -7,20 +7,28 @@ condition's set of α is found from its roots, not from a grid.
 from __future__ import annotations
 
 import dataclasses
+import itertools
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
 from functools import reduce
-from typing import Callable
 
 import numpy as np
 from scipy.optimize import brentq
 
 from flexmodal.io import to_jsonable
-from flexmodal.params import Manipulator
 from flexmodal.lyapunov.algebra import (
-    CHECKS, alpha_max_of, check_params, evaluate, get_variant, margins, scalar_inputs, variant_terms,
+    CHECKS,
+    alpha_max_of,
+    check_params,
+    evaluate,
+    get_variant,
+    margins,
+    scalar_inputs,
+    variant_terms,
 )
 from flexmodal.lyapunov.conditions import conditions
+from flexmodal.params import Manipulator
 
 __all__ = ["FeasibleAlpha", "feasible_alpha"]
 
@@ -41,7 +49,6 @@ def _positive_set(margin: Callable, hi: float) -> tuple:
     The polynomial is recovered exactly from three values, its roots polished with brentq on
     ``margin`` itself, and the sign of each piece decided by evaluating ``margin`` at its midpoint.
     """
-
     f0, f1, f2 = (float(margin(a)) for a in (0.0, hi, 2 * hi))
     c2 = (f2 - 2 * f1 + f0) / (2 * hi**2)
     c1 = (f1 - f0) / hi - c2 * hi
@@ -55,7 +62,7 @@ def _positive_set(margin: Callable, hi: float) -> tuple:
             r = brentq(margin, lo_, hi_, xtol=1e-15, rtol=4 * np.finfo(float).eps)
         polished.append(r)
     cuts = [0.0, *sorted(polished), hi]
-    pieces = [(a, b) for a, b in zip(cuts[:-1], cuts[1:]) if b > a and margin(0.5 * (a + b)) > 0]
+    pieces = [(a, b) for a, b in itertools.pairwise(cuts) if b > a and margin(0.5 * (a + b)) > 0]
     merged = []
     for a, b in pieces:
         if merged and merged[-1][1] == a:
@@ -106,8 +113,10 @@ class FeasibleAlpha:
 
     def __str__(self) -> str:
         if not self.feasible:
-            return (f"{self.variant}: no alpha in (0, {self.alpha_max:.6g}) satisfies every condition; "
-                    f"binding: {self.binding}\n  {self.reason}")
+            return (
+                f"{self.variant}: no alpha in (0, {self.alpha_max:.6g}) satisfies every condition; "
+                f"binding: {self.binding}\n  {self.reason}"
+            )
         iv = ", ".join(f"({lo:.6g}, {hi:.6g})" for lo, hi in self.intervals)
         return f"{self.variant}: feasible for alpha in {iv} (limited by {', '.join(self.limited_by)})"
 
@@ -137,6 +146,7 @@ def feasible_alpha(p: Manipulator, kp, kd, k, variant="paper", delta1=None, delt
         def m(a):
             xa = {**x, "alpha": a}
             return margins(evaluate(variant_terms(var, p, xa), p, xa), xa)[name]
+
         return m
 
     sets = {name: _positive_set(margin_fn(name), amax) for name in CHECKS}
@@ -147,12 +157,17 @@ def feasible_alpha(p: Manipulator, kp, kd, k, variant="paper", delta1=None, delt
     if full:
         top = full[-1][1]
         at_max = math.isclose(top, amax, rel_tol=1e-12)
-        limited = tuple(n for n, s in sets.items() if (n == "alpha1<1" or not at_max)
-                        and any(math.isclose(hi, top, rel_tol=1e-12) for _, hi in s))
+        limited = tuple(
+            n
+            for n, s in sets.items()
+            if (n == "alpha1<1" or not at_max) and any(math.isclose(hi, top, rel_tol=1e-12) for _, hi in s)
+        )
     else:
         empty = [n for n in CHECKS if not sets[n]]
         binding = empty[0] if empty else " and ".join(CHECKS)
         probe = conditions(p, x["kp"], x["kd"], x["k"], 0.5 * amax, var.name, x["delta1"], x["delta2"])
-        reason = next((f for f, n in zip(probe.failing, probe.failing_names) if n == binding),
-                      "; ".join(probe.failing) or "the conditions' alpha sets do not overlap")
+        reason = next(
+            (f for f, n in zip(probe.failing, probe.failing_names, strict=True) if n == binding),
+            "; ".join(probe.failing) or "the conditions' alpha sets do not overlap",
+        )
     return FeasibleAlpha(var.name, amax, full, sets, binding, reason, limited)

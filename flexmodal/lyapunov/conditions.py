@@ -8,18 +8,27 @@ from __future__ import annotations
 
 import dataclasses
 import json
+from collections.abc import Mapping
 from dataclasses import dataclass
-from typing import Mapping
 
 import numpy as np
 
 from flexmodal.io import from_jsonable_float, to_jsonable
-from flexmodal.params import Manipulator
 from flexmodal.lyapunov.algebra import (
-    CHECKS, Term, Variant, check_params, checks, evaluate, get_variant, rates, scalar_inputs, variant_terms,
+    CHECKS,
+    Term,
+    Variant,
+    check_params,
+    checks,
+    evaluate,
+    get_variant,
+    rates,
+    scalar_inputs,
+    variant_terms,
 )
+from flexmodal.params import Manipulator
 
-__all__ = ["ConditionReport", "conditions", "compare_table"]
+__all__ = ["ConditionReport", "compare_table", "conditions"]
 
 
 # --------------------------------------------------------------------------------------------
@@ -38,8 +47,7 @@ def _why(terms) -> str:
     if not neg:
         return f"{plus} is not positive"
     if -neg[0].value >= psum:
-        return (f"the {neg[0].label} term ({neg[0].note}) exceeds {plus} "
-                f"({_fmt(-neg[0].value)} >= {_fmt(psum)})")
+        return f"the {neg[0].label} term ({neg[0].note}) exceeds {plus} ({_fmt(-neg[0].value)} >= {_fmt(psum)})"
     used, acc = [], 0.0
     for t in neg:
         used.append(t)
@@ -53,9 +61,11 @@ def _why(terms) -> str:
 def _describe_alpha1(terms, ev, x) -> str:
     top = max(terms["alpha1"], key=lambda t: t.value)
     amax = x["alpha"] / ev["alpha1"]
-    return (f"alpha = {_fmt(x['alpha'])} is outside (0, alpha_max = {_fmt(amax)}): alpha1 = "
-            f"{_fmt(ev['alpha1'])} >= 1, set by the {top.label} term ({top.note}), so "
-            f"H >= alpha2*(W1 + W2) > 0 fails (eq. (20)-(21))")
+    return (
+        f"alpha = {_fmt(x['alpha'])} is outside (0, alpha_max = {_fmt(amax)}): alpha1 = "
+        f"{_fmt(ev['alpha1'])} >= 1, set by the {top.label} term ({top.note}), so "
+        f"H >= alpha2*(W1 + W2) > 0 fails (eq. (20)-(21))"
+    )
 
 
 def _describe(var: Variant, name: str, terms, ev, x) -> str:
@@ -65,15 +75,19 @@ def _describe(var: Variant, name: str, terms, ev, x) -> str:
         return _describe_alpha1(terms, ev, x)
     if name == "eta2>eta1":
         t = (*terms["eta2"], Term("-alpha*rho*L/2", -ev["eta1"], "eta1, tip-velocity term of eq. (28)"))
-        return (f"eta2 - eta1 = ({f['eta2']}) - {f['eta1']} = {_fmt(ev['gap'])} <= 0: {_why(t)}; "
-                f"eq. (32) has no finite eta0")
+        return (
+            f"eta2 - eta1 = ({f['eta2']}) - {f['eta1']} = {_fmt(ev['gap'])} <= 0: {_why(t)}; "
+            f"eq. (32) has no finite eta0"
+        )
     value = ev[name]
     head = f"{name} = {f[name]} = {_fmt(value)} {'<' if value < 0 else '='} 0"
     if name == "eps5" and not np.isfinite(ev["eta0"]):
         return f"{head}: eta0 is infinite because eta2 <= eta1"
     if name == "eps5":
-        t = (Term("k", x["k"], "tip gain"),
-             Term("-eta0", -ev["eta0"], "tip velocity absorbed into u_alpha^2, eq. (32)"))
+        t = (
+            Term("k", x["k"], "tip gain"),
+            Term("-eta0", -ev["eta0"], "tip velocity absorbed into u_alpha^2, eq. (32)"),
+        )
         return f"{head}: {_why(t)}"
     tail = ""
     if name in ("eps1", "eps2", "eps4"):
@@ -84,8 +98,26 @@ def _describe(var: Variant, name: str, terms, ev, x) -> str:
 # --------------------------------------------------------------------------------------------
 # report
 # --------------------------------------------------------------------------------------------
-_REPORT_FLOATS = ("alpha", "alpha_max", "alpha1", "alpha2", "alpha3", "eta0", "eta1", "eta2", "eps1",
-                  "eps2", "eps3", "eps4", "eps5", "lambda0", "decay_rate", "kp", "kd", "k")
+_REPORT_FLOATS = (
+    "alpha",
+    "alpha_max",
+    "alpha1",
+    "alpha2",
+    "alpha3",
+    "eta0",
+    "eta1",
+    "eta2",
+    "eps1",
+    "eps2",
+    "eps3",
+    "eps4",
+    "eps5",
+    "lambda0",
+    "decay_rate",
+    "kp",
+    "kd",
+    "k",
+)
 
 
 @dataclass(frozen=True)
@@ -154,7 +186,7 @@ class ConditionReport:
         return json.dumps(self.to_dict(), **kw)
 
     @classmethod
-    def from_dict(cls, d: Mapping) -> "ConditionReport":
+    def from_dict(cls, d: Mapping) -> ConditionReport:
         d = dict(d)
         for name in _REPORT_FLOATS:
             d[name] = from_jsonable_float(d.get(name))
@@ -166,31 +198,38 @@ class ConditionReport:
         return cls(**d)
 
     @classmethod
-    def from_json(cls, s: str) -> "ConditionReport":
+    def from_json(cls, s: str) -> ConditionReport:
         return cls.from_dict(json.loads(s))
 
     def __str__(self) -> str:
         f = get_variant(self.variant).formulas
-        status = dict(zip(CHECKS, ["ok"] * len(CHECKS)))
+        status = dict(zip(CHECKS, ["ok"] * len(CHECKS), strict=True))
         for name in self.failing_names:
             status[name] = "FAIL"
-        rows = [("alpha1", f["alpha1"], self.alpha1, "< 1", status["alpha1<1"]),
-                ("alpha2", "1 - alpha1", self.alpha2, "", ""), ("alpha3", "1 + alpha1", self.alpha3, "", "")]
+        rows = [
+            ("alpha1", f["alpha1"], self.alpha1, "< 1", status["alpha1<1"]),
+            ("alpha2", "1 - alpha1", self.alpha2, "", ""),
+            ("alpha3", "1 + alpha1", self.alpha3, "", ""),
+        ]
         rows += [(n, f[n], getattr(self, n), "> 0", status[n]) for n in ("eps1", "eps2", "eps3", "eps4")]
-        rows += [("eta1", f["eta1"], self.eta1, "", ""),
-                 ("eta2", f["eta2"], self.eta2, "> eta1", status["eta2>eta1"]),
-                 ("eta0", f["eta0"], self.eta0, "", ""),
-                 ("eps5", f["eps5"], self.eps5, "> 0", status["eps5"]),
-                 ("lambda0", f["lambda0"], self.lambda0, "", ""),
-                 ("lambda", "lambda0/alpha3 [1/s]", self.decay_rate, "", "")]
+        rows += [
+            ("eta1", f["eta1"], self.eta1, "", ""),
+            ("eta2", f["eta2"], self.eta2, "> eta1", status["eta2>eta1"]),
+            ("eta0", f["eta0"], self.eta0, "", ""),
+            ("eps5", f["eps5"], self.eps5, "> 0", status["eps5"]),
+            ("lambda0", f["lambda0"], self.lambda0, "", ""),
+            ("lambda", "lambda0/alpha3 [1/s]", self.decay_rate, "", ""),
+        ]
         p = self.params
         w = max(len(r[1]) for r in rows)
         delta = "" if self.delta1 is None else f", delta1 = {self.delta1:g} 1/m^2, delta2 = {self.delta2:g}"
-        out = [f"Lyapunov conditions, {self.variant} variant ({get_variant(self.variant).section})",
-               f"  EI = {p.EI:g} N m^2, rho = {p.rho:g} kg/m, L = {p.L:g} m, Im = {p.Im:g} kg m^2, "
-               f"m = {p.m:g} kg; kp = {self.kp:g}, kd = {self.kd:g}, k = {self.k:g}",
-               f"  alpha = {self.alpha:.6g} 1/s (alpha_max = {self.alpha_max:.6g}){delta}",
-               f"  {'quantity':<8} {'formula':<{w}} {'value':>11}  {'needs':<7}"]
+        out = [
+            f"Lyapunov conditions, {self.variant} variant ({get_variant(self.variant).section})",
+            f"  EI = {p.EI:g} N m^2, rho = {p.rho:g} kg/m, L = {p.L:g} m, Im = {p.Im:g} kg m^2, "
+            f"m = {p.m:g} kg; kp = {self.kp:g}, kd = {self.kd:g}, k = {self.k:g}",
+            f"  alpha = {self.alpha:.6g} 1/s (alpha_max = {self.alpha_max:.6g}){delta}",
+            f"  {'quantity':<8} {'formula':<{w}} {'value':>11}  {'needs':<7}",
+        ]
         out += [f"  {n:<8} {fm:<{w}} {v:>11.5g}  {need:<7}{st}" for n, fm, v, need, st in rows]
         if self.feasible:
             out.append(f"  certified: H(t) <= H(0) exp(-{self.decay_rate:.4g} t)")
@@ -244,17 +283,46 @@ def conditions(p: Manipulator, kp, kd, k, alpha, variant="paper", delta1=None, d
     failing = tuple(_describe(var, name, terms, ev, x) for name in names)
     a1 = ev["alpha1"]
     return ConditionReport(
-        variant=var.name, alpha=x["alpha"], alpha_max=x["alpha"] / a1, alpha1=a1, alpha2=1 - a1,
-        alpha3=1 + a1, eta0=ev["eta0"], eta1=ev["eta1"], eta2=ev["eta2"],
+        variant=var.name,
+        alpha=x["alpha"],
+        alpha_max=x["alpha"] / a1,
+        alpha1=a1,
+        alpha2=1 - a1,
+        alpha3=1 + a1,
+        eta0=ev["eta0"],
+        eta1=ev["eta1"],
+        eta2=ev["eta2"],
         **{n: ev[n] for n in ("eps1", "eps2", "eps3", "eps4", "eps5", "lambda0", "decay_rate")},
-        feasible=not failing, failing=failing, failing_names=names, kp=x["kp"], kd=x["kd"], k=x["k"],
-        delta1=x["delta1"], delta2=x["delta2"], params=p)
+        feasible=not failing,
+        failing=failing,
+        failing_names=names,
+        kp=x["kp"],
+        kd=x["kd"],
+        k=x["k"],
+        delta1=x["delta1"],
+        delta2=x["delta2"],
+        params=p,
+    )
 
 
 def compare_table(reports) -> str:
     """Side-by-side table of several reports (e.g. paper against corrected)."""
-    names = ("alpha", "alpha_max", "alpha1", "alpha3", "eps1", "eps2", "eps3", "eps4", "eta1", "eta2",
-             "eta0", "eps5", "lambda0", "decay_rate")
+    names = (
+        "alpha",
+        "alpha_max",
+        "alpha1",
+        "alpha3",
+        "eps1",
+        "eps2",
+        "eps3",
+        "eps4",
+        "eta1",
+        "eta2",
+        "eta0",
+        "eps5",
+        "lambda0",
+        "decay_rate",
+    )
     head = f"  {'quantity':<11}" + "".join(f" {r.variant:>12}" for r in reports)
     rows = [f"  {n:<11}" + "".join(f" {getattr(r, n):>12.5g}" for r in reports) for n in names]
     rows.append(f"  {'certified':<11}" + "".join(f" {('yes' if r.feasible else 'NO'):>12}" for r in reports))

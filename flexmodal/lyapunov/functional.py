@@ -20,12 +20,21 @@ from scipy.integrate import cumulative_simpson, cumulative_trapezoid
 from flexmodal.controllers import BoundaryPDRBF
 from flexmodal.engine.result import Result
 from flexmodal.io import to_jsonable
-from flexmodal.params import Manipulator, check_count, check_positive
 from flexmodal.lyapunov.algebra import GAINS, get_variant
 from flexmodal.lyapunov.conditions import ConditionReport, conditions
+from flexmodal.params import Manipulator, check_count, check_positive
 
-__all__ = ["Functional", "functional", "EnergyBalance", "energy_balance", "DEFAULT_QUAD_CELLS", "check_result",
-           "run_parameters", "run_gains", "running_integral"]
+__all__ = [
+    "DEFAULT_QUAD_CELLS",
+    "EnergyBalance",
+    "Functional",
+    "check_result",
+    "energy_balance",
+    "functional",
+    "run_gains",
+    "run_parameters",
+    "running_integral",
+]
 
 #: Cells of the quadrature grid for a model whose field map is smooth (names no grid of its own).
 DEFAULT_QUAD_CELLS = 200
@@ -50,15 +59,20 @@ def run_parameters(result) -> Manipulator:
 
 
 def run_gains(result, need=("kp",)) -> dict:
-    """The gains kp, kd, k of the run's law (``result.controller.parameters``); ValueError if one of ``need`` is missing."""
+    """The gains kp, kd, k of the run's law (``result.controller.parameters``).
+
+    ValueError if one of ``need`` is missing.
+    """
     rec = result.controller
     params = rec.parameters if rec is not None else {}
     number = lambda v: isinstance(v, (int, float)) and not isinstance(v, bool)
     missing = [g for g in need if not number(params.get(g))]
     if missing:
-        raise ValueError(f"the run's controller {rec.name if rec else '?'} has no gain(s) {missing}; the "
-                         "functional and its certificate are those of the boundary law tau = -kp e - kd e_t, "
-                         "F = -k u_alpha + m l_xxxt(L) (BoundaryPD and its subclasses)")
+        raise ValueError(
+            f"the run's controller {rec.name if rec else '?'} has no gain(s) {missing}; the "
+            "functional and its certificate are those of the boundary law tau = -kp e - kd e_t, "
+            "F = -k u_alpha + m l_xxxt(L) (BoundaryPD and its subclasses)"
+        )
     return {g: float(params[g]) for g in GAINS if number(params.get(g))}
 
 
@@ -105,8 +119,10 @@ def _check_fields(result) -> None:
         why = f"the model {result.model.name!r} has no field (a balanced model's states have no shape)"
     else:
         return
-    raise ValueError("W_alpha needs the plant states along the run with the model's field map (the velocities "
-                     f"l_t(x, t) and slopes y_x(x, t)); {why}")
+    raise ValueError(
+        "W_alpha needs the plant states along the run with the model's field map (the velocities "
+        f"l_t(x, t) and slopes y_x(x, t)); {why}"
+    )
 
 
 def _frames(result) -> np.ndarray:
@@ -124,8 +140,10 @@ def _weight_term(result, w_star, lam):
             raise ValueError("w_star given, but the run's controller has no RBF weights (W1_j, W2_j states)")
         return None, "no weight term: the run's controller has no RBF weights"
     if w_star is None:
-        return None, ("weight term (1/(2 lambda)) sum |W~|^2 left out: the ideal weights W* are unknown "
-                      "(pass w_star to include it); V here is W1 + W2c + W_alpha only")
+        return None, (
+            "weight term (1/(2 lambda)) sum |W~|^2 left out: the ideal weights W* are unknown "
+            "(pass w_star to include it); V here is W1 + W2c + W_alpha only"
+        )
     W = result.controller_states  # W1_0..W1_4, W2_0..W2_4
     ws = np.asarray(w_star, dtype=float)
     if ws.size != W.shape[1] or not np.all(np.isfinite(ws)):
@@ -208,8 +226,9 @@ class Functional:
         return to_jsonable(d)
 
 
-def functional(result, alpha, variant="corrected", delta1=None, lam=None, *, delta2=1.0, w_star=None,
-               n_cells=None) -> Functional:
+def functional(
+    result, alpha, variant="corrected", delta1=None, lam=None, *, delta2=1.0, w_star=None, n_cells=None
+) -> Functional:
     r"""Evaluate the Lyapunov functional (docs/lyapunov.md eq. (L1)) along a simulation (docs/lyapunov.md §9).
 
     .. math::
@@ -283,9 +302,26 @@ def functional(result, alpha, variant="corrected", delta1=None, lam=None, *, del
     if alpha > 0 and "kd" in gains and "k" in gains:
         cert = conditions(p, gains["kp"], gains["kd"], gains["k"], alpha, var.name, delta1, delta2)
     notes = _notes(result, var.name, len(idx), quad, why)
-    return Functional(var.name, alpha, np.asarray(result.t_frames, dtype=float), value, W1, W2, W2c,
-                      Walpha, p_terms, I_ua, weights, gains["kp"], gains.get("kd"), gains.get("k"), cert,
-                      result.model.name, quad.n_cells, notes)
+    return Functional(
+        var.name,
+        alpha,
+        np.asarray(result.t_frames, dtype=float),
+        value,
+        W1,
+        W2,
+        W2c,
+        Walpha,
+        p_terms,
+        I_ua,
+        weights,
+        gains["kp"],
+        gains.get("kd"),
+        gains.get("k"),
+        cert,
+        result.model.name,
+        quad.n_cells,
+        notes,
+    )
 
 
 def _walpha(result, p: Manipulator, alpha, quad: _Quadrature, e, th_t) -> np.ndarray:
@@ -297,19 +333,25 @@ def _walpha(result, p: Manipulator, alpha, quad: _Quadrature, e, th_t) -> np.nda
 
 def _notes(result, variant: str, n_frames: int, quad: _Quadrature, weight_note) -> tuple:
     """What :func:`functional` evaluated where, and what it left out."""
-    notes = [f"evaluated at the {n_frames} stored frame times (the plant states, hence l_t(x) and y_x(x), "
-             "are kept only there); W1, W2 use the signals at the same times",
-             f"W1 = energy - Im theta_t^2/2 - m l_t(L)^2/2 (the model's discrete energy); W_alpha integral by "
-             f"4-point Gauss on {quad.n_cells} cells of {result.model.name}"]
+    notes = [
+        f"evaluated at the {n_frames} stored frame times (the plant states, hence l_t(x) and y_x(x), "
+        "are kept only there); W1, W2 use the signals at the same times",
+        f"W1 = energy - Im theta_t^2/2 - m l_t(L)^2/2 (the model's discrete energy); W_alpha integral by "
+        f"4-point Gauss on {quad.n_cells} cells of {result.model.name}",
+    ]
     if variant == "paper":
-        notes.append("paper W2 = W2c - p1 e - p2 int_0^t u_alpha ds with the run's p1(t), p2(t) and the running "
-                     "integral from t = 0 (Simpson on the full time grid); -p2 int u_alpha is not bounded "
-                     "below (E4 of docs/lyapunov.md §2, see p_term_drift)")
+        notes.append(
+            "paper W2 = W2c - p1 e - p2 int_0^t u_alpha ds with the run's p1(t), p2(t) and the running "
+            "integral from t = 0 (Simpson on the full time grid); -p2 int u_alpha is not bounded "
+            "below (E4 of docs/lyapunov.md §2, see p_term_drift)"
+        )
     if weight_note:
         notes.append(weight_note)
     if result.controller.parameters.get("tip_rate_term") is False:
-        notes.append("the law has no m l_xxxt(L) term: the identity (W1 + W2)_t = -kd e_t^2 - k u_alpha^2 - "
-                     "EI y_xxx(L)^2 behind the certificate does not hold for it")
+        notes.append(
+            "the law has no m l_xxxt(L) term: the identity (W1 + W2)_t = -kd e_t^2 - k u_alpha^2 - "
+            "EI y_xxx(L)^2 behind the certificate does not hold for it"
+        )
     return tuple(notes)
 
 
@@ -369,15 +411,20 @@ def energy_balance(result) -> EnergyBalance:
     if "energy" not in result.signals:
         raise ValueError("the result has no 'energy' signal (kinetic + potential)")
     t = np.asarray(result.t, dtype=float)
-    g = {n: np.asarray(result[n], dtype=float) for n in
-         ("theta_t", "e", "u_alpha", "lL_t", "energy", "lxxx_L", "tau", "F", "p1", "p2")}
-    s_t = (np.asarray(result["lxxx_L_t"], dtype=float) if "lxxx_L_t" in result.signals
-           else np.gradient(g["lxxx_L"], t))
+    g = {
+        n: np.asarray(result[n], dtype=float)
+        for n in ("theta_t", "e", "u_alpha", "lL_t", "energy", "lxxx_L", "tau", "F", "p1", "p2")
+    }
+    s_t = np.asarray(result["lxxx_L_t"], dtype=float) if "lxxx_L_t" in result.signals else np.gradient(g["lxxx_L"], t)
     W = g["energy"] - 0.5 * p.m * g["lL_t"] ** 2 + 0.5 * kp * g["e"] ** 2 + 0.5 * p.m * g["u_alpha"] ** 2
-    rate = (g["theta_t"] * (g["tau"] + g["p1"] + kp * g["e"]) + g["u_alpha"] * (g["F"] + g["p2"] - p.m * s_t)
-            - p.EI * g["lxxx_L"] ** 2)
+    rate = (
+        g["theta_t"] * (g["tau"] + g["p1"] + kp * g["e"])
+        + g["u_alpha"] * (g["F"] + g["p2"] - p.m * s_t)
+        - p.EI * g["lxxx_L"] ** 2
+    )
     res = W - W[0] - running_integral(rate, t)
     mx = float(np.abs(res).max())
     rel = mx / W[0] if W[0] > 0 else float("inf")
-    return EnergyBalance(t, W, rate, res, mx, float(rel), float(np.diff(W).max()),
-                         result.meta.get("model", {}).get("name", "?"))
+    return EnergyBalance(
+        t, W, rate, res, mx, float(rel), float(np.diff(W).max()), result.meta.get("model", {}).get("name", "?")
+    )

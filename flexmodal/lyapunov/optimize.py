@@ -6,22 +6,31 @@ from __future__ import annotations
 
 import dataclasses
 import json
+from collections.abc import Mapping
 from dataclasses import dataclass
-from typing import Mapping
 
 import casadi as ca
 import numpy as np
 
 from flexmodal.io import to_jsonable
-from flexmodal.params import Manipulator, check_positive
-from flexmodal.lyapunov.alpha import feasible_alpha
 from flexmodal.lyapunov.algebra import (
-    ALPHA1_MARGIN, FREE, Variant, alpha_max_of, check_params, eta1_of, evaluate, get_variant, scalar_inputs, total,
+    ALPHA1_MARGIN,
+    FREE,
+    Variant,
+    alpha_max_of,
+    check_params,
+    eta1_of,
+    evaluate,
+    get_variant,
+    scalar_inputs,
+    total,
     variant_terms,
 )
+from flexmodal.lyapunov.alpha import feasible_alpha
 from flexmodal.lyapunov.conditions import ConditionReport, conditions
+from flexmodal.params import Manipulator, check_positive
 
-__all__ = ["DecayOptimum", "best_decay", "default_bounds", "MAX_GAIN"]
+__all__ = ["MAX_GAIN", "DecayOptimum", "best_decay", "default_bounds"]
 
 #: Largest kp, kd, k (given or as the upper bound of a free gain) :func:`best_decay` accepts: the
 #: program's constraints scale with the gains (t kp <= 2 eps4, ...), and beyond about 1e20 IPOPT
@@ -30,14 +39,26 @@ __all__ = ["DecayOptimum", "best_decay", "default_bounds", "MAX_GAIN"]
 MAX_GAIN = 1e15
 
 
-_IPOPT_OPTS = {"ipopt.print_level": 0, "print_time": 0, "ipopt.sb": "yes", "ipopt.tol": 1e-10,
-               "ipopt.max_iter": 500, "ipopt.bound_relax_factor": 0.0}
+_IPOPT_OPTS = {
+    "ipopt.print_level": 0,
+    "print_time": 0,
+    "ipopt.sb": "yes",
+    "ipopt.tol": 1e-10,
+    "ipopt.max_iter": 500,
+    "ipopt.bound_relax_factor": 0.0,
+}
 
 
 def default_bounds(p: Manipulator) -> dict:
     """Default box of each quantity :func:`best_decay` may free (SI; delta1 scales with 1/L^2)."""
-    return {"alpha": (1e-9, 1e3), "delta1": (1e-3 / p.L**2, 10.0 / p.L**2), "delta2": (1e-3, 100.0),
-            "kp": (1.0, 500.0), "kd": (0.1, 300.0), "k": (0.1, 300.0)}
+    return {
+        "alpha": (1e-9, 1e3),
+        "delta1": (1e-3 / p.L**2, 10.0 / p.L**2),
+        "delta2": (1e-3, 100.0),
+        "kp": (1.0, 500.0),
+        "kd": (0.1, 300.0),
+        "k": (0.1, 300.0),
+    }
 
 
 def _check_free(var: Variant, free, alpha) -> tuple:
@@ -57,8 +78,7 @@ def _box(p: Manipulator, free, bounds) -> dict:
     for name, lohi in (bounds or {}).items():
         if name not in FREE:
             raise ValueError(f"bounds may only name {FREE}, got {name!r}")
-        lo, hi = (check_positive(f"lower bound of {name}", lohi[0]),
-                  check_positive(f"upper bound of {name}", lohi[1]))
+        lo, hi = (check_positive(f"lower bound of {name}", lohi[0]), check_positive(f"upper bound of {name}", lohi[1]))
         if not lo < hi:
             raise ValueError(f"bounds of {name} must satisfy lower < upper, got {lohi}")
         box[name] = (lo, hi)
@@ -67,7 +87,6 @@ def _box(p: Manipulator, free, bounds) -> dict:
 
 def _decay_program(var: Variant, p: Manipulator, x: Mapping, free, box, margin):
     """Epigraph NLP: max t/(1+s) s.t. t <= 2 eps_i / w_i, s >= every alpha1 entry, s <= 1 - margin."""
-
     syms = {n: ca.SX.sym(n) for n in free}
     v = {**x, **syms}
     t, s = ca.SX.sym("lambda0"), ca.SX.sym("alpha1")
@@ -75,9 +94,14 @@ def _decay_program(var: Variant, p: Manipulator, x: Mapping, free, box, margin):
     e = {name: total(terms[name]) for name in ("eps1", "eps2", "eps3", "eps4", "eta2")}
     eta1 = eta1_of(p, v["alpha"])
     gap = e["eta2"] - eta1
-    rows = [t - 2 * e["eps1"], t - 2 * e["eps2"], t * p.Im - 2 * e["eps3"], t * v["kp"] - 2 * e["eps4"],
-            eta1 * e["eta2"] - (v["k"] - 0.5 * t * p.m) * gap,  # t*m <= 2*(k - eta0), eq. (32)
-            1e-9 * p.EI - gap]                                     # eta2 > eta1
+    rows = [
+        t - 2 * e["eps1"],
+        t - 2 * e["eps2"],
+        t * p.Im - 2 * e["eps3"],
+        t * v["kp"] - 2 * e["eps4"],
+        eta1 * e["eta2"] - (v["k"] - 0.5 * t * p.m) * gap,  # t*m <= 2*(k - eta0), eq. (32)
+        1e-9 * p.EI - gap,
+    ]  # eta2 > eta1
     rows += [entry.value - s for entry in terms["alpha1"]]
     z = ca.vertcat(*syms.values(), t, s)
     nlp = {"x": z, "f": -t / (1 + s), "g": ca.vertcat(*rows)}
@@ -175,17 +199,33 @@ class DecayOptimum:
     def __str__(self) -> str:
         free = ", ".join(self.free)
         if not self.feasible:
-            head = (f"best certified decay, {self.variant} variant (free: {free}): NO certificate; "
-                    f"binding: {self.binding}\n  {self.reason}\n  report at alpha = alpha_max/2:")
+            head = (
+                f"best certified decay, {self.variant} variant (free: {free}): NO certificate; "
+                f"binding: {self.binding}\n  {self.reason}\n  report at alpha = alpha_max/2:"
+            )
         else:
-            head = (f"best certified decay, {self.variant} variant (free: {free}): "
-                    f"lambda = {self.decay_rate:.6g} 1/s at alpha = {self.alpha:.6g}; "
-                    f"active: {', '.join(self.active)}")
+            head = (
+                f"best certified decay, {self.variant} variant (free: {free}): "
+                f"lambda = {self.decay_rate:.6g} 1/s at alpha = {self.alpha:.6g}; "
+                f"active: {', '.join(self.active)}"
+            )
         return head + "\n" + str(self.report)
 
 
-def best_decay(p: Manipulator, kp, kd, k, variant="corrected", free=("alpha",), delta1=None, delta2=1.0, *,
-               alpha=None, bounds=None, alpha1_margin=ALPHA1_MARGIN) -> DecayOptimum:
+def best_decay(
+    p: Manipulator,
+    kp,
+    kd,
+    k,
+    variant="corrected",
+    free=("alpha",),
+    delta1=None,
+    delta2=1.0,
+    *,
+    alpha=None,
+    bounds=None,
+    alpha1_margin=ALPHA1_MARGIN,
+) -> DecayOptimum:
     r"""Maximize the certified decay rate lambda = lambda0/alpha3 (eq. (33)) with casadi/IPOPT.
 
     Epigraph form (docs/lyapunov.md eq. (L8)): with t for lambda0 and s for alpha1,
@@ -230,8 +270,10 @@ def best_decay(p: Manipulator, kp, kd, k, variant="corrected", free=("alpha",), 
         v = box[name][1] if name in free else x[name]
         if v > MAX_GAIN:
             what = f"the upper bound of the free {name}" if name in free else name
-            raise ValueError(f"{what} = {v:g} exceeds MAX_GAIN = {MAX_GAIN:g}: best_decay's program is too badly "
-                             "scaled beyond it for IPOPT to find the optimum (conditions() takes any finite gain)")
+            raise ValueError(
+                f"{what} = {v:g} exceeds MAX_GAIN = {MAX_GAIN:g}: best_decay's program is too badly "
+                "scaled beyond it for IPOPT to find the optimum (conditions() takes any finite gain)"
+            )
     margin = check_positive("alpha1_margin", alpha1_margin)
     solve = _decay_program(var, p, x, free, box, margin)
     best = None
@@ -242,8 +284,22 @@ def best_decay(p: Manipulator, kp, kd, k, variant="corrected", free=("alpha",), 
             best = rep
     if best is None:
         return _infeasible(var, p, x, free)
-    return DecayOptimum(var.name, True, best.decay_rate, best.alpha, best.delta1, best.delta2, best.kp,
-                        best.kd, best.k, free, _active(best, free, box, margin), None, None, best)
+    return DecayOptimum(
+        var.name,
+        True,
+        best.decay_rate,
+        best.alpha,
+        best.delta1,
+        best.delta2,
+        best.kp,
+        best.kd,
+        best.k,
+        free,
+        _active(best, free, box, margin),
+        None,
+        None,
+        best,
+    )
 
 
 def _infeasible(var: Variant, p: Manipulator, x: Mapping, free) -> DecayOptimum:
@@ -255,5 +311,6 @@ def _infeasible(var: Variant, p: Manipulator, x: Mapping, free) -> DecayOptimum:
         raise RuntimeError(f"IPOPT found no certified point although {fa}")
     binding = fa.binding if fa.binding else rep.failing_names[0]
     reason = fa.reason if fa.binding else rep.failing[0]
-    return DecayOptimum(var.name, False, None, a, x["delta1"], x["delta2"], x["kp"], x["kd"], x["k"],
-                        free, (), binding, reason, rep)
+    return DecayOptimum(
+        var.name, False, None, a, x["delta1"], x["delta2"], x["kp"], x["kd"], x["k"], free, (), binding, reason, rep
+    )

@@ -1,5 +1,6 @@
 """The (kp, kd) region with a Lyapunov certificate, coloured by the certified decay rate
-(docs/lyapunov.md §8): :func:`region_plot`."""
+(docs/lyapunov.md §8): :func:`region_plot`.
+"""
 
 from __future__ import annotations
 
@@ -9,11 +10,18 @@ from matplotlib.lines import Line2D
 from matplotlib.patches import Patch
 from matplotlib.ticker import MaxNLocator
 
-from flexmodal.params import Manipulator, check_positive
-from flexmodal.lyapunov.alpha import feasible_alpha
 from flexmodal.lyapunov.algebra import (
-    ALPHA1_MARGIN, Variant, alpha_max_of, check_params, evaluate, get_variant, scalar_inputs, variant_terms,
+    ALPHA1_MARGIN,
+    Variant,
+    alpha_max_of,
+    check_params,
+    evaluate,
+    get_variant,
+    scalar_inputs,
+    variant_terms,
 )
+from flexmodal.lyapunov.alpha import feasible_alpha
+from flexmodal.params import Manipulator, check_positive
 
 __all__ = ["region_plot"]
 
@@ -45,8 +53,20 @@ def _check_range(name, r) -> tuple:
     return lo, hi
 
 
-def region_plot(p: Manipulator, kp_range, kd_range, k, variant="corrected", alpha=None, n=60, *,
-                delta1=None, delta2=1.0, ax=None, mark=(60.0, 30.0)):
+def region_plot(
+    p: Manipulator,
+    kp_range,
+    kd_range,
+    k,
+    variant="corrected",
+    alpha=None,
+    n=60,
+    *,
+    delta1=None,
+    delta2=1.0,
+    ax=None,
+    mark=(60.0, 30.0),
+):
     """Figure of the (kp, kd) region with a Lyapunov certificate, coloured by the certified lambda.
 
     Parameters
@@ -73,7 +93,6 @@ def region_plot(p: Manipulator, kp_range, kd_range, k, variant="corrected", alph
     -------
     matplotlib.figure.Figure
     """
-
     var = get_variant(variant)
     p = check_params(p)
     x = scalar_inputs(var, p, 1.0, 1.0, k, alpha, delta1, delta2)
@@ -97,18 +116,36 @@ def region_plot(p: Manipulator, kp_range, kd_range, k, variant="corrected", alph
     if ok.any() and (~ok).any():
         ax.contour(KP, KD, edge, levels=[0.0], colors="k", linewidths=1.2)
     if not ok.any():
-        probe = feasible_alpha(p, *(0.5 * (kp_lo + kp_hi), 0.5 * (kd_lo + kd_hi)), x["k"], var.name,
-                               x["delta1"], x["delta2"])
+        probe = feasible_alpha(
+            p, *(0.5 * (kp_lo + kp_hi), 0.5 * (kd_lo + kd_hi)), x["k"], var.name, x["delta1"], x["delta2"]
+        )
         why = f"\nbinding: {probe.binding} fails for every α" if probe.binding else ""
-        ax.text(0.5, 0.8, f"no (kp, kd) in range has a certificate{why}", transform=ax.transAxes,
-                ha="center", va="center", bbox=dict(facecolor="white", edgecolor="0.3"))
+        ax.text(
+            0.5,
+            0.8,
+            f"no (kp, kd) in range has a certificate{why}",
+            transform=ax.transAxes,
+            ha="center",
+            va="center",
+            bbox=dict(facecolor="white", edgecolor="0.3"),
+        )
     if mark is not None:
-        lam_m = _region_decay(var, p, np.array([[mark[0]]]), np.array([[mark[1]]]), x["k"], x["alpha"],
-                              x["delta1"], x["delta2"])[0][0, 0]
+        lam_m = _region_decay(
+            var, p, np.array([[mark[0]]]), np.array([[mark[1]]]), x["k"], x["alpha"], x["delta1"], x["delta2"]
+        )[0][0, 0]
         txt = f"λ = {lam_m:.3f} 1/s" if lam_m > 0 else "no certificate"
         ax.plot(*mark, marker="*", ms=15, color="tab:red", mec="white", ls="none")
-        handles.append(Line2D([], [], marker="*", ms=12, color="tab:red", ls="none",
-                              label=f"Table 1: kp = {mark[0]:g}, kd = {mark[1]:g} ({txt})"))
+        handles.append(
+            Line2D(
+                [],
+                [],
+                marker="*",
+                ms=12,
+                color="tab:red",
+                ls="none",
+                label=f"Table 1: kp = {mark[0]:g}, kd = {mark[1]:g} ({txt})",
+            )
+        )
     ax.legend(handles=handles, loc="lower right", fontsize=8, framealpha=0.9)
     ax.set_xlabel("kp [N·m/rad]")
     ax.set_ylabel("kd [N·m·s/rad]")

@@ -15,15 +15,21 @@ import numpy as np
 
 from flexmodal.controllers import BoundaryPD
 from flexmodal.io import to_jsonable
-from flexmodal.params import check_positive
 from flexmodal.lyapunov.algebra import GAINS, get_variant
 from flexmodal.lyapunov.conditions import ConditionReport
 from flexmodal.lyapunov.functional import (
-    Functional, check_result, energy_balance, functional, run_gains, run_parameters, running_integral,
+    Functional,
+    check_result,
+    energy_balance,
+    functional,
+    run_gains,
+    run_parameters,
+    running_integral,
 )
 from flexmodal.lyapunov.optimize import best_decay
+from flexmodal.params import check_positive
 
-__all__ = ["DECAY_FLOOR", "DecayCheck", "verify_decay", "PTermDrift", "p_term_drift"]
+__all__ = ["DECAY_FLOOR", "DecayCheck", "PTermDrift", "p_term_drift", "verify_decay"]
 
 #: Default relative floor of :func:`verify_decay`: samples with V < floor*V(0) are left out of the
 #: fitted and local rates (there V is at round-off level of the states, e.g. 1e-20 J on FD-100).
@@ -105,8 +111,11 @@ class DecayCheck:
 
     def to_dict(self) -> dict:
         """JSON-ready summary (without the arrays t, V, ratio)."""
-        d = {f.name: getattr(self, f.name) for f in dataclasses.fields(self)
-             if f.name not in ("t", "V", "ratio", "report")}
+        d = {
+            f.name: getattr(self, f.name)
+            for f in dataclasses.fields(self)
+            if f.name not in ("t", "V", "ratio", "report")
+        }
         d["report"] = self.report.to_dict()
         return to_jsonable(d)
 
@@ -117,18 +126,24 @@ class DecayCheck:
             lines = [head, f"  no certificate at this alpha: {'; '.join(self.report.failing)}"]
         else:
             verdict = "holds" if self.holds else "VIOLATED"
-            lines = [head,
-                     f"  certified lambda = {f(self.certified_rate)} 1/s: {verdict} (atol = {self.atol:.3g} J; "
-                     f"strict: {'holds' if self.holds_strict else 'violated'})",
-                     f"  worst V/(V0 exp(-lambda t)) - 1 = {self.worst_violation:+.4g} at t = {self.t_worst:.4g} s",
-                     f"  local rate -dlnV/dt >= {f(self.min_local_rate)} 1/s (at t = {self.t_min_local:.4g} s): "
-                     f"{'>= lambda' if self.local_holds else 'below lambda'}"]
-        lines += [f"  observed: fitted rate {f(self.fitted_rate)} 1/s, guaranteed along the run "
-                  f"{f(self.guaranteed_rate)} 1/s; V0 = {f(self.V0)} J, min V = {self.V_min:.3g} J",
-                  f"  max |W_alpha|/(W1 + W2c) = {f(self.walpha_ratio)} (alpha1 = {f(self.report.alpha1)})"]
+            lines = [
+                head,
+                f"  certified lambda = {f(self.certified_rate)} 1/s: {verdict} (atol = {self.atol:.3g} J; "
+                f"strict: {'holds' if self.holds_strict else 'violated'})",
+                f"  worst V/(V0 exp(-lambda t)) - 1 = {self.worst_violation:+.4g} at t = {self.t_worst:.4g} s",
+                f"  local rate -dlnV/dt >= {f(self.min_local_rate)} 1/s (at t = {self.t_min_local:.4g} s): "
+                f"{'>= lambda' if self.local_holds else 'below lambda'}",
+            ]
+        lines += [
+            f"  observed: fitted rate {f(self.fitted_rate)} 1/s, guaranteed along the run "
+            f"{f(self.guaranteed_rate)} 1/s; V0 = {f(self.V0)} J, min V = {self.V_min:.3g} J",
+            f"  max |W_alpha|/(W1 + W2c) = {f(self.walpha_ratio)} (alpha1 = {f(self.report.alpha1)})",
+        ]
         if not self.applies:
-            lines.append("  the certificate does not apply to this run (disturbance, adaptive law or no "
-                         "tip-rate term): exponential decay is not claimed")
+            lines.append(
+                "  the certificate does not apply to this run (disturbance, adaptive law or no "
+                "tip-rate term): exponential decay is not claimed"
+            )
         lines += [f"  note: {n}" for n in self.notes]
         return "\n".join(lines)
 
@@ -144,8 +159,10 @@ def _applies(result) -> tuple[bool, str | None]:
     reasons = []
     if not _is_boundary_pd(result):
         kind = "not recorded" if rec is None or rec.law is None else rec.law
-        reasons.append(f"the law ({rec.name if rec else '?'}, kind {kind}) is not the linear boundary PD law "
-                       "(C1) (with adaptive or NN terms only ultimate boundedness is shown, docs/lyapunov.md §9)")
+        reasons.append(
+            f"the law ({rec.name if rec else '?'}, kind {kind}) is not the linear boundary PD law "
+            "(C1) (with adaptive or NN terms only ultimate boundedness is shown, docs/lyapunov.md §9)"
+        )
     if rec is not None and rec.parameters.get("tip_rate_term") is False:
         reasons.append("the law has no m l_xxxt(L) term")
     if np.any(np.asarray(result["p1"]) != 0) or np.any(np.asarray(result["p2"]) != 0):
@@ -164,30 +181,61 @@ def _observed_rates(t, V, floor) -> dict:
         pair = keep[:-1] & keep[1:]
         local = np.where(pair, -np.diff(np.log(np.where(pos, V, np.nan))) / np.diff(t), np.inf)
     i = int(np.argmin(local))
-    return {"guaranteed": float(g.min()) if pos.all() else float("nan"), "fitted": fitted,
-            "min_local": float(local[i]), "t_local": float(t[i])}
+    return {
+        "guaranteed": float(g.min()) if pos.all() else float("nan"),
+        "fitted": fitted,
+        "min_local": float(local[i]),
+        "t_local": float(t[i]),
+    }
 
 
 def _against_envelope(t, V, rep: ConditionReport, atol, rates, notes: list) -> dict:
     """V against V(0) exp(-lambda t) for the certified lambda (all None/nan without a certificate)."""
     if not rep.feasible:
         notes.append("no certificate at this alpha, so nothing to verify: " + "; ".join(rep.failing_names))
-        return {"rate": None, "ratio": np.full_like(V, np.nan), "worst": float("nan"), "t_worst": float("nan"),
-                "holds": None, "strict": None, "local": None}
+        return {
+            "rate": None,
+            "ratio": np.full_like(V, np.nan),
+            "worst": float("nan"),
+            "t_worst": float("nan"),
+            "holds": None,
+            "strict": None,
+            "local": None,
+        }
     lam, later = rep.decay_rate, t > t[0]
     env = V[0] * np.exp(-lam * (t - t[0]))
     ratio = V / env
     j = int(np.argmax(np.where(later, ratio, -np.inf)))
     local = bool(rates["min_local"] >= lam)
     if not local:
-        notes.append(f"V' <= -lambda V fails between frames at t = {rates['t_local']:.4g} s (local rate "
-                     f"{rates['min_local']:.4g} < {lam:.4g} 1/s)")
-    return {"rate": lam, "ratio": ratio, "worst": float(ratio[j] - 1.0), "t_worst": float(t[j]),
-            "holds": bool(np.all(V <= env + atol)), "strict": bool(np.all(V[later] <= env[later])), "local": local}
+        notes.append(
+            f"V' <= -lambda V fails between frames at t = {rates['t_local']:.4g} s (local rate "
+            f"{rates['min_local']:.4g} < {lam:.4g} 1/s)"
+        )
+    return {
+        "rate": lam,
+        "ratio": ratio,
+        "worst": float(ratio[j] - 1.0),
+        "t_worst": float(t[j]),
+        "holds": bool(np.all(V <= env + atol)),
+        "strict": bool(np.all(V[later] <= env[later])),
+        "local": local,
+    }
 
 
-def verify_decay(result, alpha=None, variant="corrected", delta1=None, delta2=1.0, *, atol=None,
-                 floor=DECAY_FLOOR, w_star=None, lam=None, n_cells=None) -> DecayCheck:
+def verify_decay(
+    result,
+    alpha=None,
+    variant="corrected",
+    delta1=None,
+    delta2=1.0,
+    *,
+    atol=None,
+    floor=DECAY_FLOOR,
+    w_star=None,
+    lam=None,
+    n_cells=None,
+) -> DecayCheck:
     r"""Check the certificate :math:`V(t) \le V(0)e^{-\lambda t}` along a simulation.
 
     lambda is the certified rate of :func:`conditions` at (alpha, the run's kp, kd, k, delta);
@@ -245,10 +293,31 @@ def verify_decay(result, alpha=None, variant="corrected", delta1=None, delta2=1.
     env = _against_envelope(t, V, rep, atol, rates, notes)
     if np.any(V <= 0):
         notes.append(f"V <= 0 along the run (min {float(V.min()):.3g} J): not positive definite here")
-    return DecayCheck(var.name, float(alpha), rep.feasible, env["rate"], applies, env["holds"], env["strict"],
-                      float(atol), env["worst"], env["t_worst"], rates["guaranteed"], rates["fitted"],
-                      rates["min_local"], rates["t_local"], env["local"], walpha_ratio, float(V.min()), V0, t, V,
-                      env["ratio"], rep, tuple(notes))
+    return DecayCheck(
+        var.name,
+        float(alpha),
+        rep.feasible,
+        env["rate"],
+        applies,
+        env["holds"],
+        env["strict"],
+        float(atol),
+        env["worst"],
+        env["t_worst"],
+        rates["guaranteed"],
+        rates["fitted"],
+        rates["min_local"],
+        rates["t_local"],
+        env["local"],
+        walpha_ratio,
+        float(V.min()),
+        V0,
+        t,
+        V,
+        env["ratio"],
+        rep,
+        tuple(notes),
+    )
 
 
 # --------------------------------------------------------------------------------------------
@@ -291,8 +360,11 @@ class PTermDrift:
     def __str__(self) -> str:
         neg = f"negative from t = {self.t_negative:.4g} s" if self.t_negative is not None else "not yet negative"
         pred = "" if self.slope_predicted is None else f" (predicted -p2^2/(EI + k) = {self.slope_predicted:.4g})"
-        return (f"paper's H along the run: min {self.H_min:.4g} J, {neg}; -p2 int u_alpha drifts at "
-                f"{self.slope_observed:.4g} J/s{pred}; W1 + W2 largest step increase {self.max_increase:.3g} J")
+        return (
+            f"paper's H along the run: min {self.H_min:.4g} J, {neg}; -p2 int u_alpha drifts at "
+            f"{self.slope_observed:.4g} J/s{pred}; W1 + W2 largest step increase {self.max_increase:.3g} J"
+        )
+
 
 def p_term_drift(result, alpha=0.25) -> PTermDrift:
     r"""Show error E4 (docs/lyapunov.md §2): the paper's H is not bounded below (docs/lyapunov.md §9).
@@ -315,11 +387,27 @@ def p_term_drift(result, alpha=0.25) -> PTermDrift:
     ua_late = float(ua[tt >= t[0] + 0.75 * (t[-1] - t[0])].mean())
     pred = None
     if _is_boundary_pd(result) and np.ptp(p2) == 0 and F.k is not None:
-        pred = -float(p2[0]) ** 2 / (p.EI + F.k)
+        pred = -(float(p2[0]) ** 2) / (p.EI + F.k)
     # W1 + W2 (paper) on the full grid
     g = {n: np.asarray(result[n], dtype=float) for n in ("energy", "lL_t", "e", "p1")}
-    W12p = (g["energy"] - 0.5 * p.m * g["lL_t"] ** 2 + 0.5 * F.kp * g["e"] ** 2 + 0.5 * p.m * ua**2
-            - g["p1"] * g["e"] - p2 * running_integral(ua, tt))
+    W12p = (
+        g["energy"]
+        - 0.5 * p.m * g["lL_t"] ** 2
+        + 0.5 * F.kp * g["e"] ** 2
+        + 0.5 * p.m * ua**2
+        - g["p1"] * g["e"]
+        - p2 * running_integral(ua, tt)
+    )
     neg = np.flatnonzero(F.value < 0)
-    return PTermDrift(t, F.value, p2_term, float(F.value.min()), float(t[neg[0]]) if neg.size else None,
-                      slope, pred, ua_late, float(np.diff(W12p).max()), F)
+    return PTermDrift(
+        t,
+        F.value,
+        p2_term,
+        float(F.value.min()),
+        float(t[neg[0]]) if neg.size else None,
+        slope,
+        pred,
+        ua_late,
+        float(np.diff(W12p).max()),
+        F,
+    )

@@ -10,5 +10,14 @@ from flexmodal.pde.fd import fd_model
 from flexmodal.pde.fem import fem_model
 from flexmodal.pde.transcendental import PDEModel, pde_model
 
-__all__ = ["ExactModes", "exact_eigenvalues", "exact_frequencies", "exact_modes", "check_hub", "fd_model",
-           "fem_model", "PDEModel", "pde_model"]
+__all__ = [
+    "ExactModes",
+    "PDEModel",
+    "check_hub",
+    "exact_eigenvalues",
+    "exact_frequencies",
+    "exact_modes",
+    "fd_model",
+    "fem_model",
+    "pde_model",
+]

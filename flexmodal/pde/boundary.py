@@ -34,7 +34,17 @@ import numpy as np
 
 from flexmodal.params import Manipulator
 
-__all__ = ["KRYLOV_RADIUS", "lam_of", "basis_values", "measurement_rows", "plant_rows", "log_det", "SIGNALS"]
+__all__ = [
+    "KRYLOV_RADIUS",
+    "SIGNALS",
+    "balance_weights",
+    "basis_values",
+    "lam_of",
+    "log_det",
+    "measurement_rows",
+    "plant_rows",
+    "response_rows",
+]
 
 #: |lambda| below which the Krylov power series is used.
 KRYLOV_RADIUS = 2.0
@@ -46,7 +56,7 @@ _BASE = {"theta": (0, 1), "lL": (1, 0), "lxxx_L": (1, 3), "lxx_0": (0, 2)}
 
 
 def lam_of(p: Manipulator, s) -> np.ndarray:
-    """lambda = sqrt(-i s / omega0) (principal branch), complex array."""
+    """Lambda = sqrt(-i s / omega0) (principal branch), complex array."""
     return np.sqrt(-1j * np.asarray(s, dtype=complex) / p.omega0)
 
 
@@ -140,12 +150,109 @@ def plant_rows(p: Manipulator, V, s) -> np.ndarray:
     return P
 
 
+def _share(q):
+    """(1/(1+q), q/(1+q)) for q in [0, inf] (overflowed ratios included)."""
+    with np.errstate(over="ignore", divide="ignore"):
+        return 1.0 / (1.0 + q), np.where(q <= 1.0, q / (1.0 + q), 1.0 / (1.0 + 1.0 / q))
+
+
+def _over_one_plus(x: float, y: np.ndarray) -> np.ndarray:
+    """The ratio x / (1 + x y) for x, y >= 0, finite also for x = 0 and an overflowing x y."""
+    if x == 0.0:
+        return np.zeros_like(y)
+    with np.errstate(over="ignore", divide="ignore"):
+        return 1.0 / (1.0 / x + y)
+
+
+def _ratio_powers(lam):
+    """|λ|³ min(1, |λ|) and |λ| min(1, |λ|)³: the hub and tip ratios per unit ι and μ."""
+    a = np.abs(np.atleast_1d(np.asarray(lam, dtype=complex)))
+    small = np.minimum(a, 1.0)
+    with np.errstate(over="ignore"):
+        return a**3 * small, a * small**3
+
+
+def balance_weights(p: Manipulator, lam):
+    r"""Shares of the inertia term in the hub and the tip row of (P1): ``(w_h, w_t)``, each (n,).
+
+    :math:`w = q/(1+q)` with the scaled ratio q of the inertia term to the elastic one,
+    :math:`q_h = \iota|\lambda|^3\min(1, |\lambda|)` for :math:`I_m s^2\varphi'(0)` against
+    :math:`EI\varphi''(0)` and :math:`q_t = \mu|\lambda|\min(1, |\lambda|)^3` for
+    :math:`m s^2\varphi(L)` against :math:`EI\varphi'''(L)`: the weights of (F1)/(F2), with the
+    powers of the Krylov range below :math:`|\lambda| = 1` (docs/model.md §6.5).
+    """
+    qh, qt = _ratio_powers(lam)
+    with np.errstate(over="ignore", invalid="ignore"):
+        return _share(p.inertia_ratio * qh)[1], _share(p.mass_ratio * qt)[1]
+
+
+def response_rows(p: Manipulator, V, lam, s, names):
+    r"""Rows :math:`y = R a + G u_b` of the named measurements on a *solution* a of (P1).
+
+    :math:`u_b = (\tau + p_1, F + p_2)` are the right-hand sides of the hub and the tip row. Each
+    boundary quantity is read twice, from the basis and from its boundary's force balance
+    :math:`I_m s^2\theta - EI\,l_{xx}(0) = u_h`, :math:`m s^2 l(L) - EI\,l_{xxx}(L) = u_t`, and the
+    two readings are blended with :func:`balance_weights`: the inertia term's share w goes to the
+    balance for θ and l(L), to the direct reading for :math:`l_{xx}(0)` and :math:`l_{xxx}(L)`.
+    Both are exact on an exact solution. On a computed one, the direct reading of a quantity
+    that the dominant term makes small (θ under a heavy hub, l(L) under a heavy payload, the
+    curvature at a light hub, the shear at a light tip) cancels to a relative error of order εq,
+    the balance to ε/q, the blend to ε for every μ, ι and λ (docs/model.md §6.5). The blend is
+    :math:`R_{\text{direct}} - G E^T P`: ``R + G[:, :, [b]] @ P[:, [row b]]`` is the direct row again.
+
+    Returns
+    -------
+    R : numpy.ndarray
+        (n, len(names), 4), on the basis coefficients.
+    G : numpy.ndarray
+        (n, len(names), 2), on :math:`u_b`.
+    """
+    s = np.atleast_1d(np.asarray(s, dtype=complex))
+    n, L, EI = s.size, p.L, p.EI
+    qh, qt = _ratio_powers(lam)
+    w_h, w_t = balance_weights(p, lam)
+    with np.errstate(over="ignore", invalid="ignore"):
+        c_h = qh / (1.0 + p.inertia_ratio * qh) / (p.rho * L**3 * s**2)  # w_h / (I_m s^2)
+        d_h = _over_one_plus(p.inertia_ratio, qh) * p.rho * L**3 * s**2 / EI  # (1 - w_h) I_m s^2 / EI
+        c_t = qt / (1.0 + p.mass_ratio * qt) / (p.rho * L * s**2)  # w_t / (m s^2)
+        d_t = _over_one_plus(p.mass_ratio, qt) * p.rho * L * s**2 / EI  # (1 - w_t) m s^2 / EI
+    c_h[s == 0], c_t[s == 0] = 0.0, 0.0  # s = 0: w = 0, no inertia term, the balance reads nothing
+    theta, curv = V[:, 0, 1] / L, V[:, 0, 2] / L**2  # theta = phi'(0), lxx_0 = phi''(0), direct
+    tip, shear = V[:, 1, 0], V[:, 1, 3] / L**3  # lL = phi(L), lxxx_L = phi'''(L), direct
+    zero = np.zeros(n)
+    base = {  # name: (R (n, 4), G (n, 2))
+        "theta": ((1 - w_h)[:, None] * theta + (EI * c_h)[:, None] * curv, np.stack([c_h, zero], 1)),
+        "lxx_0": (w_h[:, None] * curv + d_h[:, None] * theta, np.stack([-(1 - w_h) / EI, zero], 1)),
+        "lL": ((1 - w_t)[:, None] * tip + (EI * c_t)[:, None] * shear, np.stack([zero, c_t], 1)),
+        "lxxx_L": (w_t[:, None] * shear + d_t[:, None] * tip, np.stack([zero, -(1 - w_t) / EI], 1)),
+    }
+    base["yL"] = tuple(x - L * y for x, y in zip(base["lL"], base["theta"], strict=True))
+    R = np.empty((n, len(names), 4), dtype=complex)
+    G = np.empty((n, len(names), 2), dtype=complex)
+    for k, nm in enumerate(names):
+        b, rate = (nm[:-2], True) if nm.endswith("_t") else (nm, False)
+        if b not in base:
+            raise ValueError(f"unknown measurement {nm!r}; the PDE model measures {SIGNALS}")
+        r, g = base[b]
+        R[:, k], G[:, k] = (r * s[:, None], g * s[:, None]) if rate else (r, g)
+    return R, G
+
+
 def log_det(M, log_factor) -> np.ndarray:
-    """log Δ = log det M + log_factor, with M's rows equilibrated first (exact: the scales are
-    positive and added back to the modulus). M: (n, k, k)."""
+    """Log Δ = log det M + log_factor, with M's rows equilibrated first (exact: the scales are
+    positive and added back to the modulus). M: (n, k, k).
+
+    An exactly singular M is a root (log Δ = -inf) in the Krylov range (``log_factor`` = 0), where
+    the entries are polynomials in s (s = 0: the rigid body's root). In the exponential range it is
+    an underflow: the determinant needs entries of size e^(-|Re κ|) that double precision has
+    lost (|Re κ| > 708: the real axis beyond |λ| ≈ 1000 on zero problems with three conditions at
+    one end), and log Δ is NaN there (not resolved), never a spurious root.
+    """
     scale = np.abs(M).max(axis=2)
     scale[scale == 0.0] = 1.0
-    sign, logabs = np.linalg.slogdet(M / scale[:, :, None])
-    with np.errstate(divide="ignore"):
+    with np.errstate(divide="ignore", invalid="ignore"):
+        sign, logabs = np.linalg.slogdet(M / scale[:, :, None])
         out = np.log(sign.astype(complex)) + logabs + np.log(scale).sum(axis=1)
-    return out + log_factor
+    out = out + log_factor
+    out[(sign == 0) & (np.asarray(log_factor) != 0)] = np.nan
+    return out

@@ -40,7 +40,7 @@ from scipy.optimize import brentq
 
 from flexmodal.params import Manipulator, check_hub, check_manipulator, check_size
 
-__all__ = ["exact_frequencies", "exact_eigenvalues", "exact_modes", "ExactModes"]
+__all__ = ["ExactModes", "exact_eigenvalues", "exact_frequencies", "exact_modes"]
 
 #: Largest number of roots (10000 take about 2 s) and of mode shapes (400 take about 3 s; the
 #: orthonormalization's quadrature grows like n^3).
@@ -52,6 +52,13 @@ MAX_BRENT_ITER = 200
 #: Below this lambda the slowest mode cannot be represented (lambda^3 of the hub weight underflows);
 #: finite mu, iota < 1.8e308 keep lambda_1 above 1e-77, so only overflowing ratios reach it.
 _LAM_FLOOR = 1e-90
+# d^k/dz^k of (sin z, cos z), k = 0..3 (they cycle with period 4)
+_TRIG_DERIVATIVES = (
+    lambda z: (np.sin(z), np.cos(z)),
+    lambda z: (np.cos(z), -np.sin(z)),
+    lambda z: (-np.sin(z), -np.cos(z)),
+    lambda z: (-np.cos(z), np.sin(z)),
+)
 # Taylor coefficients of (cos x sinh x - sin x cosh x): sum_j (-1)^(j+1) 4^(j+1) x^(4j+3) / (4j+3)!
 _A_SERIES = [(-1) ** (j + 1) * 4 ** (j + 1) / math.factorial(4 * j + 3) for j in range(7)]
 
@@ -88,12 +95,14 @@ def _char(lam, mu, iota, hub):
 def _search_start(mu, iota, hub) -> float:
     """A lambda below the first root: 0.2 min(1, (1/mu + 1/iota)^(1/4)) (clamped hub: 1/iota = 0)."""
     with np.errstate(divide="ignore"):
-        soft = (1.0 / mu if mu > 0 else math.inf) + (0.0 if hub == "clamped" else (1.0 / iota if iota > 0 else math.inf))
+        soft = (1.0 / mu if mu > 0 else math.inf) + (
+            0.0 if hub == "clamped" else (1.0 / iota if iota > 0 else math.inf)
+        )
     return 0.2 * min(1.0, soft**0.25)
 
 
 def exact_eigenvalues(p: Manipulator, n: int, hub: str = "free") -> np.ndarray:
-    """First ``n`` roots :math:`\\lambda_k = \\beta_k L` of the characteristic equation (F1)/(F2).
+    r"""First ``n`` roots :math:`\\lambda_k = \\beta_k L` of the characteristic equation (F1)/(F2).
 
     Every root is returned once, in increasing order. The brackets are the sign changes of the
     scaled function on a grid up to :math:`(n + 3)\\pi` (the roots approach a spacing of
@@ -111,11 +120,13 @@ def exact_eigenvalues(p: Manipulator, n: int, hub: str = "free") -> np.ndarray:
     mu, iota = p.mass_ratio, p.inertia_ratio
     lo = _search_start(mu, iota, hub)
     if lo < _LAM_FLOOR:
-        raise ValueError(f"mass ratios mu = m/(rho L) = {mu:.3g} and iota = Im/(rho L^3) = {iota:.3g} put the slowest "
-                         f"mode at beta L < {_LAM_FLOOR:g} (a zero-frequency limit: both ratios overflow double precision); "
-                         "reduce m or Im relative to rho L")
+        raise ValueError(
+            f"mass ratios mu = m/(rho L) = {mu:.3g} and iota = Im/(rho L^3) = {iota:.3g} put the slowest "
+            f"mode at beta L < {_LAM_FLOOR:g} (a zero-frequency limit: both ratios overflow double precision); "
+            "reduce m or Im relative to rho L"
+        )
     hi = (n + 3) * np.pi
-    near = np.geomspace(lo, 1.0, max(2, int(math.ceil(math.log(1.0 / lo) / math.log(1.02))) + 1))
+    near = np.geomspace(lo, 1.0, max(2, math.ceil(math.log(1.0 / lo) / math.log(1.02)) + 1))
     grid = np.concatenate([near[:-1], np.arange(1.0, hi + np.pi / 64, np.pi / 64)])
     f = _char(grid, mu, iota, hub)
     if not np.all(np.isfinite(f)):
@@ -129,15 +140,28 @@ def exact_eigenvalues(p: Manipulator, n: int, hub: str = "free") -> np.ndarray:
             roots.append(grid[j])
         else:
             try:
-                roots.append(brentq(_char, grid[j], grid[j + 1], args=(mu, iota, hub), xtol=1e-300,
-                                    rtol=4 * np.finfo(float).eps, maxiter=MAX_BRENT_ITER))
+                roots.append(
+                    brentq(
+                        _char,
+                        grid[j],
+                        grid[j + 1],
+                        args=(mu, iota, hub),
+                        xtol=1e-300,
+                        rtol=4 * np.finfo(float).eps,
+                        maxiter=MAX_BRENT_ITER,
+                    )
+                )
             except RuntimeError as exc:
-                raise ValueError(f"root {len(roots) + 1} did not converge in {MAX_BRENT_ITER} Brent iterations "
-                                 f"(mu = {mu:.3g}, iota = {iota:.3g}): {exc}") from None
+                raise ValueError(
+                    f"root {len(roots) + 1} did not converge in {MAX_BRENT_ITER} Brent iterations "
+                    f"(mu = {mu:.3g}, iota = {iota:.3g}): {exc}"
+                ) from None
         if len(roots) == n:
             return np.array(roots)
-    raise ValueError(f"found {len(roots)} of the {n} roots in (0, {hi:.4g}] for mu = {mu:.3g}, iota = {iota:.3g}: "
-                     "the characteristic function is not resolved in double precision there")
+    raise ValueError(
+        f"found {len(roots)} of the {n} roots in (0, {hi:.4g}] for mu = {mu:.3g}, iota = {iota:.3g}: "
+        "the characteristic function is not resolved in double precision there"
+    )
 
 
 def exact_frequencies(p: Manipulator, n: int, hub: str = "free") -> np.ndarray:
@@ -166,8 +190,10 @@ def exact_frequencies(p: Manipulator, n: int, hub: str = "free") -> np.ndarray:
 def _omega0(p: Manipulator) -> float:
     w0 = p.omega0
     if not 0.0 < w0 < math.inf:
-        raise ValueError(f"the frequency scale sqrt(EI/(rho L^4)) = {w0:g} rad/s of EI = {p.EI:g}, rho = {p.rho:g}, "
-                         f"L = {p.L:g} is outside double precision")
+        raise ValueError(
+            f"the frequency scale sqrt(EI/(rho L^4)) = {w0:g} rad/s of EI = {p.EI:g}, rho = {p.rho:g}, "
+            f"L = {p.L:g} is outside double precision"
+        )
     return w0
 
 
@@ -211,11 +237,9 @@ class ExactModes:
                 continue
             d = derivative
             # derivatives of sin, cos cycle with period 4
-            sin_d = [np.sin, np.cos, lambda z: -np.sin(z), lambda z: -np.cos(z)][d % 4]
-            cos_d = [np.cos, lambda z: -np.sin(z), lambda z: -np.cos(z), np.sin][d % 4]
             bx = b * x
-            out[k] = b**d * (a1 * sin_d(bx) + a2 * cos_d(bx) + a3 * (-1) ** d * np.exp(-bx)
-                             + a4 * np.exp(-b * (L - x)))
+            sin_d, cos_d = _TRIG_DERIVATIVES[d % 4](bx)
+            out[k] = b**d * (a1 * sin_d + a2 * cos_d + a3 * (-1) ** d * np.exp(-bx) + a4 * np.exp(-b * (L - x)))
         return out
 
     def deflection(self, x, derivative: int = 0) -> np.ndarray:
@@ -230,7 +254,7 @@ class ExactModes:
         return w
 
     def hub_slope(self) -> np.ndarray:
-        """theta in each mode, W_k'(0)."""
+        """Theta in each mode, W_k'(0)."""
         return self(0.0, 1)[:, 0]
 
     def gram(self, n_quad: int | None = None) -> np.ndarray:
@@ -296,9 +320,11 @@ def exact_modes(p: Manipulator, n: int, hub: str = "free") -> ExactModes:
         with np.errstate(over="ignore", invalid="ignore"):
             A = _bc_matrix(p, b, hub)
         if not np.all(np.isfinite(A)):
-            raise ValueError(f"the boundary conditions of mode beta = {b:.3g} 1/m overflow double precision for "
-                             f"EI = {p.EI:g}, rho = {p.rho:g}, L = {p.L:g}, Im = {p.Im:g}, m = {p.m:g}; "
-                             "exact_frequencies still applies")
+            raise ValueError(
+                f"the boundary conditions of mode beta = {b:.3g} 1/m overflow double precision for "
+                f"EI = {p.EI:g}, rho = {p.rho:g}, L = {p.L:g}, Im = {p.Im:g}, m = {p.m:g}; "
+                "exact_frequencies still applies"
+            )
         _, _, vt = np.linalg.svd(A)
         coefs.append(vt[-1])
     beta = betas
@@ -314,6 +340,8 @@ def exact_modes(p: Manipulator, n: int, hub: str = "free") -> ExactModes:
     sign = np.where(np.abs(WL) > 1e-12 * np.abs(modes(p.L, 1)[:, 0]).max(), np.sign(WL), 1.0)
     coef = coef / (g * sign)[:, None]
     if not np.all(np.isfinite(coef)):
-        raise ValueError(f"exact mode shapes are not finite for EI = {p.EI:g}, rho = {p.rho:g}, L = {p.L:g}, "
-                         f"Im = {p.Im:g}, m = {p.m:g}: the boundary terms exceed double precision")
+        raise ValueError(
+            f"exact mode shapes are not finite for EI = {p.EI:g}, rho = {p.rho:g}, L = {p.L:g}, "
+            f"Im = {p.Im:g}, m = {p.m:g}: the boundary terms exceed double precision"
+        )
     return ExactModes(p, hub, omega, beta, coef)

@@ -21,13 +21,15 @@ Its Euler-Lagrange equations are exactly the ghost-node stencils (interior
 tip node :math:`(m + \rho\Delta x/2)\ddot l_N = -(Kq)_N + F + p_2` and the hub
 :math:`I_m\ddot\theta = \tau + p_1 + EI\kappa_0`.
 
-Measurements: ``lxxx_L`` (``tip_shear="node"``, the default) is the tip node's own force balance,
+Measurements: ``lxxx_L`` (``tip_shear="flux"``, the default) is the payload's force balance
+:math:`l_{xxx}(L) = (m\ddot l_N - F - p_2)/EI` (docs/model.md eq. (D5)), second order, as
+``fem_model``'s flux shear; with ``tip_shear="node"`` (the literature's closure, spec
+``fd:N/node``) it is the tip node's own force balance
 :math:`-(Kq)_N/EI = -(y_N - 2y_{N-1} + y_{N-2})/\Delta x^3`: the force on the node, which carries
 :math:`m + \rho\Delta x/2`, so it is the shear half a cell inside the beam and only first-order
-accurate at x = L; with ``tip_shear="flux"`` it is the payload's force balance
-:math:`l_{xxx}(L) = (m\ddot l_N - F - p_2)/EI` (docs/model.md eq. (D5)), second order, as
-``fem_model``'s flux shear; ``lxx_0`` is :math:`\kappa_0 = 2y_1/\Delta x^2`, the
-moment the discrete beam exerts on the hub (:math:`\sum_i x_i (Kq)_i = EI\kappa_0`).
+accurate at x = L (boundary-law closed loops converge at order 1 to the PDE's); ``lxx_0`` is
+:math:`\kappa_0 = 2y_1/\Delta x^2`, the moment the discrete beam exerts on the hub
+(:math:`\sum_i x_i (Kq)_i = EI\kappa_0`).
 """
 
 from __future__ import annotations
@@ -37,15 +39,15 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.sparse as sp
 
+from flexmodal.outputs import input_matrix, mechanical_outputs, payload_balance_outputs
 from flexmodal.params import Manipulator, check_choice, check_manipulator, check_size
 from flexmodal.pde.viscosity import damping, viscosity_rate
-from flexmodal.outputs import input_matrix, mechanical_outputs, payload_balance_outputs
 from flexmodal.system import FieldMap, SecondOrderSystem
 
-__all__ = ["fd_model", "FD_TIP_SHEARS"]
+__all__ = ["FD_TIP_SHEARS", "fd_model"]
 
 #: ``lxxx_L`` of the FD grid: the tip node's force balance, or the payload's (docs/model.md §5.1).
-FD_TIP_SHEARS = ("node", "flux")
+FD_TIP_SHEARS = ("flux", "node")
 
 
 @dataclass(frozen=True)
@@ -87,7 +89,7 @@ class NodalField(FieldMap):
 MAX_SEGMENTS = 100_000
 
 
-def fd_model(p: Manipulator, n_segments: int = 100, tip_shear: str = "node", viscosity=0.0) -> SecondOrderSystem:
+def fd_model(p: Manipulator, n_segments: int = 100, tip_shear: str = "flux", viscosity=0.0) -> SecondOrderSystem:
     """Finite-difference full model on ``n_segments`` equal segments (docs/model.md eq. (D1)-(D5)).
 
     Parameters
@@ -95,11 +97,12 @@ def fd_model(p: Manipulator, n_segments: int = 100, tip_shear: str = "node", vis
     p : Manipulator
     n_segments : int
         Number of segments N >= 4; dx = L/N. Second-order accurate in dx (open loop).
-    tip_shear : {"node", "flux"}
-        ``"node"``: ``lxxx_L = -(Kq)_N/EI``, a configuration map with a rate ``lxxx_L_t`` (closed
-        loops with boundary laws converge at first order). ``"flux"``: the payload's force balance
-        (D5), with a feedthrough and no rate, folded by the engine like ``fem_model``'s; closed
-        loops converge at second order (docs/reductions.md §7).
+    tip_shear : {"flux", "node"}
+        ``"flux"`` (default): the payload's force balance (D5), with a feedthrough and no rate,
+        folded by the engine like ``fem_model``'s; closed loops with boundary laws converge at
+        second order to the PDE's (docs/reductions.md §7). ``"node"`` (the literature's closure,
+        spec ``fd:N/node``): ``lxxx_L = -(Kq)_N/EI``, a configuration map with a rate
+        ``lxxx_L_t``; closed loops converge at first order.
     viscosity : 0, "auto" or float
         Numerical viscosity on the top octave of the grid's spectrum (:mod:`flexmodal.pde.viscosity`,
         docs/model.md §5.4): 0 (default, D = 0), ``"auto"`` (σ = 30 1/s) or σ [1/s].
@@ -110,14 +113,21 @@ def fd_model(p: Manipulator, n_segments: int = 100, tip_shear: str = "node", vis
         q = (theta, y_1, ..., y_N); M, K sparse symmetric.
     """
     p = check_manipulator(p)
-    N = check_size("n_segments", n_segments, MAX_SEGMENTS, 4, "larger grids take minutes to integrate; "
-                   "dx = L/1e5 is already far below the model's accuracy")
+    N = check_size(
+        "n_segments",
+        n_segments,
+        MAX_SEGMENTS,
+        4,
+        "larger grids take minutes to integrate; dx = L/1e5 is already far below the model's accuracy",
+    )
     check_choice("tip_shear", tip_shear, FD_TIP_SHEARS)
     sigma = viscosity_rate(viscosity)
     if p.Im == 0.0:
-        raise ValueError("fd_model needs Im > 0: the ghost-node grid carries no mass at the hub node, so "
-                         "with Im = 0 the motion theta = 1, y_i = -x_i has no kinetic energy and M is "
-                         "singular; use fem_model (which allows Im = 0) or a small positive Im")
+        raise ValueError(
+            "fd_model needs Im > 0: the ghost-node grid carries no mass at the hub node, so "
+            "with Im = 0 the motion theta = 1, y_i = -x_i has no kinetic energy and M is "
+            "singular; use fem_model (which allows Im = 0) or a small positive Im"
+        )
     dx = p.L / N
     n = N + 1
     x = np.arange(N + 1) * dx
@@ -155,9 +165,15 @@ def fd_model(p: Manipulator, n_segments: int = 100, tip_shear: str = "node", vis
         outputs = payload_balance_outputs(n, theta, yL, lxx0, p, b)
     D, visc, visc_text = damping(M, K, sigma)
     return SecondOrderSystem(
-        M=M, D=D, K=K, B=input_matrix(n, theta, b), outputs=outputs, p=p,
-        name=f"fd:{N}" + ("" if tip_shear == "node" else f"/{tip_shear}") + visc,
+        M=M,
+        D=D,
+        K=K,
+        B=input_matrix(n, theta, b),
+        outputs=outputs,
+        p=p,
+        name=f"fd:{N}" + ("" if tip_shear == "flux" else f"/{tip_shear}") + visc,
         description=f"finite differences, ghost-node closure, {N} segments (dx = {dx:g} m), tip shear: {tip_shear}"
-                    + visc_text,
-        field_map=NodalField(p.L, N), tip_shear=tip_shear,
+        + visc_text,
+        field_map=NodalField(p.L, N),
+        tip_shear=tip_shear,
     )

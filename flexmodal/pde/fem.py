@@ -33,25 +33,28 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.sparse as sp
 
-from flexmodal.params import Manipulator, check_manipulator, check_size
-from flexmodal.pde.viscosity import damping, viscosity_rate
 from flexmodal.outputs import input_matrix, mechanical_outputs, payload_balance_outputs
+from flexmodal.params import Manipulator, check_choice, check_manipulator, check_size
+from flexmodal.pde.viscosity import damping, viscosity_rate
 from flexmodal.system import FieldMap, SecondOrderSystem
 
-__all__ = ["fem_model", "hermite"]
+__all__ = ["FEM_TIP_SHEARS", "fem_model", "hermite"]
 
-_SHEARS = ("flux", "element")
+#: ``lxxx_L`` of the Hermite mesh: the payload's force balance, or the last element's third derivative.
+FEM_TIP_SHEARS = ("flux", "element")
 
 
 def hermite(xi, h, derivative=0):
     """Cubic Hermite shape functions (v_a, s_a, v_b, s_b) on [0, h] at local xi in [0, 1]."""
     xi = np.asarray(xi, dtype=float)
     if derivative == 0:
-        return np.stack([1 - 3 * xi**2 + 2 * xi**3, h * (xi - 2 * xi**2 + xi**3), 3 * xi**2 - 2 * xi**3,
-                         h * (-xi**2 + xi**3)])
+        return np.stack(
+            [1 - 3 * xi**2 + 2 * xi**3, h * (xi - 2 * xi**2 + xi**3), 3 * xi**2 - 2 * xi**3, h * (-(xi**2) + xi**3)]
+        )
     if derivative == 1:
-        return np.stack([(-6 * xi + 6 * xi**2) / h, 1 - 4 * xi + 3 * xi**2, (6 * xi - 6 * xi**2) / h,
-                         -2 * xi + 3 * xi**2])
+        return np.stack(
+            [(-6 * xi + 6 * xi**2) / h, 1 - 4 * xi + 3 * xi**2, (6 * xi - 6 * xi**2) / h, -2 * xi + 3 * xi**2]
+        )
     if derivative == 2:
         return np.stack([(-6 + 12 * xi) / h**2, (-4 + 6 * xi) / h, (6 - 12 * xi) / h**2, (-2 + 6 * xi) / h])
     if derivative == 3:
@@ -70,7 +73,8 @@ def _element_dofs(e: int) -> list[int]:
 class HermiteField(FieldMap):
     """y(x) and its x-derivatives (0..3) from the Hermite interpolation of the nodal deflections
     and slopes; the third derivative is constant on each element (at a node: the element to its
-    right, the last one at x = L)."""
+    right, the last one at x = L).
+    """
 
     L: float
     n_elements: int
@@ -117,17 +121,42 @@ def fem_model(p: Manipulator, n_elements: int = 20, tip_shear: str = "flux", vis
     SecondOrderSystem
     """
     p = check_manipulator(p)
-    N = check_size("n_elements", n_elements, MAX_ELEMENTS, 1, "the payload term is assembled densely: "
-                   "10000 elements take 14 s and 0.8 GB")
-    if tip_shear not in _SHEARS:
-        raise ValueError(f"tip_shear must be one of {_SHEARS}, got {tip_shear!r}")
+    N = check_size(
+        "n_elements",
+        n_elements,
+        MAX_ELEMENTS,
+        1,
+        "the payload term is assembled densely: 10000 elements take 14 s and 0.8 GB",
+    )
+    check_choice("tip_shear", tip_shear, FEM_TIP_SHEARS)
     sigma = viscosity_rate(viscosity)
     h = p.L / N
     n = 2 * N + 1
-    Me = p.rho * h / 420 * np.array([[156, 22 * h, 54, -13 * h], [22 * h, 4 * h**2, 13 * h, -3 * h**2],
-                                     [54, 13 * h, 156, -22 * h], [-13 * h, -3 * h**2, -22 * h, 4 * h**2]])
-    Ke = p.EI / h**3 * np.array([[12, 6 * h, -12, 6 * h], [6 * h, 4 * h**2, -6 * h, 2 * h**2],
-                                 [-12, -6 * h, 12, -6 * h], [6 * h, 2 * h**2, -6 * h, 4 * h**2]])
+    Me = (
+        p.rho
+        * h
+        / 420
+        * np.array(
+            [
+                [156, 22 * h, 54, -13 * h],
+                [22 * h, 4 * h**2, 13 * h, -3 * h**2],
+                [54, 13 * h, 156, -22 * h],
+                [-13 * h, -3 * h**2, -22 * h, 4 * h**2],
+            ]
+        )
+    )
+    Ke = (
+        p.EI
+        / h**3
+        * np.array(
+            [
+                [12, 6 * h, -12, 6 * h],
+                [6 * h, 4 * h**2, -6 * h, 2 * h**2],
+                [-12, -6 * h, 12, -6 * h],
+                [6 * h, 2 * h**2, -6 * h, 4 * h**2],
+            ]
+        )
+    )
     xg, wg = np.polynomial.legendre.leggauss(4)
     xi_g, w_g = 0.5 * (xg + 1), 0.5 * wg * h
     Hg = hermite(xi_g, h)  # (4, n_gauss)
@@ -157,8 +186,8 @@ def fem_model(p: Manipulator, n_elements: int = 20, tip_shear: str = "flux", vis
     theta[0] = 1.0
     yL = np.zeros(n)
     yL[2 * N - 1] = 1.0
-    b = p.L * theta + yL
-    M = sp.csr_matrix(M) + p.m * sp.csr_matrix(np.outer(b, b))
+    b_tip = p.L * theta + yL  # l(L) = L theta + y(L): where the payload and F act
+    M = sp.csr_matrix(M) + p.m * sp.csr_matrix(np.outer(b_tip, b_tip))
     lxx0 = np.zeros(n)
     H2 = hermite(np.array([0.0]), h, 2)[:, 0]
     for k, d in enumerate(_element_dofs(0)):
@@ -172,11 +201,17 @@ def fem_model(p: Manipulator, n_elements: int = 20, tip_shear: str = "flux", vis
                 lxxx[d] += H3[k]
         outputs = mechanical_outputs(n, theta, yL, lxxx, lxx0, p.L)
     else:
-        outputs = payload_balance_outputs(n, theta, yL, lxx0, p, b)
+        outputs = payload_balance_outputs(n, theta, yL, lxx0, p, b_tip)
     D, visc, visc_text = damping(M, K, sigma)
     return SecondOrderSystem(
-        M=M, D=D, K=K, B=input_matrix(n, theta, b), outputs=outputs, p=p,
+        M=M,
+        D=D,
+        K=K,
+        B=input_matrix(n, theta, b_tip),
+        outputs=outputs,
+        p=p,
         name=f"fem:{N}" + ("" if tip_shear == "flux" else f"/{tip_shear}") + visc,
         description=f"cubic Hermite FE, consistent mass, {N} elements, tip shear: {tip_shear}" + visc_text,
-        field_map=HermiteField(p.L, N), tip_shear=tip_shear,
+        field_map=HermiteField(p.L, N),
+        tip_shear=tip_shear,
     )

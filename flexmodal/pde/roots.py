@@ -10,13 +10,48 @@ The functions here take ``logf(s) -> log f(s)`` (vectorized; the phase may be re
   increment is below 0.5 rad (bisecting only where needed);
 * :func:`ray_seeds` gives starting guesses on rays from the origin along which f is real up to a
   constant phase (sign changes bracket the roots on the ray; minima of |f| flag roots near it).
+
+Every tolerance is relative to |s| (floored at :data:`TINY` for s = 0 only), so roots of any
+modulus are resolved alike: a pair at 1e-15 1/s (a hub law with gains of 1e-30) as well as one
+at 1e4 1/s.
 """
 
 from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["newton", "newton_distinct", "with_multiplicity", "winding_number", "distinct", "gap_radius", "ray_seeds"]
+__all__ = [
+    "REAL_RTOL",
+    "TINY",
+    "distinct",
+    "fan_seeds",
+    "gap_radius",
+    "newton",
+    "newton_distinct",
+    "ray_seeds",
+    "winding_number",
+    "with_multiplicity",
+]
+
+#: Floor of |s| in the relative tolerances, reached only at s = 0 exactly.
+TINY = 1e-300
+#: A root with |Im s| <= REAL_RTOL |s| is real: its conjugate is not resolved apart from it (two
+#: roots closer than about sqrt(eps) |s| are one double root in double precision).
+REAL_RTOL = 1e-7
+
+
+def _scale(x):
+    return np.maximum(np.abs(x), TINY)
+
+
+def _deflated(logf, roots):
+    """Log of f(s) / prod(s - r) over ``roots`` (NaN where s is one of them: no step there)."""
+
+    def defl(s):
+        with np.errstate(divide="ignore", invalid="ignore"):
+            return logf(s) - sum(np.log(s - w) for w in roots)
+
+    return defl
 
 
 def newton(logf, guesses, rtol=1e-12, maxiter=40, mult=1):
@@ -28,7 +63,8 @@ def newton(logf, guesses, rtol=1e-12, maxiter=40, mult=1):
     roots : numpy.ndarray (complex)
     converged : numpy.ndarray (bool)
         A step fell below rtol |s|, or the last step (after ``maxiter``, round-off jitter) is below
-        1e3 rtol |s|; diverged iterations are False.
+        1e3 rtol |s|; diverged iterations are False. A root at s = 0 exactly converges only where
+        f(0) = 0 exactly (e.g. from the seed 0).
     """
     s = np.array(guesses, dtype=complex).ravel()
     done = np.zeros(s.size, dtype=bool)
@@ -39,7 +75,7 @@ def newton(logf, guesses, rtol=1e-12, maxiter=40, mult=1):
         if act.size == 0:
             break
         x = s[act]
-        h = 1e-6 * np.maximum(np.abs(x), 1e-3)
+        h = 1e-6 * _scale(x)
         l0, lp, lm = np.split(logf(np.concatenate([x, x + h, x - h])), 3)
         with np.errstate(invalid="ignore", over="ignore", divide="ignore"):
             dlog = (np.exp(lp - l0) - np.exp(lm - l0)) / (2 * h)  # f'/f
@@ -48,12 +84,12 @@ def newton(logf, guesses, rtol=1e-12, maxiter=40, mult=1):
         step[exact] = 0.0
         bad = ~np.isfinite(step)
         step[bad] = 0.0
-        lim = 0.25 * np.maximum(np.abs(x), 1.0)  # damp wild steps
+        lim = 0.5 * _scale(x)  # damp wild steps (Newton halves |s| towards a root cluster far inside)
         big = np.abs(step) > lim
         step[big] *= lim[big] / np.abs(step[big])
         s[act] = x + step
-        last[act] = np.abs(step) / np.maximum(np.abs(x), 1e-3)
-        fin = np.abs(step) <= rtol * np.maximum(np.abs(x), 1e-3)
+        last[act] = np.abs(step) / _scale(x)
+        fin = np.abs(step) <= rtol * _scale(x)
         done[act[fin | bad]] = True
         ok[act[fin & ~bad]] = True  # a step of 0 from f'/f = 0 or NaN is no convergence
     ok |= ~done & (last <= 1e3 * rtol)  # ran out of iterations on round-off jitter only
@@ -63,36 +99,64 @@ def newton(logf, guesses, rtol=1e-12, maxiter=40, mult=1):
 def newton_distinct(logf, guesses, known=(), rtol=1e-7):
     """Newton from every guess; a guess that lands on a root already found is retried on the
     deflated function f(s)/prod(s - r_k) (over the roots near it), so close or multiple roots are
-    all found. ``known`` roots are deflated from the start. Returns the new distinct roots."""
+    all found. ``known`` roots are deflated from the start. Returns the new distinct roots.
+    """
     roots = list(np.asarray(known, dtype=complex))
     n_known = len(roots)
     r, ok = newton(logf, guesses)
-    for g, z, good in zip(np.ravel(guesses), r, ok):
+    for g, z, good in zip(np.ravel(guesses), r, ok, strict=True):
         for _ in range(4):  # at most a four-fold cluster per guess
-            if good and all(abs(z - w) > rtol * max(abs(z), 1.0) for w in roots):
+            if good and all(abs(z - w) > rtol * max(abs(z), abs(w)) for w in roots):
                 roots.append(complex(z))
                 break
-            near = [w for w in roots if abs(w - g) <= 0.05 * max(abs(g), 1.0)]
-            if not near:
+            near = [w for w in roots if abs(w - g) <= 0.05 * abs(g)]
+            if not near:  # (also a guess at 0: a multiple root there is counted, not deflated)
                 break
-            defl = (lambda nr: lambda s: logf(s) - sum(np.log(s - w) for w in nr))(near)
-            zz, oo = newton(defl, [g * (1 + 1e-5) + 1e-5j * max(abs(g), 1.0)])
+            defl = _deflated(logf, near)
+            zz, oo = newton(defl, [g * (1 + 1e-5) + 1e-5j * abs(g)])
             z, good = zz[0], bool(oo[0])
     return np.array(roots[n_known:], dtype=complex)
 
 
-def with_multiplicity(logf, roots):
-    """Each distinct root repeated by its multiplicity (winding number on a small circle around
-    it); multiple roots re-refined with the multiplicity-weighted Newton step. Roots with winding
-    number 0 (not roots) are dropped."""
+def fan_seeds(logf, r_max: float, decades: int = 160, every: int = 4) -> np.ndarray:
+    """Roots of small modulus from a fan of seeds s = r e^{iπ/4}, r e^{3iπ/4}, r = r_max 10^(-k),
+    k = 0, every, ..., decades: Newton halves |s| towards a cluster far inside a seed and grows it
+    by half from far below, so each root cluster down to r_max 10^(-decades) is reached. Returns
+    the distinct converged points (roots, not yet counted).
+    """
+    r = r_max * 10.0 ** -np.arange(0.0, decades + 1.0, every)
+    z, ok = newton(logf, np.concatenate([r * np.exp(0.25j * np.pi), r * np.exp(0.75j * np.pi)]))
+    return distinct(z[ok])
+
+
+def with_multiplicity(logf, roots, conjugates: bool = False):
+    """Each distinct root repeated by its multiplicity (winding number on a circle of radius
+    1e-3 |z| around it, at most 0.4 times the distance to any other root); multiple roots
+    re-refined with the multiplicity-weighted Newton step. Roots with winding number 0 (not roots)
+    are dropped, and so are points where f is not resolved on the small circle (4096 samples; a
+    Newton "root" on round-off noise).
+
+    ``conjugates=True``: ``roots`` hold one of each conjugate pair, and the conjugate of every
+    non-real root (|Im z| > REAL_RTOL |z|) is a root too, which bounds its circle (without it a
+    pair near 0 is counted twice).
+    """
     roots = np.asarray(roots, dtype=complex)
+    mirror = roots[np.abs(roots.imag) > REAL_RTOL * np.abs(roots)].conj() if conjugates else roots[:0]
     out = []
     for i, z in enumerate(roots):
-        others = np.delete(roots, i)
-        rho = 1e-3 * max(abs(z), 1.0)
+        others = np.concatenate([np.delete(roots, i), mirror])
+        others = others[others != z]
+        if abs(z) > 0:
+            rho = 1e-3 * abs(z)
+        else:  # a root at 0 exactly: the nearest other root sets the scale
+            nz = np.abs(others[others != 0])
+            rho = 1e-3 * nz.min() if nz.size else 1e-3
         if others.size:
             rho = min(rho, 0.4 * np.abs(others - z).min())
-        m = winding_number(logf, rho, center=z, n_start=64)
+        try:  # a simple root needs ~100 samples: a phase that 4096 do not resolve is noise, no root
+            m = winding_number(logf, rho, center=z, n_start=64, max_points=4096)
+        except ValueError:
+            m = 0
         if m > 1:
             zz, ok = newton(logf, [z], mult=m)
             z = zz[0] if ok[0] and abs(zz[0] - z) < rho else z
@@ -119,7 +183,10 @@ def winding_number(logf, radius, center=0.0, n_start=1024, max_step=0.5, max_poi
     ph = _phases(logf, t, center, radius)
     while True:
         if not np.all(np.isfinite(ph)):
-            raise ValueError(f"the function vanishes on the circle |s - {center}| = {radius}; choose another radius")
+            raise ValueError(
+                f"the function vanishes or is not resolved in double precision on the circle "
+                f"|s - {center}| = {radius}; choose another radius"
+            )
         d = np.angle(np.exp(1j * np.diff(ph)))
         coarse = np.abs(d) > max_step
         if not np.any(coarse):
@@ -134,17 +201,18 @@ def winding_number(logf, radius, center=0.0, n_start=1024, max_step=0.5, max_poi
 
 
 def distinct(roots, rtol=1e-7) -> np.ndarray:
-    """Drop duplicates (|a - b| <= rtol max(|a|, 1)), keeping the first occurrence."""
-    out = []
+    """Drop duplicates (|a - b| <= rtol max(|a|, |b|)), keeping the first occurrence."""
+    out: list[complex] = []
     for z in roots:
-        if all(abs(z - w) > rtol * max(abs(z), 1.0) for w in out):
+        if all(abs(z - w) > rtol * max(abs(z), abs(w)) for w in out):
             out.append(z)
     return np.array(out, dtype=complex)
 
 
 def gap_radius(moduli, n):
     """A radius between the n-th and the next larger distinct modulus (geometric mean; half the next
-    one when the n-th is 0), or None."""
+    one when the n-th is 0), or None.
+    """
     m = np.sort(np.asarray(moduli, dtype=float))
     if m.size <= n:
         return None

@@ -28,27 +28,58 @@ import numpy as np
 from flexmodal.controllers.base import Controller
 from flexmodal.controllers.linear import LinearizedLaw, linearize
 from flexmodal.engine.closed_loop import ClosedLoop
-from flexmodal.lti import abcd, sort_complex, transmission_zeros
-from flexmodal.params import Manipulator, check_count, check_finite
-from flexmodal.pde.boundary import SIGNALS, basis_values, lam_of, log_det, measurement_rows, plant_rows
+from flexmodal.lti import abcd, check_omega, sort_complex, transmission_zeros
+from flexmodal.params import Manipulator, check_count, check_finite, check_range, check_size
+from flexmodal.pde.boundary import (
+    SIGNALS,
+    basis_values,
+    lam_of,
+    log_det,
+    measurement_rows,
+    plant_rows,
+    response_rows,
+)
 from flexmodal.pde.exact import exact_frequencies, exact_modes
 from flexmodal.pde.fem import fem_model
-from flexmodal.pde.roots import distinct, gap_radius, newton_distinct, ray_seeds, winding_number, with_multiplicity
+from flexmodal.pde.roots import (
+    REAL_RTOL,
+    distinct,
+    fan_seeds,
+    gap_radius,
+    newton_distinct,
+    ray_seeds,
+    winding_number,
+    with_multiplicity,
+)
 
-__all__ = ["PDEModel", "pde_model", "PDE_INPUTS", "PDE_OUTPUTS"]
+__all__ = ["PDE_INPUTS", "PDE_OUTPUTS", "PDEModel", "pde_model"]
 
 PDE_INPUTS = ("tau", "F", "p1", "p2")
 PDE_OUTPUTS = SIGNALS
 _ROW = {"tau": 1, "p1": 1, "F": 3, "p2": 3}  # boundary row each input enters
 _E = np.zeros((4, 2))  # (tau, F) -> hub and tip rows
 _E[1, 0] = _E[3, 1] = 1.0
+_BLOCK = 4096  # frequencies per block of frequency_response
+#: Largest n of closed_loop_poles: its finite-element starting guess (max(16, n) elements) is a
+#: dense eigenproblem of 4n + 2 states, whose cost grows like n^3 (Table 1, one BLAS thread:
+#: n = 160, 320, 400, 640 took 0.5, 1.5, 4.0, 9.0 s).
+MAX_POLES = 400
+#: Largest n of transmission_zeros (n = 400 took 1.4-2.3 s on five channels); beyond about 440 the
+#: real-axis zeros of the non-collocated channels are not resolved in double precision (_LAM_REAL).
+MAX_ZEROS = 400
+#: Largest radius of count_poles, as |lambda| = sqrt(R / omega0): its circle takes 64 |lambda|
+#: samples or more (|lambda| = 2000, R = 4e6 omega0, holds about 1270 eigenvalues).
+MAX_COUNT_LAMBDA = 2000.0
+_LAM_REAL = 980.0  # |lambda| resolved on the real axis: e^(-lambda/sqrt 2) >= 1e-301
 
 
 def _law(controller_or_law, p, theta_d) -> LinearizedLaw:
     if isinstance(controller_or_law, LinearizedLaw):
         return controller_or_law
     if not isinstance(controller_or_law, Controller):
-        raise TypeError(f"controller must be a flexmodal.controllers.Controller, got {type(controller_or_law).__name__}")
+        raise TypeError(
+            f"controller must be a flexmodal.controllers.Controller, got {type(controller_or_law).__name__}"
+        )
     return linearize(controller_or_law, p, theta_d)
 
 
@@ -60,15 +91,15 @@ def _check_names(names, allowed, what):
     return names
 
 
-def _closed_conj(roots, rtol=1e-10):
+def _closed_conj(roots, rtol=REAL_RTOL):
     """Upper-half-plane roots -> all roots: real ones (|Im| <= rtol |s|) once, the others with conjugates."""
-    out = []
+    both: list[complex] = []
     for z in roots:
-        if abs(z.imag) <= rtol * max(abs(z), 1.0):
-            out.append(complex(z.real, 0.0))
+        if abs(z.imag) <= rtol * abs(z):
+            both.append(complex(z.real, 0.0))
         else:
-            out += [complex(z.real, abs(z.imag)), complex(z.real, -abs(z.imag))]
-    out = np.array(out, dtype=complex)
+            both += [complex(z.real, abs(z.imag)), complex(z.real, -abs(z.imag))]
+    out = np.array(both, dtype=complex)
     return out[np.lexsort((-out.imag, out.real, np.abs(out)))] if out.size else out
 
 
@@ -84,6 +115,18 @@ def _block(p: Manipulator, law: LinearizedLaw, V, s) -> np.ndarray:
         M[:, 4:, :4] = -law.B @ Y
         M[:, 4:, 4:] = s[:, None, None] * np.eye(nk) - law.A
     return M
+
+
+def _fe_closed_loop(p: Manipulator, n_elements: int, law: Controller, theta_d) -> np.ndarray:
+    """The FE closed loop's matrix for starting guesses: flux tip shear (the tip-rate term folded),
+    or, where the engine cannot fold it (the feedthrough vanishes: a heavy payload, a massless
+    beam), the element shear, which measures the rate itself.
+    """
+    try:
+        cl = ClosedLoop(fem_model(p, n_elements), law, theta_d)
+    except ValueError:
+        cl = ClosedLoop(fem_model(p, n_elements, tip_shear="element"), law, theta_d)
+    return cl.affine()[0] if cl.is_linear else cl.jacobian(np.zeros(cl.n_z))
 
 
 @dataclass(frozen=True)
@@ -113,34 +156,54 @@ class PDEModel:
     def frequency_response(self, omega, inputs=None, outputs=None, sigma: float = 0.0) -> np.ndarray:
         r"""Exact :math:`H(s)`, :math:`s = \sigma + j\omega`: complex (n_outputs, n_inputs, len(omega)).
 
-        Solves :math:`P(s)a = e_{\text{row}}` in the scaled basis (rows equilibrated) and applies the
-        measurement rows: no truncation, accurate for :math:`|\lambda|` in the hundreds. s = 0 (the
-        rigid body's double pole) is rejected.
+        Solves :math:`P(s)a = e_{\text{row}}` in the scaled basis (rows equilibrated) and reads the
+        outputs with :func:`~flexmodal.pde.boundary.response_rows` (each boundary quantity blended
+        with its force balance): no truncation, accurate to round-off for every mass ratio
+        (reciprocity θ/F = l(L)/τ to ~1e-14 for ι = I_m/(ρL³) from 1e-6 to 1e10, docs/model.md
+        §6.5). ``omega`` must be real and finite (a scalar or 1-D); s = 0 (the rigid body's double
+        pole) is rejected. Evaluated in blocks of 4096 frequencies (bounded memory).
         """
         inputs = _check_names(inputs, PDE_INPUTS, "input")
         outputs = _check_names(outputs, PDE_OUTPUTS, "output")
-        omega = np.atleast_1d(np.asarray(omega, dtype=float))
+        omega = check_omega(omega)
         s = check_finite("sigma", sigma) + 1j * omega
         if np.any(s == 0):
             raise ValueError("frequency_response: s = 0 is the rigid body's pole; use omega != 0 or sigma != 0")
-        V, _ = basis_values(lam_of(self.p, s))
+        H = np.empty((len(outputs), len(inputs), s.size), dtype=complex)
+        for k in range(0, s.size, _BLOCK):
+            H[:, :, k : k + _BLOCK] = self._response(s[k : k + _BLOCK], inputs, outputs)
+        return H
+
+    def _response(self, s, inputs, outputs) -> np.ndarray:
+        lam = lam_of(self.p, s)
+        V, _ = basis_values(lam)
         P = plant_rows(self.p, V, s)
         scale = np.abs(P).max(axis=2)
         rhs = np.zeros((s.size, 4, len(inputs)), dtype=complex)
         for k, nm in enumerate(inputs):
             rhs[:, _ROW[nm], k] = 1.0
         a = np.linalg.solve(P / scale[:, :, None], rhs / scale[:, :, None])  # (n_w, 4, n_in)
-        Y = measurement_rows(self.p, V, s, outputs)  # (n_w, n_out, 4)
-        return np.transpose(Y @ a, (1, 2, 0))
+        R, G = response_rows(self.p, V, lam, s, outputs)  # (n_w, n_out, 4), (n_w, n_out, 2)
+        return np.transpose(R @ a + G @ rhs[:, [1, 3]], (1, 2, 0))
 
     def _zero_logf(self, input, output):
-        io = _ROW[input]
+        """Log Δ of the zero problem: the input's row of P(s) replaced by the output's row.
+
+        The output row is the blend of :func:`~flexmodal.pde.boundary.response_rows` plus its
+        feedthrough times the replaced row: the direct reading on the input's boundary, the balance
+        (a multiple of the other boundary's row added: the determinant is unchanged) on the other.
+        So θ under a heavy hub on F -> θ, or l(L) under a heavy payload on τ -> l(L), is not a
+        difference of O(1) terms (docs/model.md §6.5).
+        """
+        io, ib = _ROW[input], (0 if _ROW[input] == 1 else 1)
 
         def logf(s):
-            V, lf = basis_values(lam_of(self.p, s))
+            lam = lam_of(self.p, s)
+            V, lf = basis_values(lam)
             P = plant_rows(self.p, V, s)
+            R, G = response_rows(self.p, V, lam, s, [output])
             M = P.copy()
-            M[:, io] = measurement_rows(self.p, V, s, [output])[:, 0]
+            M[:, io] = R[:, 0] + G[:, 0, ib][:, None] * P[:, io]
             return log_det(M, lf)
 
         return logf
@@ -151,11 +214,19 @@ class PDEModel:
         A zero is an s where l = φ e^{st} with the output ≡ 0 solves (M1)-(M4) under the other
         input ≡ 0: the input's row of P(s) is replaced by the output row. Newton starts from the
         PDE's own axis seeds (:meth:`_zero_seeds`) and the lowest FE zeros; the argument principle
-        counts them like the poles (RuntimeError if any is missing); n = 200 takes 0.6 s.
+        counts them like the poles (RuntimeError if any is missing); n = 400 (the limit,
+        :data:`MAX_ZEROS`) takes about 2 s.
         """
         (input,) = _check_names([input], PDE_INPUTS, "input")
         (output,) = _check_names([output], PDE_OUTPUTS, "output")
-        n = check_count("n", n, 1)
+        n = check_size(
+            "n",
+            n,
+            MAX_ZEROS,
+            1,
+            "400 zeros take about 2 s; past about 440 the real-axis zeros of "
+            "tau -> lL, F -> theta, tau -> lxxx_L and F -> lxx_0 are not resolved in double precision",
+        )
         logf = self._zero_logf(input, output)
         A, B, C, D = abcd(fem_model(self.p, 16), [input], [output])
         z_fe = transmission_zeros(A, B, C, D)
@@ -177,10 +248,15 @@ class PDEModel:
         for the frequency family, so the first level already covers n + 1 zeros. The seed 0 catches a
         zero at the origin. (A finite-element model is no use here beyond the 6th pair of
         τ → l(L): on the real axis its transfer function is a sum of modal terms that cancel to
-        e^{−y}, and QZ loses all digits there, whatever the grid.)
+        e^{−y}, and QZ loses all digits there, whatever the grid.) The real rays stop at
+        λ = 980: there every e^{κ} is e^{±λ/√2}, and a channel with three conditions at one end
+        (τ → l(L)) needs the e^{−λ/√2} ≥ 1e-301 that double precision still holds (the limit of
+        ``n``, :data:`MAX_ZEROS`, keeps every channel below it).
         """
         lam = np.arange(0.05, 2.0**level * (2.3 * n + 20.0), 0.05)
-        rays = [ray_seeds(logf, d * self.p.omega0 * lam**2) for d in (1.0, -1.0, 1j)]
+        real = lam[lam <= _LAM_REAL]
+        rays = [ray_seeds(logf, d * self.p.omega0 * real**2) for d in (1.0, -1.0)]
+        rays.append(ray_seeds(logf, 1j * self.p.omega0 * lam**2))
         return np.concatenate([np.zeros(1, dtype=complex)] + rays)
 
     def poles(self, n: int = 40) -> np.ndarray:
@@ -215,16 +291,9 @@ class PDEModel:
         B = np.column_stack([theta if _ROW[u] == 1 else lL for u in PDE_INPUTS])
         return modes.omega[1:], B, C
 
-    def first_order(self):
-        """Not available: the PDE has no finite state space (raises TypeError naming the alternatives)."""
-        raise TypeError("the PDE model (docs/model.md §6) has no finite state space: it cannot be simulated, "
-                        "put in first-order form, balanced or used as an LQG design model. Use a discretization "
-                        "(fd:N, fem:N) or a reduction for that; closed_loop_poles, frequency_response, "
-                        "transmission_zeros and modal_form are answered exactly")
-
     # --- closed loop -------------------------------------------------------------------------
     def characteristic(self, controller, theta_d: float = 0.5):
-        """log Δ(s) of the closed loop with ``controller`` (a Controller or a LinearizedLaw), vectorized."""
+        """Log Δ(s) of the closed loop with ``controller`` (a Controller or a LinearizedLaw), vectorized."""
         law = _law(controller, self.p, theta_d)
 
         def logf(s):
@@ -235,9 +304,16 @@ class PDEModel:
         return logf
 
     def count_poles(self, controller, radius: float, theta_d: float = 0.5) -> int:
-        """Number of closed-loop eigenvalues with |s| < radius (argument principle, docs/model.md §6.3)."""
-        return winding_number(self.characteristic(controller, theta_d), check_finite("radius", radius),
-                              n_start=max(1024, int(64 * np.sqrt(radius / self.p.omega0))))
+        """Number of closed-loop eigenvalues with |s| < radius (argument principle, docs/model.md §6.3).
+
+        ``radius`` [1/s] is at most 4e6 ω0 (|λ| = 2000, :data:`MAX_COUNT_LAMBDA`; about 1270
+        eigenvalues inside): the circle is sampled at 64 |λ| points or more. ValueError if an
+        eigenvalue lies on the circle.
+        """
+        r_max = MAX_COUNT_LAMBDA**2 * self.p.omega0
+        radius = check_range("radius", radius, 0.0, r_max, lo_open=True)
+        logf = self.characteristic(controller, theta_d)
+        return winding_number(logf, radius, n_start=max(1024, int(64 * np.sqrt(radius / self.p.omega0))))
 
     def closed_loop_poles(self, controller, n: int = 20, theta_d: float = 0.5) -> np.ndarray:
         """The n closed-loop eigenvalues of smallest modulus [1/s], complex, sorted by modulus.
@@ -246,25 +322,55 @@ class PDEModel:
         neither excites nor reads, :meth:`LinearizedLaw.minimal`) are eigenvalues exactly; the others
         solve Δ(s) = 0 for the minimal K(s), refined by Newton to ~1e-14 relative, and the argument
         principle confirms that no eigenvalue of smaller modulus is missing (RuntimeError otherwise).
+        Weak laws are resolved alike: the rigid pair of a hub law with gains of 1e-300 comes out to
+        1e-16 relative. ``n`` is at most 400 (:data:`MAX_POLES`, about 4 s).
+
+        Raises
+        ------
+        ValueError
+            If ``n`` is out of range, or a gain of the linearized law is below the smallest normal
+            double (2.2e-308): the eigenvalues it moves off 0 are not representable then.
         """
-        n = check_count("n", n, 1)
+        n = check_size(
+            "n",
+            n,
+            MAX_POLES,
+            1,
+            "400 eigenvalues take about 4 s: the finite-element starting "
+            "guess is a dense eigenproblem of 4n + 2 states, whose cost grows like n^3",
+        )
         if not isinstance(controller, Controller):
             raise TypeError(f"controller must be a flexmodal.controllers.Controller, got {type(controller).__name__}")
         law, hidden = linearize(controller, self.p, theta_d).minimal()
+        gains = np.abs(np.concatenate([m.ravel() for m in (law.A, law.B, law.C, law.D)]))
+        sub = gains[(gains > 0) & (gains < np.finfo(float).tiny)]
+        if sub.size:
+            raise ValueError(
+                f"the law {type(controller).__name__} has a gain of {float(sub[0]):.3g} in its linearization, below "
+                f"the smallest normal double {np.finfo(float).tiny:.3g}: the closed-loop eigenvalues it moves off "
+                "the rigid double root at 0 are not representable; use gains >= 1e-300"
+            )
         logf = self.characteristic(law, theta_d)
 
         lin = law.as_controller()
 
         def guesses(level):  # the FE closed loop of the same (affine) K(s): a starting guess only
-            cl = ClosedLoop(fem_model(self.p, 2**level * max(16, n)), lin, theta_d)
-            J = cl.affine()[0] if cl.is_linear else cl.jacobian(np.zeros(cl.n_z))
-            g = sort_complex(np.linalg.eigvals(J))
-            return g[g.imag >= -1e-9 * np.maximum(np.abs(g), 1.0)][: n + 12]
+            g = sort_complex(np.linalg.eigvals(_fe_closed_loop(self.p, 2**level * max(16, n), lin, theta_d)))
+            g = g[g.imag >= -1e-9 * np.abs(g)][: n + 12]
+            # Newton stays on the real axis from a real guess: a real FE eigenvalue is also tried
+            # off it (the rigid pair of a weak law is a complex pair below the FE's round-off,
+            # which puts two real eigenvalues there); 0 catches a root at 0 exactly
+            flat = g[np.abs(g.imag) <= np.abs(g.real)]
+            # a cluster far below the PDE's scale (weak gains near the rigid double root) is below
+            # the FE's resolution too: it is searched from a fan of seeds instead
+            tiny = np.any(np.abs(g) < 1e-6 * self.p.omega0)
+            fan = fan_seeds(logf, 1e-6 * self.p.omega0) if tiny else np.zeros(0, dtype=complex)
+            return np.concatenate([g, flat * np.exp(0.25j * np.pi), fan, [0.0]])
 
         return self._roots(logf, guesses, n, what="closed-loop eigenvalues", known=hidden)
 
     def _roots(self, logf, guesses, n, what, known=()):
-        """n roots of smallest modulus: Newton from guesses(level), level = 0, 1, 2 (each finer or
+        """N roots of smallest modulus: Newton from guesses(level), level = 0, 1, 2 (each finer or
         wider), counted on a circle in a gap.
 
         ``known`` are roots of the product that are not zeros of logf (hidden modes), added as is.
@@ -274,11 +380,11 @@ class PDEModel:
         last, pool = None, np.zeros(0, dtype=complex)
         for level in range(3):
             g = sort_complex(guesses(level))
-            g = g[g.imag >= -1e-9 * np.maximum(np.abs(g), 1.0)]
+            g = g[g.imag >= -1e-9 * np.abs(g)]
             new = newton_distinct(logf, g, known=pool)
             # every level's roots are kept; one of each conjugate pair (Newton may cross the real axis)
             pool = distinct(np.concatenate([pool, new.real + 1j * np.abs(new.imag)]))
-            found = _closed_conj(with_multiplicity(logf, pool))
+            found = _closed_conj(with_multiplicity(logf, pool, conjugates=True))
             allr = np.concatenate([found, known])
             R = gap_radius(np.abs(allr), n)
             if R is None:
@@ -290,11 +396,12 @@ class PDEModel:
                 return allr[np.lexsort((-allr.imag, allr.real, np.abs(allr)))][:n]
         if last is None:
             raise RuntimeError(f"PDE {what}: fewer than {n + 1} distinct roots found from the guesses")
-        raise RuntimeError(f"PDE {what}: the argument principle counts {last[0]} inside |s| < {last[2]:.6g}, "
-                           f"Newton found {last[1]}")
+        raise RuntimeError(
+            f"PDE {what}: the argument principle counts {last[0]} inside |s| < {last[2]:.6g}, Newton found {last[1]}"
+        )
 
     def high_frequency_damping(self, controller, theta_d: float = 0.5) -> float:
-        r"""lim Re(s) along the high-frequency branch [1/s] (docs/model.md §6.4).
+        r"""Lim Re(s) along the high-frequency branch [1/s] (docs/model.md §6.4).
 
         For large real λ the terms :math:`e^{-\lambda}` are dropped: Δ becomes
         :math:`A(\lambda)z + C(\lambda) + B(\lambda)/z` with :math:`z = e^{i\lambda}`, whose roots
@@ -317,10 +424,10 @@ class PDEModel:
         p = self.p
         s = np.array([1j * p.omega0 * lam**2])
         vals = []
-        for z in (1.0, -1.0, 1j):
+        for zt in (1.0, -1.0, 1j):
             kap = lam * np.array([1, 1j, -1, -1j])
             V = np.zeros((1, 2, 4, 4), dtype=complex)
-            ends = np.array([[0.0, 1.0, 1.0, 1.0], [1.0, z, 0.0, 1.0 / z]], dtype=complex)  # psi at 0, 1
+            ends = np.array([[0.0, 1.0, 1.0, 1.0], [1.0, zt, 0.0, 1.0 / zt]], dtype=complex)  # psi at 0, 1
             for e in (0, 1):
                 for d in range(4):
                     V[0, e, d] = kap**d * ends[e]

@@ -26,7 +26,7 @@ import scipy.sparse as sp
 
 from flexmodal.params import check_positive
 
-__all__ = ["AUTO_RATE", "CUTOFF", "viscosity_rate", "modal_viscosity", "damping"]
+__all__ = ["AUTO_RATE", "CUTOFF", "damping", "modal_viscosity", "viscosity_rate"]
 
 #: sigma [1/s] of ``viscosity="auto"``
 AUTO_RATE = 30.0
@@ -35,7 +35,7 @@ CUTOFF = 0.5
 
 
 def viscosity_rate(viscosity) -> float:
-    """sigma [1/s] from a ``viscosity`` argument: 0 (none), ``"auto"`` or a rate >= 0."""
+    """Sigma [1/s] from a ``viscosity`` argument: 0 (none), ``"auto"`` or a rate >= 0."""
     if isinstance(viscosity, str):
         if viscosity != "auto":
             raise ValueError(f"viscosity must be 0, 'auto' or a rate >= 0 [1/s], got {viscosity!r}")
@@ -63,7 +63,8 @@ def modal_viscosity(M, K, rate: float, cutoff: float = CUTOFF) -> sp.csr_matrix:
 
 def damping(M, K, rate: float) -> tuple:
     """(D, name suffix, description suffix) of a full model with viscosity ``rate`` [1/s]
-    (D = 0 and empty suffixes for rate 0)."""
+    (D = 0 and empty suffixes for rate 0).
+    """
     if rate <= 0:
         return sp.csr_matrix(M.shape), "", ""
     return modal_viscosity(M, K, rate), "/visc", f", top-octave viscosity {rate:g} 1/s"

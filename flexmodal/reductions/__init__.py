@@ -9,4 +9,4 @@ from flexmodal.reductions.assumed import assumed_modes
 from flexmodal.reductions.balancing import BalancedTruncation, balanced
 from flexmodal.reductions.modal import galerkin
 
-__all__ = ["assumed_modes", "galerkin", "balanced", "BalancedTruncation"]
+__all__ = ["BalancedTruncation", "assumed_modes", "balanced", "galerkin"]

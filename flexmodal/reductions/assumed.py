@@ -78,10 +78,15 @@ def assumed_modes(p: Manipulator, n_modes: int, basis: str = "clamped-free") -> 
         If ``n_modes < 1`` or the basis is unknown.
     """
     p = check_manipulator(p)
-    n = check_size("n_modes", n_modes, MAX_MODES, 1, "the Ritz quadrature grows like n^3: 200 shapes take "
-                   "about 1.3 s")
+    n = check_size("n_modes", n_modes, MAX_MODES, 1, "the Ritz quadrature grows like n^3: 200 shapes take about 1.3 s")
     phi = shape_basis(p, n, basis)
     shapes = RigidPlusBasis(phi)
     M, K = ritz_matrices(p, shapes, default_quadrature(n))
-    return ritz_system(p, shapes, M, K, name=f"amm:{n}/{basis}",
-                       description=f"assumed modes, {n} {basis} shapes (Lagrange/Ritz, theta + y = sum phi_j q_j)")
+    return ritz_system(
+        p,
+        shapes,
+        M,
+        K,
+        name=f"amm:{n}/{basis}",
+        description=f"assumed modes, {n} {basis} shapes (Lagrange/Ritz, theta + y = sum phi_j q_j)",
+    )

@@ -45,11 +45,11 @@ import numpy as np
 import scipy.linalg as sla
 
 from flexmodal.lti import frequency_response
-from flexmodal.reductions.modal import galerkin
 from flexmodal.params import check_count, check_finite
+from flexmodal.reductions.modal import galerkin
 from flexmodal.system import FirstOrderSystem, SecondOrderSystem
 
-__all__ = ["balanced", "BalancedTruncation", "ModalSplit", "modal_split", "METHODS", "BACKENDS"]
+__all__ = ["BACKENDS", "METHODS", "BalancedTruncation", "ModalSplit", "balanced", "modal_split"]
 
 METHODS = ("damped", "lqg")
 BACKENDS = ("scipy", "slycot")
@@ -102,8 +102,10 @@ def modal_split(model: SecondOrderSystem, zeta: float = 0.0) -> ModalSplit:
         If the model's own damping couples the rigid mode to the elastic ones.
     """
     if not isinstance(model, SecondOrderSystem):
-        raise TypeError(f"balanced truncation needs a SecondOrderSystem (fd_model, fem_model, assumed_modes, "
-                        f"galerkin), got {type(model).__name__}")
+        raise TypeError(
+            f"balanced truncation needs a SecondOrderSystem (fd_model, fem_model, assumed_modes, "
+            f"galerkin), got {type(model).__name__}"
+        )
     zeta = check_zeta(zeta)
     modal = galerkin(model, model.n_dof - 1)
     omega = np.sqrt(np.diag(modal.K))
@@ -113,11 +115,20 @@ def modal_split(model: SecondOrderSystem, zeta: float = 0.0) -> ModalSplit:
     fo = dataclasses.replace(modal, D=Dm, _cache={}).first_order()
     n = modal.n_dof
     rigid = np.array([0, n])
-    elastic = np.r_[1:n, n + 1:2 * n]
+    elastic = np.r_[1:n, n + 1 : 2 * n]
     s = np.r_[1.0 / omega[1:], np.ones(n - 1)]  # x_elastic = diag(s) z
     A = fo.A[np.ix_(elastic, elastic)] * s[None, :] / s[:, None]
-    return ModalSplit(fo.A[np.ix_(rigid, rigid)], fo.B[rigid], fo.C[:, rigid], A, fo.B[elastic] / s[:, None],
-                      fo.C[:, elastic] * s[None, :], fo.D, omega[1:], fo.output_names)
+    return ModalSplit(
+        fo.A[np.ix_(rigid, rigid)],
+        fo.B[rigid],
+        fo.C[:, rigid],
+        A,
+        fo.B[elastic] / s[:, None],
+        fo.C[:, elastic] * s[None, :],
+        fo.D,
+        omega[1:],
+        fo.output_names,
+    )
 
 
 def _psd_factor(X: np.ndarray) -> np.ndarray:
@@ -172,8 +183,14 @@ class BalancedTruncation:
         Hankel singular values (``damped``) or LQG characteristic values (``lqg``), decreasing.
     """
 
-    def __init__(self, model: SecondOrderSystem, zeta: float = 0.005, method: str = "damped",
-                 backend: str = "scipy", output_scale=None):
+    def __init__(
+        self,
+        model: SecondOrderSystem,
+        zeta: float = 0.005,
+        method: str = "damped",
+        backend: str = "scipy",
+        output_scale=None,
+    ):
         if method not in METHODS:
             raise ValueError(f"unknown balancing method {method!r}; choose one of {METHODS}")
         if backend not in BACKENDS:
@@ -182,8 +199,10 @@ class BalancedTruncation:
             raise ValueError("backend='slycot' implements method='damped' only")
         zeta = check_zeta(zeta)
         if method == "damped" and zeta == 0.0:
-            raise ValueError("method='damped' needs zeta > 0: undamped modes have infinite Hankel singular "
-                             "values (use method='lqg' for zeta = 0)")
+            raise ValueError(
+                "method='damped' needs zeta > 0: undamped modes have infinite Hankel singular "
+                "values (use method='lqg' for zeta = 0)"
+            )
         self.source, self.zeta, self.method, self.backend = model, zeta, method, backend
         self.split = modal_split(model, zeta)
         self._weights = self._output_weights(output_scale)
@@ -221,7 +240,7 @@ class BalancedTruncation:
         For ``lqg`` the corresponding bound :math:`2\sum\mu_i/\sqrt{1+\mu_i^2}` applies to the
         normalized coprime factors, not to the transfer function; it is returned in that case.
         """
-        tail = self.hsv[check_count("n_states", n_states, 0):]
+        tail = self.hsv[check_count("n_states", n_states, 0) :]
         if self.method == "lqg":
             tail = tail / np.sqrt(1.0 + tail**2)
         return 2.0 * float(np.sum(tail))
@@ -232,7 +251,6 @@ class BalancedTruncation:
         The default grid is 4000 log-spaced points over 0.1 ... 10 max(omega_k) plus every
         natural frequency of the full and the reduced elastic part (where the peaks are).
         """
-
         Ar, Br, Cr = self.elastic_reduced(n_states)
         sp_ = self.split
         if omega is None:
@@ -252,10 +270,12 @@ class BalancedTruncation:
         if self.backend == "slycot":
             nr, Ar, Br, Cr, _ = self._slycot(self._weights[:, None] * sp_.C, r)
             if nr != r:
-                raise ValueError(f"slycot kept {nr} states instead of {r} (the elastic part is numerically "
-                                 "of lower order)")
+                raise ValueError(
+                    f"slycot kept {nr} states instead of {r} (the elastic part is numerically of lower order)"
+                )
             return Ar, Br, Cr / self._weights[:, None]
         sr = self.hsv[:r]
+        assert self._Lp is not None and self._Lq is not None  # set with the Gramians (scipy backend)
         if sr[-1] <= 0:
             raise ValueError(f"n_states = {r} exceeds the numerical rank of the Gramians")
         Tl = (self._U[:, :r] / np.sqrt(sr)).T @ self._Lq.T
@@ -266,21 +286,37 @@ class BalancedTruncation:
         """The rigid pair plus ``n_states`` balanced elastic states, as a FirstOrderSystem."""
         Ar, Br, Cr = self.elastic_reduced(n_states)
         sp_ = self.split
-        damping = (f"modal damping zeta = {self.zeta:g} added to the elastic modes of the undamped source"
-                   if self.zeta > 0 else "no damping added")
+        damping = (
+            f"modal damping zeta = {self.zeta:g} added to the elastic modes of the undamped source"
+            if self.zeta > 0
+            else "no damping added"
+        )
         return FirstOrderSystem(
-            A=sla.block_diag(sp_.A_rigid, Ar), B=np.vstack([sp_.B_rigid, Br]), C=np.hstack([sp_.C_rigid, Cr]),
-            D=sp_.D.copy(), output_names=sp_.output_names, p=self.source.p,
+            A=sla.block_diag(sp_.A_rigid, Ar),
+            B=np.vstack([sp_.B_rigid, Br]),
+            C=np.hstack([sp_.C_rigid, Cr]),
+            D=sp_.D.copy(),
+            output_names=sp_.output_names,
+            p=self.source.p,
             name=f"balanced:{n_states}({self.source.name})",
-            description=(f"{self.method} balanced truncation ({self.backend}) of {self.source.name}: rigid mode "
-                         f"kept exactly + {n_states} balanced elastic states; {damping}"),
-            field_rows=None, energy_matrix=None,
+            description=(
+                f"{self.method} balanced truncation ({self.backend}) of {self.source.name}: rigid mode "
+                f"kept exactly + {n_states} balanced elastic states; {damping}"
+            ),
+            field_rows=None,
+            energy_matrix=None,
             state_names=("rigid", "rigid_t") + tuple(f"b{i + 1}" for i in range(n_states)),
         )
 
 
-def balanced(model: SecondOrderSystem, n_states: int, zeta: float = 0.005, method: str = "damped",
-             backend: str = "scipy", output_scale=None) -> FirstOrderSystem:
+def balanced(
+    model: SecondOrderSystem,
+    n_states: int,
+    zeta: float = 0.005,
+    method: str = "damped",
+    backend: str = "scipy",
+    output_scale=None,
+) -> FirstOrderSystem:
     r"""Balanced truncation of ``model``'s elastic part; the rigid mode is kept exactly.
 
     Parameters

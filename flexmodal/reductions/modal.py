@@ -39,12 +39,12 @@ import scipy.linalg as sla
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
-from flexmodal.reductions.ritz import default_quadrature, ritz_matrices, ritz_system
-from flexmodal.pde.exact import exact_modes
 from flexmodal.params import Manipulator, check_count, check_size
-from flexmodal.system import DerivedField, FieldMap, Output, SecondOrderSystem
+from flexmodal.pde.exact import exact_modes
+from flexmodal.reductions.ritz import default_quadrature, ritz_matrices, ritz_system
+from flexmodal.system import DerivedField, FieldMap, Output, SecondOrderSystem, as_field_map
 
-__all__ = ["galerkin", "lowest_modes", "ProjectedField", "GALERKIN_BASES"]
+__all__ = ["GALERKIN_BASES", "ProjectedField", "galerkin", "lowest_modes"]
 
 #: Bases of :func:`galerkin` for a Manipulator source.
 GALERKIN_BASES = ("exact", "pinned-free")
@@ -55,7 +55,8 @@ _DENSE_LIMIT = 1500  # dense generalized eigh up to this many dofs, shift-invert
 @dataclass(frozen=True)
 class ProjectedField(DerivedField):
     """Field rows of a source model composed with the reduction basis: y(x) = Phi(x) V eta
-    (every derivative and the nodes of the source's field map)."""
+    (every derivative and the nodes of the source's field map).
+    """
 
     fmap: FieldMap
     V: np.ndarray
@@ -93,8 +94,7 @@ def lowest_modes(model: SecondOrderSystem, n_modes: int) -> tuple[np.ndarray, np
     if n_dof <= _DENSE_LIMIT:
         lam, V = sla.eigh(_dense(model.K), _dense(model.M), subset_by_index=[0, k - 1])
     else:
-        lam, V = spla.eigsh(sp.csc_matrix(model.K), k=k, M=sp.csc_matrix(model.M), sigma=-1e-2 * scale,
-                            which="LM")
+        lam, V = spla.eigsh(sp.csc_matrix(model.K), k=k, M=sp.csc_matrix(model.M), sigma=-1e-2 * scale, which="LM")
         order = np.argsort(lam)
         lam, V = lam[order], V[:, order]
         V = V / np.sqrt(np.einsum("ik,ik->k", V, model.M @ V))
@@ -115,26 +115,45 @@ def _galerkin_system(model: SecondOrderSystem, n: int) -> SecondOrderSystem:
     lam, V = lowest_modes(model, n)
     Dr = V.T @ (model.D @ V)
     outputs = {nm: _project_output(o, V) for nm, o in model.outputs.items()}
-    fmap = None if model.field_map is None else ProjectedField(model.field_map, V)
+    base = as_field_map(model.field_map)
+    fmap = None if base is None else ProjectedField(base, V)
     return SecondOrderSystem(
-        M=np.eye(n + 1), D=0.5 * (Dr + Dr.T), K=np.diag(lam), B=V.T @ model.B, outputs=outputs, p=model.p,
+        M=np.eye(n + 1),
+        D=0.5 * (Dr + Dr.T),
+        K=np.diag(lam),
+        B=V.T @ model.B,
+        outputs=outputs,
+        p=model.p,
         name=f"galerkin:{n}({model.name})",
         description=f"Galerkin projection of {model.name} onto its rigid + {n} lowest elastic modes",
-        field_map=fmap, tip_shear=model.tip_shear,
+        field_map=fmap,
+        tip_shear=model.tip_shear,
     )
 
 
 def _galerkin_exact(p: Manipulator, n: int) -> SecondOrderSystem:
     modes = exact_modes(p, n, hub="free")
-    return ritz_system(p, modes, np.eye(n + 1), np.diag(modes.omega**2), name=f"galerkin:{n}",
-                       description=f"Galerkin on the exact unconstrained modes: rigid + {n} elastic")
+    return ritz_system(
+        p,
+        modes,
+        np.eye(n + 1),
+        np.diag(modes.omega**2),
+        name=f"galerkin:{n}",
+        description=f"Galerkin on the exact unconstrained modes: rigid + {n} elastic",
+    )
 
 
 def _galerkin_pinned_free(p: Manipulator, n: int) -> SecondOrderSystem:
     modes = exact_modes(p.with_(Im=0.0, m=0.0), n, hub="free")
     M, K = ritz_matrices(p, modes, default_quadrature(n + 1))
-    return ritz_system(p, modes, M, K, name=f"galerkin:{n}/pinned-free",
-                       description=f"Galerkin/Ritz on the bare beam's pinned-free modes: rigid + {n} elastic")
+    return ritz_system(
+        p,
+        modes,
+        M,
+        K,
+        name=f"galerkin:{n}/pinned-free",
+        description=f"Galerkin/Ritz on the bare beam's pinned-free modes: rigid + {n} elastic",
+    )
 
 
 #: Largest number of PDE modes galerkin() projects onto.
@@ -173,8 +192,13 @@ def galerkin(source, n_modes: int, basis: str = "exact") -> SecondOrderSystem:
     if basis not in GALERKIN_BASES:
         raise ValueError(f"unknown Galerkin basis {basis!r}; choose one of {GALERKIN_BASES}")
     if isinstance(source, Manipulator):
-        n = check_size("n_modes", n, MAX_GALERKIN_MODES, 1, "the exact modes and their quadrature grow like "
-                       "n^3: 200 modes take under 1 s")
+        n = check_size(
+            "n_modes",
+            n,
+            MAX_GALERKIN_MODES,
+            1,
+            "the exact modes and their quadrature grow like n^3: 200 modes take under 1 s",
+        )
     if isinstance(source, SecondOrderSystem):
         if basis != "exact":
             raise ValueError("a SecondOrderSystem is projected onto its own modes: use basis='exact'")

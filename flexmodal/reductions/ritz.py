@@ -8,18 +8,29 @@ stiffness matrices (R3) and the second-order system they define, with measuremen
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
 from numpy.polynomial import legendre as leg
 
+from flexmodal.outputs import input_matrix, mechanical_outputs
 from flexmodal.params import Manipulator, check_count
 from flexmodal.pde.exact import ExactModes, exact_modes
-from flexmodal.outputs import input_matrix, mechanical_outputs
 from flexmodal.system import FieldMap, SecondOrderSystem
 
-__all__ = ["shape_basis", "ritz_matrices", "ritz_system", "gauss_legendre", "default_quadrature", "BASES",
-           "ExactShapeBasis", "PolynomialBasis", "RigidPlusBasis", "InertialField"]
+__all__ = [
+    "BASES",
+    "ExactShapeBasis",
+    "InertialField",
+    "PolynomialBasis",
+    "RigidPlusBasis",
+    "default_quadrature",
+    "gauss_legendre",
+    "ritz_matrices",
+    "ritz_system",
+    "shape_basis",
+]
 
 #: Admissible deflection bases of :func:`flexmodal.assumed_modes`.
 BASES = ("clamped-free", "clamped-mass", "polynomial")
@@ -86,7 +97,7 @@ class PolynomialBasis:
 class RigidPlusBasis:
     r"""Inertial shapes of the assumed-mode coordinates: :math:`\psi_0 = x` (theta), :math:`\psi_j = \phi_j`."""
 
-    basis: object
+    basis: Callable  # (x, derivative) -> rows of the basis functions
 
     def __call__(self, x, derivative: int = 0) -> np.ndarray:
         x = np.atleast_1d(np.asarray(x, dtype=float))
@@ -97,9 +108,10 @@ class RigidPlusBasis:
 @dataclass(frozen=True)
 class InertialField(FieldMap):
     r"""Deflection rows :math:`y(x) = \sum_k (\psi_k(x) - x\psi_k'(0))\eta_k` of inertial shapes,
-    and their x-derivatives (0..3, from the shapes' own derivatives; smooth, so ``nodes`` is None)."""
+    and their x-derivatives (0..3, from the shapes' own derivatives; smooth, so ``nodes`` is None).
+    """
 
-    shapes: object
+    shapes: Callable  # (x, derivative) -> rows of the inertial shapes
 
     def evaluate(self, x, derivative) -> np.ndarray:
         rows = self.shapes(x, derivative)
@@ -130,7 +142,7 @@ def _polynomial_basis(L: float, n: int) -> PolynomialBasis:
         pj = np.zeros(j + 1)
         pj[j] = 1.0
         prod = leg.legmul(xi2, pj)
-        raw[j, :prod.size] = prod
+        raw[j, : prod.size] = prod
     x, w = gauss_legendre(L, n + 4)
     vals = leg.legval(2 * x / L - 1, raw.T)
     gram = (vals * w) @ vals.T / L
@@ -207,8 +219,15 @@ def ritz_system(p: Manipulator, shapes, M, K, name: str, description: str) -> Se
     n = M.shape[0]
     theta, lL = shapes(0.0, 1)[:, 0], shapes(p.L)[:, 0]
     outputs = mechanical_outputs(n, theta, lL - p.L * theta, shapes(p.L, 3)[:, 0], shapes(0.0, 2)[:, 0], p.L)
-    return SecondOrderSystem(M=M, D=np.zeros((n, n)), K=K, B=input_matrix(n, theta, lL), outputs=outputs,
-                             p=p, name=name, description=description, field_map=InertialField(shapes),
-                             tip_shear="basis")
-
-
+    return SecondOrderSystem(
+        M=M,
+        D=np.zeros((n, n)),
+        K=K,
+        B=input_matrix(n, theta, lL),
+        outputs=outputs,
+        p=p,
+        name=name,
+        description=description,
+        field_map=InertialField(shapes),
+        tip_shear="basis",
+    )

@@ -5,12 +5,12 @@ from __future__ import annotations
 import os
 
 import numpy as np
-
-from flexmodal.io import atomic_savefig
-from flexmodal.engine.result import load_result
 from matplotlib.figure import Figure
 
-__all__ = ["write_figures", "envelope", "MAX_LINE_POINTS"]
+from flexmodal.engine.result import load_result
+from flexmodal.io import atomic_savefig
+
+__all__ = ["MAX_LINE_POINTS", "envelope", "write_figures"]
 
 #: one style per model kind, whatever runs succeeded (colours stay put across figures)
 _KIND_STYLE = {
@@ -41,7 +41,8 @@ MAX_LINE_POINTS = 4000
 
 def envelope(t, y, n_max=MAX_LINE_POINTS):
     """(t, y) reduced to at most about ``n_max`` points: in each of ``n_max / 2`` consecutive
-    buckets its minimum and its maximum, in time order (the drawn line reaches every extreme)."""
+    buckets its minimum and its maximum, in time order (the drawn line reaches every extreme).
+    """
     t, y = np.asarray(t), np.asarray(y)
     n = len(t)
     if n <= n_max:
@@ -68,7 +69,8 @@ def _save(fig, path):
 
 def _panels_figure():
     """The 1 x 2 figure of Figs. 3, 4, 6 and 7 with fixed margins (a constrained layout measures
-    every artist before drawing: 0.1-0.2 s a figure, twice the drawing itself)."""
+    every artist before drawing: 0.1-0.2 s a figure, twice the drawing itself).
+    """
     fig = Figure(figsize=(11, 4.2))
     fig.subplots_adjust(left=0.075, right=0.985, bottom=0.12, top=0.88, wspace=0.2)
     return fig, fig.subplots(1, 2)
@@ -77,9 +79,9 @@ def _panels_figure():
 def _lines(fig_axes, runs, panels):
     for i, (s, r) in enumerate(runs):
         st = _style(i, _label(s))
-        for ax, (sig, _) in zip(fig_axes, panels):
+        for ax, (sig, _) in zip(fig_axes, panels, strict=True):
             _plot(ax, r.t, r[sig], label=_label(s), **st)
-    for ax, (_, yl) in zip(fig_axes, panels):
+    for ax, (_, yl) in zip(fig_axes, panels, strict=True):
         ax.set_ylabel(yl)
         ax.grid(True, alpha=0.3)
         ax.set_xlabel("t [s]")
@@ -87,7 +89,6 @@ def _lines(fig_axes, runs, panels):
 
 def _two_panels(out, name, runs, panels, title, legend_ax=0, yscale=None, extra=None):
     """A 1x2 figure of signals of every run, overlaid; returns the file name."""
-
     fig, axes = _panels_figure()
     _lines(axes, runs, panels)
     if extra is not None:
@@ -103,7 +104,6 @@ def _two_panels(out, name, runs, panels, title, legend_ax=0, yscale=None, extra=
 
 def write_figures(out, summaries) -> list:
     """Write Figs. 3-7 for every controller; returns the file names."""
-
     names = []
     by_ctrl: dict = {}
     for s in summaries:
@@ -112,15 +112,24 @@ def write_figures(out, summaries) -> list:
     for ctrl, runs in by_ctrl.items():
         # Fig 3: hub angle and rate
         theta_d = runs[0][1].theta_d
-        names.append(_two_panels(out, f"fig3_{ctrl}.png", runs, [("theta", "hub angle θ [rad]"),
-                                                                  ("theta_t", "hub rate θ_t [rad/s]")],
-                                 f"Fig. 3 — {ctrl}: hub angle tracking",
-                                 extra=lambda axes: axes[0].axhline(theta_d, color="0.5", ls=":", lw=1.5, label="θ_d")))
+        names.append(
+            _two_panels(
+                out,
+                f"fig3_{ctrl}.png",
+                runs,
+                [("theta", "hub angle θ [rad]"), ("theta_t", "hub rate θ_t [rad/s]")],
+                f"Fig. 3 — {ctrl}: hub angle tracking",
+                extra=lambda axes, theta_d=theta_d: axes[0].axhline(theta_d, color="0.5", ls=":", lw=1.5, label="θ_d"),
+            )
+        )
         # Fig 4: disturbances and their estimates
         fig, axes = _panels_figure()
         r0 = runs[0][1]
-        for ax, (sig, hat, yl) in zip(axes, [("p1", "p1_hat", "hub disturbance p1 [N·m]"),
-                                             ("p2", "p2_hat", "tip disturbance p2 [N]")]):
+        for ax, (sig, hat, yl) in zip(
+            axes,
+            [("p1", "p1_hat", "hub disturbance p1 [N·m]"), ("p2", "p2_hat", "tip disturbance p2 [N]")],
+            strict=True,
+        ):
             _plot(ax, r0.t, r0[sig], color="k", lw=2.5, label=f"{sig} (applied)")
             for i, (s, r) in enumerate(runs):
                 if hat in r:
@@ -134,11 +143,13 @@ def write_figures(out, summaries) -> list:
         names.append(f"fig4_{ctrl}.png")
         _save(fig, os.path.join(out, names[-1]))
         # Fig 5: deformation surfaces
-        fig = Figure(figsize=(15, 8.5))  # fixed margins: a constrained layout of 3-D axes took 0.4 s
-        fig.subplots_adjust(left=0.0, right=0.97, bottom=0.03, top=0.92, wspace=0.05, hspace=0.1)
-        shaped = [(s, r) for s, r in runs if np.isfinite(r.field_y).all()]
-        for k, (s, r) in enumerate(shaped[:6]):
-            ax = fig.add_subplot(2, 3, k + 1, projection="3d")
+        shaped = [(s, r) for s, r in runs if np.isfinite(r.field_y).all()][:6]
+        rows, cols = (1, max(1, len(shaped))) if len(shaped) <= 3 else (2, 3)  # a panel per run
+        # fixed margins: a constrained layout of 3-D axes took 0.4 s
+        fig = Figure(figsize=(5 * cols, 4.6 if rows == 1 else 8.5))
+        fig.subplots_adjust(left=0.0, right=0.97, bottom=0.05, top=0.86 if rows == 1 else 0.92, wspace=0.05, hspace=0.1)
+        for k, (s, r) in enumerate(shaped):
+            ax = fig.add_subplot(rows, cols, k + 1, projection="3d")
             step = max(1, len(r.t_frames) // 100)
             T, X = np.meshgrid(r.t_frames[::step], r.field_x)
             Y = r.field_y[::step].T
@@ -152,10 +163,23 @@ def write_figures(out, summaries) -> list:
         names.append(f"fig5_{ctrl}.png")
         _save(fig, os.path.join(out, names[-1]))
         # Fig 6: deformation rate at the tip; Fig 7: control inputs
-        names.append(_two_panels(out, f"fig6_{ctrl}.png", runs, [("yL_t", "deformation rate y_t(L) [m/s]"),
-                                                                  ("yL", "tip deflection y(L) [m]")],
-                                 f"Fig. 6 — {ctrl}: tip deformation rate and deflection"))
-        names.append(_two_panels(out, f"fig7_{ctrl}.png", runs, [("tau", "hub torque τ [N·m]"),
-                                                                  ("F", "tip force F (the paper's M) [N]")],
-                                 f"Fig. 7 — {ctrl}: control inputs (symlog axes)", yscale="symlog"))
+        names.append(
+            _two_panels(
+                out,
+                f"fig6_{ctrl}.png",
+                runs,
+                [("yL_t", "deformation rate y_t(L) [m/s]"), ("yL", "tip deflection y(L) [m]")],
+                f"Fig. 6 — {ctrl}: tip deformation rate and deflection",
+            )
+        )
+        names.append(
+            _two_panels(
+                out,
+                f"fig7_{ctrl}.png",
+                runs,
+                [("tau", "hub torque τ [N·m]"), ("F", "tip force F (the paper's M) [N]")],
+                f"Fig. 7 — {ctrl}: control inputs (symlog axes)",
+                yscale="symlog",
+            )
+        )
     return names

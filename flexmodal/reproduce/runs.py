@@ -1,5 +1,6 @@
 """The paper reproduction: Figures 3-7 and Table 2 of Pei et al. (2021) on the full model and on
-reduced models, side by side with the paper (docs/reproduction.md)."""
+reduced models, side by side with the paper (docs/reproduction.md).
+"""
 
 from __future__ import annotations
 
@@ -8,79 +9,262 @@ import math
 import os
 import sys
 import time
+from dataclasses import dataclass, replace
 
+import numpy as np
 
-from flexmodal.io import TEMP_PREFIX, atomic_write, check_out_dir, remove_temporaries, to_jsonable, write_json, write_text
-from flexmodal.reference import parse_reference
-from flexmodal.params import PAPER, Manipulator, check_bool, check_choice, check_count, check_manipulator
-from flexmodal.controllers import RBFNN, AdaptiveBoundary, BoundaryPDRBF
-from flexmodal.sweep import Interrupted, run_sweep
-from flexmodal.specs import build_model
+from flexmodal.controllers import build_controller
+from flexmodal.disturbances import PRESETS
 from flexmodal.engine.run import simulate
-from flexmodal.disturbances import as_disturbance
+from flexmodal.io import (
+    TEMP_PREFIX,
+    atomic_write,
+    check_out_dir,
+    remove_temporaries,
+    to_jsonable,
+    write_json,
+    write_text,
+)
+from flexmodal.params import PAPER, Manipulator, check_bool, check_choice, check_count, check_manipulator
+from flexmodal.reference import parse_reference
 from flexmodal.reproduce.figures import write_figures
-from flexmodal.reproduce.report import write_report
+from flexmodal.reproduce.report import (
+    DEFAULT_REFERENCE,
+    DT,
+    FULL_T_FINAL,
+    PAPER_TABLE2,
+    PAPER_TABLE3,
+    REFERENCE_TOL,
+    TABLE2_METRICS,
+    THETA_FINAL,
+    ModelRun,
+    Scenario,
+    fmt_value,
+    paper_findings,
+    reference_end,
+    table2_markdown,
+    write_report,
+)
+from flexmodal.specs import build_model
+from flexmodal.sweep import Interrupted, run_sweep
 
-__all__ = ["PAPER_TABLE2", "PAPER_TABLE3", "CONTROLLERS", "scenario", "run", "table2_rows", "faster_check", "fmt_value"]
-
-#: Table 2 of the paper (order of the paper's columns: [5] adaptive, [8] RBF, proposed). "mean M" is
-#: the tip force, printed in N·m in the paper (a unit error: it is a force in N).
-PAPER_TABLE2 = {
-    "AdaptiveBoundary": {"label": "adaptive boundary control [5]", "response_time": 7.0,
-                         "max_deformation_rate": -0.2132, "mean_M": 0.2964, "mean_tau": -0.3334},
-    "RBFNN": {"label": "RBF NN control [8]", "response_time": 9.0, "max_deformation_rate": -0.1396,
-              "mean_M": 0.7233, "mean_tau": -0.8040},
-    "BoundaryPDRBF": {"label": "proposed: boundary PD + RBF compensator", "response_time": 6.0,
-                      "max_deformation_rate": -0.0269, "mean_M": 0.3333, "mean_tau": -0.3750},
-}
-#: Table 3 (experiment vs simulation torque errors [N·m]: mean, std, max), for the report.
-PAPER_TABLE3 = {"AdaptiveBoundary": (1.3190, 0.9203, 1.7620), "RBFNN": (6.6750, 8.5060, 20.930),
-                "BoundaryPDRBF": (0.3008, 0.1604, 0.6644)}
+__all__ = [
+    "CONTROLLERS",
+    "DEFAULT_REFERENCE",
+    "FULL_MODELS",
+    "OTHER_MODELS",
+    "PAPER_TABLE2",
+    "PAPER_TABLE3",
+    "QUICK_MAX_T_FINAL",
+    "QUICK_MODELS",
+    "QUICK_SETTLE",
+    "FindingsJob",
+    "ModelRun",
+    "RunJob",
+    "Scenario",
+    "faster_check",
+    "fmt_value",
+    "run",
+    "scenario",
+    "table2_rows",
+]
 
 CONTROLLERS = ("AdaptiveBoundary", "RBFNN", "BoundaryPDRBF")
-_DT = 5e-4  # the paper's step [s]
-_METRICS = ("response_time", "max_deformation_rate", "mean_M", "mean_tau")
+#: The full model of each grid: finite differences with the literature's node-shear closure, on
+#: purpose (it is the paper's grid; flexmodal's default ``fd:N`` is the flux closure).
+FULL_MODELS = {"paper": "fd:100/node", "coarse": "fd:20/node"}
+#: Models every law also runs on: the 10-segment grid on the explicit leapfrog, and three reductions.
+OTHER_MODELS = (
+    ModelRun("fd:10/node", "explicit", "explicit"),
+    ModelRun("amm:2", "auto", "reduced"),
+    ModelRun("amm:4", "auto", "reduced"),
+    ModelRun("galerkin:6", "auto", "reduced"),
+)
+#: The models ``--quick`` keeps besides the full model (the explicit fd:10 run and the assumed-mode
+#: models cost more than the rest of a quick run together).
+QUICK_MODELS = ("galerkin:6",)
+#: ``--quick`` without ``--t-final`` runs until the reference's end (:func:`reference_end`) plus
+#: this long for the laws to settle [s], rounded up to a whole second, at most QUICK_MAX_T_FINAL.
+QUICK_SETTLE = 6.0
+QUICK_MAX_T_FINAL = 60.0
 
 
-def _controller(name):
-
-    return {"AdaptiveBoundary": AdaptiveBoundary, "RBFNN": RBFNN, "BoundaryPDRBF": BoundaryPDRBF}[name]()
-
-
-def scenario(grid="paper", quick=False):
-    """Models of the reproduction: (spec, method, role) triples.
-
-    ``grid="paper"``: the full model is the paper's stated grid, FD with dx = 0.01 (100 segments)
-    at dt = 5e-4, run with the stiffly stable integrator; ``"coarse"``: FD with 20 segments. Both
-    add the 10-segment grid run with the literature's explicit leapfrog, on which dt = 5e-4 is
-    stable, and the reduced models amm:2, amm:4 and galerkin:6.
-    """
-    if grid not in ("paper", "coarse"):
-        raise ValueError(f"grid must be 'paper' or 'coarse', got {grid!r}")
-    full = "fd:100" if grid == "paper" and not quick else "fd:20"
-    return [(full, "auto", "full"), ("fd:10", "explicit", "full (explicit)"), ("amm:2", "auto", "reduced"),
-            ("amm:4", "auto", "reduced"), ("galerkin:6", "auto", "reduced")]
-
-
-def _run_one(job):
-    """Worker: one (controller, model) simulation, saved to disk; returns its summary. The worker
-    that finishes a law's last run also draws that law's figures (:func:`_figures_when_complete`)."""
-
-    ctrl_name, spec, method, t_final, disturbance, params, path, reference, out, siblings = job
-    t0 = time.perf_counter()
-    model = build_model(spec, Manipulator(**params))
+def _parse_reference(reference):
     try:
-        res = simulate(model, _controller(ctrl_name), t_final, dt=_DT, theta_d=parse_reference(reference, 0.5), disturbance=disturbance,
-                       method=method)
-    except Exception as exc:  # a diverging or refused run is a result to report, not a crash
-        s = {"controller": ctrl_name, "spec": spec, "model": model.name, "method": method, "error": str(exc),
-             "wall_time": time.perf_counter() - t0}
-    else:
-        res.save(path)
-        s = {"controller": ctrl_name, "spec": spec, "model": model.name, "method": res.meta["method"], "path": path,
-             "metrics": res.metrics(), "wall_time": time.perf_counter() - t0, "folded": res.meta["folded_tip_rate"]}
-    figs = _figures_when_complete(out, ctrl_name, path, siblings, s)
-    return s if figs is None else {**s, "figures": figs}
+        return parse_reference(reference, THETA_FINAL)
+    except ValueError as exc:
+        msg = str(exc)
+        raise ValueError(msg if msg.startswith("reference") else f"reference {reference!r}: {msg}") from None
+
+
+def _check_t_final(t_final) -> float:
+    if isinstance(t_final, bool) or not (isinstance(t_final, (int, float)) and math.isfinite(t_final) and t_final > 0):
+        raise ValueError(f"t_final must be a positive number of seconds, got {t_final!r}")
+    n_steps = round(t_final / DT)
+    if n_steps < 1 or not math.isclose(n_steps * DT, t_final, rel_tol=1e-9):
+        raise ValueError(f"t_final = {t_final:g} s must be a whole number of steps dt = {DT:g} s")
+    return float(t_final)
+
+
+def scenario(grid=None, quick=False, reference="step", disturbance="constant", t_final=None, p=None) -> Scenario:
+    """The reproduction's scenario, checked: what runs, how long, on which models.
+
+    Parameters
+    ----------
+    grid : {"paper", "coarse"} or None
+        Full model: ``"paper"`` is the paper's stated grid, FD with dx = 0.01 (``fd:100/node``),
+        ``"coarse"`` FD with 20 segments (``fd:20/node``), both with the literature's node-shear
+        closure (:data:`FULL_MODELS`); None: ``"coarse"`` with ``quick``, else ``"paper"``. Every
+        law also runs on ``fd:10/node`` with the explicit leapfrog (stable at dt = 5e-4 there) and
+        on amm:2, amm:4 and galerkin:6 (:data:`OTHER_MODELS`).
+    quick : bool
+        The coarse grid unless ``grid`` is given; of the other models only :data:`QUICK_MODELS`;
+        unless ``t_final`` is given, runs until the reference's end plus :data:`QUICK_SETTLE` s,
+        rounded up to a whole second (``Scenario.quick_changes`` says which of these applied).
+    reference : str
+        ``"step"``, ``"quintic:T"`` or ``"filtered:T"`` to 0.5 rad.
+    disturbance : {"constant", "sinusoidal", "none"}
+    t_final : float or None
+        Simulated time [s], a whole number of steps dt = 5e-4 s; None: 20 s, or the quick length.
+    p : Manipulator, optional
+        With it every model is built (so a plant a model refuses fails here) and named.
+
+    Returns
+    -------
+    Scenario
+        Raises ValueError (TypeError for a non-bool ``quick``) naming the argument before any work.
+    """
+    quick = check_bool("quick", quick)
+    grid_given = grid is not None
+    grid = check_choice("grid", ("coarse" if quick else "paper") if grid is None else grid, tuple(FULL_MODELS))
+    disturbance = check_choice("disturbance", disturbance, tuple(PRESETS))
+    ref = _parse_reference(reference)
+    changes = []
+    if quick and not grid_given:
+        changes.append(
+            f"the full model is `{FULL_MODELS['coarse']}` (`--grid coarse`) instead of the paper's grid "
+            f"`{FULL_MODELS['paper']}`"
+        )
+    if t_final is None and quick:
+        end = reference_end(ref, QUICK_MAX_T_FINAL)
+        if not end + QUICK_SETTLE <= QUICK_MAX_T_FINAL:
+            raise ValueError(
+                f"reference {reference!r} does not reach its set-point within {QUICK_MAX_T_FINAL - QUICK_SETTLE:g} s, "
+                f"so --quick (the reference's end plus {QUICK_SETTLE:g} s, at most {QUICK_MAX_T_FINAL:g} s) cannot "
+                "run it: give t_final"
+            )
+        t_final = float(math.ceil(end + QUICK_SETTLE))
+        changes.append(
+            f"t_final = {t_final:g} s instead of {FULL_T_FINAL:g} s: {QUICK_SETTLE:g} s for the laws to settle after "
+            f"θd comes within {100 * REFERENCE_TOL:g} % of its set-point (at {end:.3g} s), rounded up to a whole "
+            "second; the time averages (mean M, mean τ) are over this shorter run"
+        )
+    t_final = _check_t_final(FULL_T_FINAL if t_final is None else t_final)
+    others: tuple = OTHER_MODELS
+    if quick:
+        dropped = [m for m in OTHER_MODELS if m.spec not in QUICK_MODELS]
+        others = tuple(m for m in OTHER_MODELS if m.spec in QUICK_MODELS)
+        changes.append(
+            "besides the full model only "
+            + ", ".join(f"`{m.spec}`" for m in others)
+            + " runs (the default run also runs "
+            + ", ".join(
+                f"`{m.spec}`" + (" on the explicit leapfrog" if m.method == "explicit" else "") for m in dropped
+            )
+            + ")"
+        )
+    models = (ModelRun(FULL_MODELS[grid], "auto", "full"), *others)
+    if p is not None:
+        p = check_manipulator(p)
+        built = [(m, build_model(m.spec, p)) for m in models]  # e.g. fd models refuse Im = 0: say so now
+        models = tuple(replace(m, name=b.name, description=b.description) for m, b in built)
+    horizon = min(max(t_final, QUICK_MAX_T_FINAL), 1e3)
+    return Scenario(
+        reference=reference,
+        t_final=t_final,
+        grid=grid,
+        disturbance=disturbance,
+        quick=quick,
+        models=models,
+        dt=DT,
+        reference_end=reference_end(ref, horizon),
+        quick_changes=tuple(changes),
+    )
+
+
+@dataclass(frozen=True)
+class RunJob:
+    """One (law, model) run of a reproduction, as a worker receives it (picklable).
+
+    ``params`` is the plant as sorted (name, value) pairs; ``path`` the run's .npz file;
+    ``siblings`` the files of every run of the same law (the worker that completes them draws the
+    law's figures into ``out``).
+    """
+
+    controller: str
+    model: ModelRun
+    t_final: float
+    dt: float
+    reference: str
+    disturbance: str
+    params: tuple
+    path: str
+    out: str
+    siblings: tuple
+
+    def __call__(self) -> dict:
+        """Run it, save the result to ``path`` and return its summary; the worker that finishes
+        the law's last run also draws that law's figures (:func:`_figures_when_complete`).
+        """
+        t0 = time.perf_counter()
+        model = build_model(self.model.spec, Manipulator(**dict(self.params)))
+        head = {"controller": self.controller, "spec": self.model.spec, "model": model.name, "role": self.model.role}
+        try:
+            res = simulate(
+                model,
+                build_controller(self.controller),
+                self.t_final,
+                dt=self.dt,
+                theta_d=parse_reference(self.reference, THETA_FINAL),
+                disturbance=self.disturbance,
+                method=self.model.method,
+            )
+        except Exception as exc:  # a diverging or refused run is a result to report, not a crash
+            s = {**head, "method": self.model.method, "error": str(exc), "wall_time": time.perf_counter() - t0}
+        else:
+            res.save(self.path)
+            rate = res["yL_t"]
+            s = {
+                **head,
+                "method": res.meta["method"],
+                "path": self.path,
+                "metrics": res.metrics(),
+                "details": {
+                    "initial_torque": float(res["tau"][0]),
+                    "t_max_deformation_rate": float(res.t[int(np.argmax(np.abs(rate)))]),
+                },
+                "wall_time": time.perf_counter() - t0,
+                "folded": res.meta["folded_tip_rate"],
+            }
+        figs = _figures_when_complete(self.out, self.controller, self.path, self.siblings, s)
+        return s if figs is None else {**s, "figures": figs}
+
+
+@dataclass(frozen=True)
+class FindingsJob:
+    """The numbers of the report's "errors in the paper" (:func:`paper_findings`) as a job of the
+    pool: its eigenvalue problems then run with a worker's single-threaded BLAS, beside the runs.
+    """
+
+    params: tuple
+
+    def __call__(self) -> dict:
+        return paper_findings(Manipulator(**dict(self.params)))
+
+
+def _call(job):
+    """The pool's function: run one job (:class:`RunJob` or :class:`FindingsJob`)."""
+    return job()
 
 
 def _marker(path, kind):
@@ -91,13 +275,15 @@ def _marker(path, kind):
 def _figures_when_complete(out, ctrl, path, siblings, summary):
     """Leave this run's summary next to its result; if every run of the law has left one, the first
     worker to claim the law (an exclusive lock file) draws its figures and returns their names.
-    Markers and locks are temporaries of the output folder, removed at the end of the run."""
+    Markers and locks are temporaries of the output folder, removed at the end of the run.
+    """
     atomic_write(_marker(path, "done"), lambda fh: json.dump(to_jsonable(summary), fh))
     if not all(os.path.exists(_marker(p, "done")) for p in siblings):
         return None
     try:
-        os.close(os.open(_marker(os.path.join(os.path.dirname(path), ctrl), "figures"),
-                         os.O_CREAT | os.O_EXCL | os.O_WRONLY))
+        os.close(
+            os.open(_marker(os.path.join(os.path.dirname(path), ctrl), "figures"), os.O_CREAT | os.O_EXCL | os.O_WRONLY)
+        )
     except FileExistsError:
         return None
     done = []
@@ -120,14 +306,19 @@ def table2_rows(summaries) -> list:
         paper = PAPER_TABLE2[s["controller"]]
         row = {"controller": s["controller"], "model": s["model"], "method": s["method"]}
         if "error" in s:
-            row.update({k: None for k in _METRICS}, error=s["error"])
+            row.update({k: None for k in TABLE2_METRICS}, error=s["error"])
         else:
             m = s["metrics"]
-            row.update(response_time=m["response_time"], max_deformation_rate=m["max_deformation_rate"],
-                       mean_M=m["mean_F"], mean_tau=m["mean_tau"], peak_tip_deflection=m["peak_tip_deflection"],
-                       final_error=m["final_error"])
-        row["paper"] = {k: paper[k] for k in _METRICS}
-        row["rel_diff"] = {k: _rel(row.get(k), paper[k]) for k in _METRICS}
+            row.update(
+                response_time=m["response_time"],
+                max_deformation_rate=m["max_deformation_rate"],
+                mean_M=m["mean_F"],
+                mean_tau=m["mean_tau"],
+                peak_tip_deflection=m["peak_tip_deflection"],
+                final_error=m["final_error"],
+            )
+        row["paper"] = {k: paper[k] for k in TABLE2_METRICS}
+        row["rel_diff"] = {k: _rel(row.get(k), paper[k]) for k in TABLE2_METRICS}
         rows.append(row)
     return rows
 
@@ -141,106 +332,97 @@ def faster_check(rows) -> list:
         for other in ("AdaptiveBoundary", "RBFNN"):
             o = rt.get(other)
             both = prop is not None and o is not None and math.isfinite(o) and math.isfinite(prop)
-            out.append({"model": model, "against": other, "proposed": prop, "other": o,
-                        "at_least_30pct_faster": bool(prop <= 0.7 * o) if both else None,
-                        "reduction": 1 - prop / o if both and o > 0 else None})
+            out.append(
+                {
+                    "model": model,
+                    "against": other,
+                    "proposed": prop,
+                    "other": o,
+                    "at_least_30pct_faster": bool(prop <= 0.7 * o) if both else None,
+                    "reduction": 1 - prop / o if both and o > 0 else None,
+                }
+            )
     return out
 
 
-def fmt_value(v, nd=4) -> str:
-    """A table entry: ``nd`` significant digits, "never" for a non-finite number, "–" for None."""
-    if v is None:
-        return "–"
-    if isinstance(v, float) and not math.isfinite(v):
-        return "never"
-    return f"{v:.{nd}g}"
+def _file_name(ctrl: str, spec: str) -> str:
+    return f"{ctrl}__{spec.replace(':', '-').replace('/', '-')}.npz"
 
 
-def _table2_md(rows, faster) -> str:
-    lines = ["| controller | model | response time [s] | max deformation rate [m/s] | mean M (tip force) [N] | "
-             "mean τ [N·m] | paper: t_r / rate / M / τ |", "|---|---|---|---|---|---|---|"]
-    for r in rows:
-        p = r["paper"]
-        lines.append(f"| {r['controller']} | {r['model']} | {fmt_value(r['response_time'])} | "
-                     f"{fmt_value(r['max_deformation_rate'])} | {fmt_value(r['mean_M'])} | {fmt_value(r['mean_tau'])} | "
-                     f"{p['response_time']:g} / {p['max_deformation_rate']:g} / {p['mean_M']:g} / {p['mean_tau']:g} |")
-    lines += ["", "Relative difference from the paper ((ours − paper)/|paper|):", "",
-              "| controller | model | response time | max deformation rate | mean M | mean τ |", "|---|---|---|---|---|---|"]
-    for r in rows:
-        d = r["rel_diff"]
-        lines.append(f"| {r['controller']} | {r['model']} | " + " | ".join(
-            ("–" if d[k] is None else f"{100 * d[k]:+.0f} %") for k in _METRICS) + " |")
-    lines += ["", "The paper's claim \"at least 30 % faster\" (proposed response time ≤ 0.7 × the other's):", "",
-              "| model | against | proposed [s] | other [s] | holds |", "|---|---|---|---|---|"]
-    for f in faster:
-        lines.append(f"| {f['model']} | {f['against']} | {fmt_value(f['proposed'])} | {fmt_value(f['other'])} | "
-                     f"{'yes' if f['at_least_30pct_faster'] else ('no' if f['at_least_30pct_faster'] is False else '–')} |")
-    return "\n".join(lines) + "\n"
-
-
-def run(out="results", grid="paper", disturbance="constant", t_final=20.0, quick=False, workers=2,
-        p: Manipulator = PAPER, progress=True, reference="step") -> dict:
+def run(
+    out="results",
+    grid=None,
+    disturbance="constant",
+    t_final=None,
+    quick=False,
+    workers=2,
+    p: Manipulator = PAPER,
+    progress=True,
+    reference="step",
+) -> dict:
     """Run the reproduction and write every file to ``out``; returns the summary.
 
     Parameters
     ----------
     out : str
         Output folder (created).
-    grid : {"paper", "coarse"}
-    disturbance : {"constant", "sinusoidal", "none"}
-        Preset of flexmodal.disturbances (spec §8; both are guesses).
-    t_final : float
-        Simulated time [s].
-    quick : bool
-        Coarse full model and short runs.
+    grid, disturbance, t_final, quick, reference
+        The scenario (:func:`scenario`): grid None is the paper's (``"coarse"`` with ``quick``);
+        t_final None is 20 s (with ``quick``: the reference's end plus 6 s); ``reference`` is
+        ``"step"`` here and :data:`DEFAULT_REFERENCE` for ``flexmodal reproduce``.
     workers : int
         Processes for the runs (spawned with single-threaded BLAS).
-    reference : str
-        The hub reference to 0.5 rad: ``"step"``, ``"quintic:T"`` or ``"filtered:T"``
-        (:func:`flexmodal.reference.parse_reference`; docs/reproduction.md §5 on which one the
-        audit supports).
-    """
+    p : Manipulator
+    progress : bool
+        Progress lines on stderr.
 
+    Returns
+    -------
+    dict
+        ``out``, ``scenario``, ``rows`` (Table 2), ``faster`` (the 30 % check), ``figures``,
+        ``elapsed`` [s] and ``summaries`` (one per run; a failed run has ``"error"``).
+    """
     # validate everything before the first run (docs/architecture.md, "Validation and interruption rules")
     p = check_manipulator(p)
-    grid = check_choice("grid", grid, ("paper", "coarse"))
-    disturbance = check_choice("disturbance", disturbance, ("constant", "sinusoidal", "none"))
-    as_disturbance(disturbance)
-    quick = check_bool("quick", quick)
     progress = check_bool("progress", progress)
     workers = check_count("workers", workers, 1)
-    parse_reference(reference, 0.5)
-    if isinstance(t_final, bool) or not (isinstance(t_final, (int, float)) and math.isfinite(t_final) and t_final > 0):
-        raise ValueError(f"t_final must be a positive number of seconds, got {t_final!r}")
-    n_steps = round(t_final / _DT)
-    if n_steps < 1 or not math.isclose(n_steps * _DT, t_final, rel_tol=1e-9):
-        raise ValueError(f"t_final = {t_final:g} s must be a whole number of steps dt = {_DT:g} s")
+    scn = scenario(grid, quick, reference, disturbance, t_final, p=p)
     check_out_dir(out, "out")
-    for spec, _, _ in scenario(grid, quick):
-        build_model(spec, p)  # e.g. fd models refuse Im = 0: say so now, not after the first runs
     for ctrl in CONTROLLERS:
-        _controller(ctrl)
+        build_controller(ctrl)
     os.makedirs(os.path.join(out, "runs"), exist_ok=True)
+    params = tuple(sorted(p.to_dict().items()))
     jobs = []
     for ctrl in CONTROLLERS:
-        paths = tuple(os.path.join(out, "runs", f"{ctrl}__{spec.replace(':', '-').replace('/', '-')}.npz")
-                      for spec, _, _ in scenario(grid, quick))
-        for (spec, method, _), path in zip(scenario(grid, quick), paths):
-            jobs.append((ctrl, spec, method, float(t_final), disturbance, p.to_dict(), path, reference, out, paths))
+        paths = tuple(os.path.join(out, "runs", _file_name(ctrl, m.spec)) for m in scn.models)
+        for m, path in zip(scn.models, paths, strict=True):
+            jobs.append(RunJob(ctrl, m, scn.t_final, scn.dt, scn.reference, scn.disturbance, params, path, out, paths))
     say = (lambda msg: print(msg, file=sys.stderr, flush=True)) if progress else (lambda msg: None)
-    say(f"flexmodal reproduce: {len(jobs)} runs ({len(CONTROLLERS)} controllers × {len(jobs) // len(CONTROLLERS)} "
-        f"models), t_final = {t_final:g} s, dt = 5e-4 s, reference {reference!r}, disturbance {disturbance!r}, "
-        f"{workers} worker(s)")
+    say(
+        f"flexmodal reproduce: {len(jobs)} runs ({len(CONTROLLERS)} controllers × {len(scn.models)} models), "
+        f"t_final = {scn.t_final:g} s, dt = {scn.dt:g} s, reference {scn.reference!r}, disturbance "
+        f"{scn.disturbance!r}, full model {scn.full.spec}{', quick' if scn.quick else ''}, {workers} worker(s)"
+    )
     t0, started = time.perf_counter(), time.time()
-    # law by law, the slow runs first: the worker that ends a law's runs draws its figures while
-    # the other runs the next law's (_figures_when_complete)
-    n_models = len(scenario(grid, quick))
-    full = scenario(grid, quick)[0][0]
-    order = sorted(range(len(jobs)), key=lambda i: (i // n_models, 0 if jobs[i][1] == full else
-                                                    1 if jobs[i][2] == "explicit" else 2))
+    # the paper findings first, then law by law, the slow runs first: the worker that ends a law's
+    # runs draws its figures while the other runs the next law's (_figures_when_complete)
+    rank = {"full": 0, "explicit": 1}
+    order = [0] + sorted(
+        range(1, len(jobs) + 1),
+        key=lambda i: (CONTROLLERS.index(jobs[i - 1].controller), rank.get(jobs[i - 1].model.role, 2)),
+    )
+
+    n_done = [0]
+
+    def progress_line(k, i, s):
+        if i > 0:  # point 0 is the findings
+            n_done[0] += 1
+            say(_progress_line(n_done[0], len(jobs), s, time.perf_counter() - t0))
+
     try:
-        summaries = run_sweep(_run_one, jobs, workers=workers, order=order,
-                              on_result=lambda k, i, s: say(_progress_line(k, len(jobs), s, time.perf_counter() - t0)))
+        findings, *summaries = run_sweep(
+            _call, [FindingsJob(params), *jobs], workers=workers, order=order, on_result=progress_line
+        )
     except (Interrupted, KeyboardInterrupt):
         # the workers are stopped; a worker killed mid-write may leave a temporary: remove it
         for d in (os.path.join(out, "runs"), out):
@@ -250,21 +432,42 @@ def run(out="results", grid="paper", disturbance="constant", t_final=20.0, quick
     figs_by = {s["controller"]: s.pop("figures") for s in summaries if "figures" in s}
     rows = table2_rows(summaries)
     faster = faster_check([r for r in rows if r.get("response_time") is not None])
-    write_json(os.path.join(out, "table2.json"), {"rows": rows, "faster_claim": faster, "paper": PAPER_TABLE2,
-                                                    "disturbance": disturbance, "t_final": t_final, "grid": grid,
-                                                    "reference": reference})
-    write_text(os.path.join(out, "table2.md"), _table2_md(rows, faster))
+    write_json(
+        os.path.join(out, "table2.json"),
+        {
+            "rows": rows,
+            "faster_claim": faster,
+            "paper": PAPER_TABLE2,
+            "scenario": scn.to_dict(),
+            "disturbance": scn.disturbance,
+            "t_final": scn.t_final,
+            "grid": scn.grid,
+            "reference": scn.reference,
+            "quick": scn.quick,
+        },
+    )
+    write_text(os.path.join(out, "table2.md"), table2_markdown(rows, faster, scn))
     say("figures ...")
     for ctrl in CONTROLLERS:  # a law whose figures no worker drew (one worker, or a lost race)
         if ctrl not in figs_by:
             figs_by[ctrl] = write_figures(out, [s for s in summaries if s["controller"] == ctrl])
     figs = [n for ctrl in CONTROLLERS for n in figs_by[ctrl]]
-
-    write_report(out, summaries, rows, faster, figs, grid=grid, disturbance=disturbance, t_final=t_final, p=p,
-                 reference=reference)
+    write_report(out, summaries, rows, faster, figs, p=p, scenario=scn, findings=findings)
     elapsed = time.perf_counter() - t0
-    say(f"done in {elapsed:.1f} s: {out}/report.md, table2.md, table2.json, {len(figs)} figures")
-    return {"out": out, "rows": rows, "faster": faster, "figures": figs, "elapsed": elapsed, "summaries": summaries}
+    n_failed = sum("error" in s for s in summaries)
+    say(
+        f"done in {elapsed:.1f} s: {out}/report.md, table2.md, table2.json, {len(figs)} figures"
+        + (f"; {n_failed} of {len(summaries)} runs failed (listed in report.md)" if n_failed else "")
+    )
+    return {
+        "out": out,
+        "scenario": scn,
+        "rows": rows,
+        "faster": faster,
+        "figures": figs,
+        "elapsed": elapsed,
+        "summaries": summaries,
+    }
 
 
 def _progress_line(k, n, s, el):
@@ -274,5 +477,7 @@ def _progress_line(k, n, s, el):
     m = s["metrics"]
     rt = m["response_time"]
     rt = f"{rt:.3g} s" if math.isfinite(rt) else "not settled"
-    return (f"  [{k:2d}/{n}] {what}: response {rt}, final error {m['final_error']:+.2e} rad, "
-            f"{s['wall_time']:.1f} s  [{el:6.1f} s]")
+    return (
+        f"  [{k:2d}/{n}] {what}: response {rt}, final error {m['final_error']:+.2e} rad, "
+        f"{s['wall_time']:.1f} s  [{el:6.1f} s]"
+    )

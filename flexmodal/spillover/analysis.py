@@ -10,21 +10,45 @@ as the model measures what the law assumes.
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass, field
+from functools import partial
 
 import numpy as np
 
 from flexmodal.analysis.linearize import closed_loop_poles, max_real
-from flexmodal.controllers import AdaptiveBoundary, BoundaryPD, BoundaryPDRBF, JointPD, RBFNN
+from flexmodal.controllers import BoundaryPD, Controller, build_controller
 from flexmodal.controllers.observer import design_lqg
-from flexmodal.specs import build_model, parse_spec
-from flexmodal.params import PAPER, Manipulator
+from flexmodal.params import (
+    PAPER,
+    Manipulator,
+    check_analysable,
+    check_array,
+    check_bool,
+    check_count,
+    check_manipulator,
+    check_model,
+    check_names,
+    check_positive,
+)
 from flexmodal.reductions.modal import lowest_modes
+from flexmodal.specs import build_model, parse_spec
 from flexmodal.sweep import run_sweep
+from flexmodal.system import INPUTS
 
-__all__ = ["study", "SpilloverStudy", "residual_couplings", "boundary_law_table", "decay_table",
-           "BOUNDARY_LAWS", "STABILITY_TOL", "top_decay", "PDE_DECAY_POLES", "TRUTH_POLES", "modal_form"]
+__all__ = [
+    "BOUNDARY_LAWS",
+    "PDE_DECAY_POLES",
+    "STABILITY_TOL",
+    "TRUTH_POLES",
+    "SpilloverStudy",
+    "boundary_law_table",
+    "check_specs",
+    "decay_table",
+    "modal_form",
+    "residual_couplings",
+    "study",
+    "top_decay",
+]
 
 #: A truth model with infinitely many eigenvalues (the PDE) is judged on its TRUTH_POLES + (the
 #: design loop's size) lowest eigenvalues (max Re); ``high_frequency_damping`` is recorded beside.
@@ -34,19 +58,18 @@ TRUTH_POLES = 40
 #: eigenvalue solver's round-off on the largest models used here (|lambda| <= 4e5 rad/s).
 STABILITY_TOL = 1e-6
 
-BOUNDARY_LAWS = {
-    "BoundaryPD": lambda: BoundaryPD(60, 30, 20),
-    "BoundaryPD-no-rate": lambda: BoundaryPD(60, 30, 20, tip_rate_term=False),
-    "BoundaryPDRBF": lambda: BoundaryPDRBF(),
-    "AdaptiveBoundary": lambda: AdaptiveBoundary(),
-    "RBFNN": lambda: RBFNN(),
-    "JointPD": lambda: JointPD(60, 30),
+#: The laws of the boundary-law table: label -> (law name in flexmodal.controllers.LAWS, gains).
+BOUNDARY_LAW_GAINS = {
+    "BoundaryPD": ("BoundaryPD", {"kp": 60, "kd": 30, "k": 20}),
+    "BoundaryPD-no-rate": ("BoundaryPD", {"kp": 60, "kd": 30, "k": 20, "tip_rate_term": False}),
+    "BoundaryPDRBF": ("BoundaryPDRBF", {}),
+    "AdaptiveBoundary": ("AdaptiveBoundary", {}),
+    "RBFNN": ("RBFNN", {}),
+    "JointPD": ("JointPD", {"kp": 60, "kd": 30}),
 }
 
-
-def _finite(v):
-    v = float(v)
-    return v if math.isfinite(v) else None
+#: label -> a function building that law (the table above through build_controller).
+BOUNDARY_LAWS = {label: partial(build_controller, name, **gains) for label, (name, gains) in BOUNDARY_LAW_GAINS.items()}
 
 
 def modal_form(truth, n):
@@ -55,6 +78,8 @@ def modal_form(truth, n):
     A model with its own ``modal_form`` (the PDE: the exact shapes) answers itself; a second-order
     model is put in its mass-normalized modes (B_r = φ_rᵀB, C_r = C_y φ_r, a rate row on the velocity).
     """
+    check_analysable(truth, "truth")
+    n = check_count("n", n, 1)
     if hasattr(truth, "modal_form"):
         return truth.modal_form(n)
     if not hasattr(truth, "M"):
@@ -72,8 +97,13 @@ def residual_couplings(truth, n_design, inputs=("tau",), outputs=("lL",), n_resi
     :math:`\|B_r\| = \|\phi_r^T B_u\|` over the design's inputs and :math:`\|C_r\| = \|C_y\phi_r\|`
     over its measurements (position rows; a rate measurement uses the same row on the velocity).
     """
+    check_analysable(truth, "truth")
+    n_design = check_count("n_design", n_design, 0)
+    n_residual = check_count("n_residual", n_residual, 1)
+    inputs = check_names("inputs", inputs, INPUTS, "input")
+    outputs = check_names("outputs", outputs, getattr(truth, "output_names", None), "measurement")
     w, B, C = modal_form(truth, n_design + n_residual)
-    iu = [("tau", "F", "p1", "p2").index(u) for u in inputs]
+    iu = [INPUTS.index(u) for u in inputs]
     out = []
     for j in range(n_design, min(n_design + n_residual, len(w))):
         b = np.linalg.norm(B[j, iu])
@@ -103,11 +133,19 @@ class SpilloverStudy:
     def __str__(self):
         lines = [f"{'design':<24}{'truth':<14}{'controller':<20}{'max Re design':>15}{'max Re truth':>15}  verdict"]
         for r in self.records:
-            verdict = ("SPILLOVER: stable on design, unstable on truth" if r["stable_on_design"] and not r["stable_on_truth"]
-                       else "stable on both" if r["stable_on_design"] and r["stable_on_truth"]
-                       else "unstable on design" if not r["stable_on_design"] else "")
-            lines.append(f"{r['design']:<24}{r['truth']:<14}{r['controller']:<20}{r['max_real_design']:>15.4g}"
-                         f"{r['max_real_truth']:>15.4g}  {verdict}")
+            verdict = (
+                "SPILLOVER: stable on design, unstable on truth"
+                if r["stable_on_design"] and not r["stable_on_truth"]
+                else "stable on both"
+                if r["stable_on_design"] and r["stable_on_truth"]
+                else "unstable on design"
+                if not r["stable_on_design"]
+                else ""
+            )
+            lines.append(
+                f"{r['design']:<24}{r['truth']:<14}{r['controller']:<20}{r['max_real_design']:>15.4g}"
+                f"{r['max_real_truth']:>15.4g}  {verdict}"
+            )
         return "\n".join(lines)
 
     def to_dict(self):
@@ -125,9 +163,15 @@ def _record(design_model, truth, controller, label, inputs, outputs, n_residual,
     mrd, mrt = max_real(pd), max_real(pt)
     n_design = design_model.n_dof - 1 if hasattr(design_model, "n_dof") else None  # elastic modes
     rec = {
-        "design": design_model.name, "n_design": n_design, "truth": truth.name, "controller": label,
-        "stable_on_design": bool(mrd < STABILITY_TOL), "stable_on_truth": bool(mrt < STABILITY_TOL),
-        "max_real_design": mrd, "max_real_truth": mrt, "spillover_margin": -mrt,
+        "design": design_model.name,
+        "n_design": n_design,
+        "truth": truth.name,
+        "controller": label,
+        "stable_on_design": bool(mrd < STABILITY_TOL),
+        "stable_on_truth": bool(mrt < STABILITY_TOL),
+        "max_real_design": mrd,
+        "max_real_truth": mrt,
+        "spillover_margin": -mrt,
     }
     if hf is not None:
         rec["truth_high_frequency_limit"] = hf
@@ -139,8 +183,16 @@ def _record(design_model, truth, controller, label, inputs, outputs, n_residual,
     return rec
 
 
-def study(design_models, truth_model, design="lqg", inputs=("tau",), outputs=("lL",), n_residual=6,
-          keep_poles=True, **design_kwargs) -> SpilloverStudy:
+def study(
+    design_models,
+    truth_model,
+    design="lqg",
+    inputs=("tau",),
+    outputs=("lL",),
+    n_residual=6,
+    keep_poles=True,
+    **design_kwargs,
+) -> SpilloverStudy:
     """Design on each reduced model, close the loop on ``truth_model``, compare.
 
     Parameters
@@ -153,9 +205,43 @@ def study(design_models, truth_model, design="lqg", inputs=("tau",), outputs=("l
         ``"lqg"``: modal LQR plus Kalman observer (:func:`flexmodal.controllers.observer.design_lqg`)
         from ``inputs`` to the (non-collocated) ``outputs``, one per design model; a Controller
         (a boundary law) is run unchanged on both models.
+    inputs, outputs : str or sequence of str
+        The design's inputs (of ``tau, F, p1, p2``) and measurements (of the truth's); the
+        residual couplings are taken over them.
+    n_residual : int
+        Residual modes recorded per design, >= 1.
+    keep_poles : bool
+        Record every pole of both loops.
+    **design_kwargs
+        Passed to :func:`~flexmodal.controllers.observer.design_lqg` (``design="lqg"`` only).
+
+    Raises
+    ------
+    TypeError, ValueError
+        Before the first design: a model that is not a flexmodal model (``None`` included), an
+        empty ``design_models``, an unknown ``design``, ``design_kwargs`` with a Controller,
+        unknown or repeated signal names, a bad count.
     """
-    if hasattr(design_models, "first_order"):
+    if hasattr(design_models, "first_order") or hasattr(design_models, "closed_loop_poles"):  # one model
         design_models = [design_models]
+    if design_models is None or isinstance(design_models, (str, bytes)) or not hasattr(design_models, "__iter__"):
+        raise TypeError(f"design_models must be a model or a sequence of models, got {type(design_models).__name__}")
+    if isinstance(design, str):
+        if design != "lqg":
+            raise ValueError(f"design must be 'lqg' or a flexmodal Controller, got {design!r}")
+    elif not isinstance(design, Controller):
+        raise TypeError(f"design must be 'lqg' or a flexmodal Controller, got {type(design).__name__}")
+    elif design_kwargs:
+        raise ValueError(f"{sorted(design_kwargs)} set the LQG design (design='lqg'); a Controller is run as given")
+    check = check_model if design == "lqg" else check_analysable  # an LQG design needs a finite state
+    design_models = [check(dm, f"design_models[{i}]") for i, dm in enumerate(design_models)]
+    if not design_models:
+        raise ValueError("design_models is empty: give at least one model to design on")
+    check_analysable(truth_model, "truth_model")
+    inputs = check_names("inputs", inputs, INPUTS, "input")
+    outputs = check_names("outputs", outputs, getattr(truth_model, "output_names", None), "measurement")
+    n_residual = check_count("n_residual", n_residual, 1)
+    keep_poles = check_bool("keep_poles", keep_poles)
     out = SpilloverStudy()
     for dm in design_models:
         if design == "lqg":
@@ -174,12 +260,24 @@ def _law_point(args):
     model = build_model(spec, p)
     poles = closed_loop_poles(model, BOUNDARY_LAWS[law]())
     mr = max_real(poles)
-    return {"model": model.name, "spec": spec, "controller": law, "max_real": mr, "stable": bool(mr < STABILITY_TOL),
-            "slowest_decay": -mr, "n_states": int(len(poles))}
+    return {
+        "model": model.name,
+        "spec": spec,
+        "controller": law,
+        "max_real": mr,
+        "stable": bool(mr < STABILITY_TOL),
+        "slowest_decay": -mr,
+        "n_states": len(poles),
+    }
 
 
 def boundary_law_table(specs, laws=tuple(BOUNDARY_LAWS), p: Manipulator = PAPER, workers=None, scheduler=None) -> list:
-    """Closed-loop stability (max Re lambda) of each boundary law on each model spec."""
+    """Closed-loop stability (max Re lambda) of each boundary law (labels of
+    :data:`BOUNDARY_LAWS`) on each model spec; the arguments are checked before the first point.
+    """
+    specs = check_specs("specs", specs)
+    laws = check_names("laws", laws, BOUNDARY_LAWS, "law")
+    p = check_manipulator(p)
     pts = [(s, law, p.to_dict()) for s in specs for law in laws]
     return run_sweep(_law_point, pts, workers=workers, scheduler=scheduler)
 
@@ -193,7 +291,8 @@ def top_decay(poles) -> float:
     """-max Re over the top octave of a finite model's oscillatory spectrum (|Im λ| >= max|Im λ|/2)
     [1/s]: how the grid damps its highest modes, the discrete counterpart of
     ``PDEModel.high_frequency_damping`` (real poles, e.g. the fast one of the m·l_xxxt term, are
-    not modes of that branch)."""
+    not modes of that branch).
+    """
     poles = np.asarray(poles)
     top = poles[np.abs(poles.imag) >= 0.5 * np.abs(poles.imag).max()]
     return 0.0 - float(top.real.max())
@@ -204,7 +303,7 @@ def _decay_point(args):
     p = Manipulator(**params)
     model = build_model(spec, p)
     law = BoundaryPD(60, 30, 20, tip_rate_term=tip_rate)
-    kind, n, opts = parse_spec(spec)
+    parsed = parse_spec(spec)
     if hasattr(model, "high_frequency_damping"):  # infinitely many eigenvalues: the lowest, and the branch
         poles = closed_loop_poles(model, law, n=PDE_DECAY_POLES)
         top = 0.0 - model.high_frequency_damping(law)
@@ -215,10 +314,19 @@ def _decay_point(args):
     # the slowest pole among the physical (low-frequency, |lambda| < 100 1/s) ones
     low = poles[np.abs(poles) < 100.0]
     phys = -float(low.real.max()) if len(low) else float("nan")
-    family = kind + (f"/{opts['option']}" if opts else "")
-    return {"spec": spec, "model": model.name, "family": family, "n": n, "tip_rate_term": tip_rate,
-            "max_real": mr, "slowest_decay": 0.0 - mr, "slowest_physical_decay": phys, "high_frequency_decay": top,
-            "stable": bool(mr < STABILITY_TOL)}
+    family = parsed.kind + "".join(f"/{o}" for o in parsed.options)
+    return {
+        "spec": spec,
+        "model": model.name,
+        "family": family,
+        "n": parsed.size,
+        "tip_rate_term": tip_rate,
+        "max_real": mr,
+        "slowest_decay": 0.0 - mr,
+        "slowest_physical_decay": phys,
+        "high_frequency_decay": top,
+        "stable": bool(mr < STABILITY_TOL),
+    }
 
 
 def decay_table(specs, p: Manipulator = PAPER, workers=None, scheduler=None) -> list:
@@ -227,8 +335,11 @@ def decay_table(specs, p: Manipulator = PAPER, workers=None, scheduler=None) -> 
     Per model: ``slowest_decay`` = −(spectral abscissa); ``slowest_physical_decay`` over
     |λ| < 100 1/s; ``high_frequency_decay``: the PDE's ``high_frequency_damping`` negated, or for a
     finite model :func:`top_decay`. For ``"pde"`` the abscissa is the larger of the
-    ``PDE_DECAY_POLES`` lowest eigenvalues' max Re and the high-frequency limit.
+    ``PDE_DECAY_POLES`` lowest eigenvalues' max Re and the high-frequency limit. The arguments are
+    checked before the first point.
     """
+    specs = check_specs("specs", specs)
+    p = check_manipulator(p)
     pts = [(s, tr, p.to_dict()) for s in specs for tr in (True, False)]
     return run_sweep(_decay_point, pts, workers=workers, scheduler=scheduler)
 
@@ -257,6 +368,38 @@ def _cached_model(spec, params_items):
 
 
 def gain_sweep(spec, kps, kds, k=20.0, p: Manipulator = PAPER, workers=None, scheduler=None) -> list:
-    """max Re of BoundaryPD's closed loop over a (kp, kd) grid on model ``spec``."""
+    """Max Re of BoundaryPD's closed loop over a (kp, kd) grid on model ``spec``; the spec, the
+    parameters and every gain (as BoundaryPD checks them) before the first point.
+    """
+    if not isinstance(spec, str):
+        raise TypeError(f"spec must be one model spec string such as 'fem:20', got {type(spec).__name__}")
+    (spec,) = check_specs("spec", spec)
+    p = check_manipulator(p)
+    kps, kds = _gains("kps", kps), _gains("kds", kds)
+    k = check_positive("k", k)
+    for a in kps:
+        for b in kds:
+            BoundaryPD(a, b, k)
     pts = [(spec, float(a), float(b), float(k), p.to_dict()) for a in kps for b in kds]
     return run_sweep(_gain_point, pts, workers=workers, scheduler=scheduler)
+
+
+def _gains(name: str, values) -> list:
+    g = check_array(name, values).ravel()
+    if g.size == 0:
+        raise ValueError(f"{name} is empty: give at least one gain")
+    return [float(v) for v in g]
+
+
+def check_specs(name: str, specs) -> list:
+    """Model spec strings: a non-empty sequence of distinct specs, each of the grammar of
+    :mod:`flexmodal.specs` (``ValueError`` naming the argument; ``TypeError`` for non-strings).
+    A single string is one spec.
+    """
+    specs = check_names(name, specs, None, "model spec")
+    for s in specs:
+        try:
+            parse_spec(s)
+        except ValueError as exc:
+            raise ValueError(f"{name}: {exc}") from None
+    return list(specs)

@@ -8,4 +8,4 @@ by the package's ``pytest11`` entry point.
 
 from flexmodal.testing.convergence import ModeConvergence, assert_mode_convergence, assert_ritz_bounds, observed_order
 
-__all__ = ["observed_order", "assert_mode_convergence", "assert_ritz_bounds", "ModeConvergence"]
+__all__ = ["ModeConvergence", "assert_mode_convergence", "assert_ritz_bounds", "observed_order"]

@@ -13,7 +13,7 @@ import pytest
 
 from flexmodal.params import PAPER, Manipulator
 
-__all__ = ["paper_params", "pytest_configure", "SLOW_MARKER"]
+__all__ = ["SLOW_MARKER", "paper_params", "pytest_configure"]
 
 #: The marker line the plugin registers.
 SLOW_MARKER = "slow: heavy flexmodal studies (registered by flexmodal.testing); deselect with -m 'not slow'"
