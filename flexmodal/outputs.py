@@ -22,14 +22,25 @@ def mechanical_outputs(
     lxx0: np.ndarray,
     L: float,
     shear_balance: dict | None = None,
+    kelvin_voigt: float = 0.0,
 ) -> dict:
-    """The standard measurement set from the rows of theta, y(L), the shear and the hub curvature.
+    r"""The standard measurement set from the rows of theta, y(L), the shear and the hub curvature.
 
     ``lxxx`` is a configuration row (lxxx_L = lxxx @ q, lxxx_L_t = lxxx @ qdot). Alternatively
     ``shear_balance = {"ca": ..., "du": ...}`` defines the shear from the payload's force balance
     (it then depends on the acceleration and the input, and has no rate measurement).
+
+    ``kelvin_voigt`` c [s] makes ``lxxx_L`` and ``lxx_0`` the force on the payload and the moment
+    on the hub over EI (docs/model.md §5.5): a configuration row r becomes :math:`r(q + c\dot q)`
+    and its rate :math:`r(\dot q + c\ddot q)` (an acceleration row). The force balance already is
+    that force, so ``shear_balance`` is kept as given.
     """
     z = np.zeros(n)
+    c = float(kelvin_voigt)
+
+    def stress(row):  # r q + c r qdot: the elastic part plus the Kelvin-Voigt stress rate
+        return Output(row, z) if c == 0.0 else Output(row, c * row)
+
     lL = L * theta + yL
     out = {
         "theta": Output(theta, z),
@@ -42,11 +53,11 @@ def mechanical_outputs(
     if shear_balance is None:
         if lxxx is None:
             raise ValueError("mechanical_outputs needs the shear row lxxx or a shear_balance")
-        out["lxxx_L"] = Output(lxxx, z)
-        out["lxxx_L_t"] = Output(z, lxxx)
+        out["lxxx_L"] = stress(lxxx)
+        out["lxxx_L_t"] = Output(z, lxxx) if c == 0.0 else Output(z, lxxx, c * lxxx)
     else:
         out["lxxx_L"] = Output(z, z, shear_balance["ca"], shear_balance["du"])
-    out["lxx_0"] = Output(lxx0, z)
+    out["lxx_0"] = stress(lxx0)
     return out
 
 
@@ -54,11 +65,14 @@ def payload_balance_outputs(
     n: int, theta: np.ndarray, yL: np.ndarray, lxx0: np.ndarray, p: Manipulator, lL: np.ndarray
 ) -> dict:
     r""":func:`mechanical_outputs` with the tip shear of the payload's force balance
-    :math:`EI\,l_{xxx}(L) = m\,\ddot l(L) - F - p_2` (docs/model.md (D5), (E3)).
+    :math:`EI\,l_{xxx}(L) = m\,\ddot l(L) - F - p_2` (docs/model.md (D5), (E3)); under Kelvin-Voigt
+    damping this is :math:`EI(l_{xxx} + c\,l_{xxxt})(L)` by itself, and ``lxx_0`` gets its
+    stress rate (:func:`mechanical_outputs`).
     """
     du = np.zeros(len(INPUTS))
     du[INPUTS.index("F")] = du[INPUTS.index("p2")] = -1.0 / p.EI
-    return mechanical_outputs(n, theta, yL, None, lxx0, p.L, shear_balance={"ca": p.m * lL / p.EI, "du": du})
+    balance = {"ca": p.m * lL / p.EI, "du": du}
+    return mechanical_outputs(n, theta, yL, None, lxx0, p.L, shear_balance=balance, kelvin_voigt=p.kelvin_voigt)
 
 
 def input_matrix(n: int, theta: np.ndarray, lL: np.ndarray) -> np.ndarray:

@@ -12,8 +12,10 @@ import numpy as np
 from flexmodal.io import write_text
 
 __all__ = [
+    "DAMPING",
     "HUBS",
     "PAPER",
+    "UNITS",
     "Manipulator",
     "check_analysable",
     "check_array",
@@ -31,6 +33,7 @@ __all__ = [
     "check_positive",
     "check_range",
     "check_size",
+    "check_undamped",
     "scaled_ratio",
 ]
 
@@ -189,6 +192,22 @@ def check_manipulator(p, name: str = "p") -> Manipulator:
     return p
 
 
+def check_undamped(p, what: str):
+    """``p`` if its damping (kelvin_voigt, viscous, hub_damping) is zero, else ``ValueError``.
+
+    For what is derived for the undamped beam only (the exact modes and the transcendental PDE
+    model of this release); the discretizations and reductions carry the damping.
+    """
+    if p.damped:
+        vals = ", ".join(f"{nm} = {getattr(p, nm):g}" for nm in DAMPING)
+        raise ValueError(
+            f"{what} is derived for the undamped beam, and this plant is damped ({vals}); use "
+            "p.undamped() for the undamped reference, or a discretization (fd:N, fem:N) or reduction, "
+            "which carry the damping (docs/model.md §5.5)"
+        )
+    return p
+
+
 def check_model(model, name: str = "model"):
     """``model`` if it is a simulable flexmodal system (it has ``first_order()``), else ``TypeError``.
 
@@ -241,18 +260,38 @@ def scaled_ratio(num: float, *factors) -> float:
     return math.exp(e)
 
 
+#: Units of the Manipulator's fields (for messages and TOML files).
+UNITS = {
+    "EI": "N m^2",
+    "rho": "kg/m",
+    "L": "m",
+    "Im": "kg m^2",
+    "m": "kg",
+    "kelvin_voigt": "s",
+    "viscous": "N s/m^2",
+    "hub_damping": "N m s/rad",
+}
+#: The damping fields (default 0: the undamped beam of the paper).
+DAMPING = ("kelvin_voigt", "viscous", "hub_damping")
+
+
 @dataclass(frozen=True)
 class Manipulator:
     r"""Single flexible link on a rotating hub with a tip payload (SI units).
 
-    The model (docs/model.md, eq. (M1)-(M4)) is
+    The model (docs/model.md, eq. (M1)-(M4); with damping (M1d)-(M4d)), in the inertial
+    displacement :math:`l = x\theta + y`, is
 
     .. math::
 
-        \rho (x\ddot\theta + y_{tt}) = -EI\, y_{xxxx}, \qquad 0 < x < L \\
-        I_m \ddot\theta - EI\, y_{xx}(0,t) = \tau + p_1 \\
-        m (L\ddot\theta + y_{tt}(L,t)) - EI\, y_{xxx}(L,t) = F + p_2 \\
-        y(0,t) = y_x(0,t) = 0, \quad y_{xx}(L,t) = 0
+        \rho\, l_{tt} + \mu\, l_t + EI\,(l_{xxxx} + c\, l_{xxxxt}) = 0, \qquad 0 < x < L \\
+        I_m \ddot\theta + B\dot\theta - EI\,(l_{xx} + c\, l_{xxt})(0,t) = \tau + p_1 \\
+        m\, l_{tt}(L,t) - EI\,(l_{xxx} + c\, l_{xxxt})(L,t) = F + p_2 \\
+        l(0,t) = 0, \quad l_x(0,t) = \theta, \quad (l_{xx} + c\, l_{xxt})(L,t) = 0
+
+    With the default c = mu = B = 0 this is the undamped model of the paper. mu acts on
+    :math:`l_t = x\theta_t + y_t`, the absolute velocity, as air drag does; c is internal
+    (Kelvin-Voigt) damping of the bending stress; B is joint friction.
 
     Parameters
     ----------
@@ -266,6 +305,14 @@ class Manipulator:
         Hub inertia [kg m^2], >= 0.
     m : float
         Tip payload mass [kg], >= 0.
+    kelvin_voigt : float
+        Kelvin-Voigt damping time c [s], >= 0 (default 0): mode k gets the damping ratio
+        :math:`c\omega_k/2`.
+    viscous : float
+        Distributed viscous (air) damping mu [N s/m^2], >= 0 (default 0), on the absolute
+        velocity :math:`l_t`.
+    hub_damping : float
+        Joint friction B [N m s/rad], >= 0 (default 0): the torque :math:`-B\dot\theta` on the hub.
     """
 
     EI: float
@@ -273,12 +320,18 @@ class Manipulator:
     L: float
     Im: float
     m: float
+    kelvin_voigt: float = 0.0
+    viscous: float = 0.0
+    hub_damping: float = 0.0
 
     def __post_init__(self):
         for name in ("EI", "rho", "L"):
             object.__setattr__(self, name, check_positive(name, getattr(self, name)))
         for name in ("Im", "m"):
             object.__setattr__(self, name, check_positive(name, getattr(self, name), allow_zero=True))
+        for name in DAMPING:
+            value = check_positive(f"{name} [{UNITS[name]}]", getattr(self, name), allow_zero=True)
+            object.__setattr__(self, name, value)
 
     # derived quantities -------------------------------------------------
     @property
@@ -306,6 +359,15 @@ class Manipulator:
         """C = sqrt(EI/rho) [m^2/s], the coefficient of the beam's dispersion omega = c k^2."""
         return math.sqrt(self.EI / self.rho)
 
+    @property
+    def damped(self) -> bool:
+        """Whether any damping (kelvin_voigt, viscous, hub_damping) is nonzero."""
+        return any(getattr(self, name) != 0.0 for name in DAMPING)
+
+    def undamped(self) -> Manipulator:
+        """The same plant without its damping (c = mu = B = 0): the paper's model."""
+        return self.with_(**dict.fromkeys(DAMPING, 0.0)) if self.damped else self
+
     def with_(self, **changes) -> Manipulator:
         """Return a validated copy with some fields changed (pyMOR style)."""
         return dataclasses.replace(self, **changes)
@@ -315,10 +377,11 @@ class Manipulator:
 
     @classmethod
     def from_file(cls, path) -> Manipulator:
-        """Read the five parameters from a TOML file (the format :meth:`to_file` writes).
+        """Read the parameters from a TOML file (the format :meth:`to_file` writes).
 
-        The file holds exactly the keys ``EI, rho, L, Im, m`` (SI units) at its top level, e.g.
-        ``EI = 3.0``; each value is validated as in the constructor.
+        The file holds the keys ``EI, rho, L, Im, m`` (SI units) at its top level, e.g.
+        ``EI = 3.0``, and optionally the damping ``kelvin_voigt, viscous, hub_damping`` (0 when
+        absent); each value is validated as in the constructor.
 
         Raises
         ------
@@ -340,19 +403,20 @@ class Manipulator:
         unknown = sorted(set(data) - set(names))
         if unknown:
             raise ValueError(f"{path}: unknown parameter(s) {unknown}; the keys are {names}")
-        missing = [n for n in names if n not in data]
+        missing = [n for n in names if n not in data and n not in DAMPING]
         if missing:
-            raise ValueError(f"{path}: missing parameter(s) {missing}; the keys are {names}")
-        for n in names:
+            raise ValueError(
+                f"{path}: missing parameter(s) {missing}; the keys are {names} (the damping ones optional)"
+            )
+        for n in data:
             if not isinstance(data[n], (int, float)) or isinstance(data[n], bool):
                 raise ValueError(f"{path}: {n} must be a number, got {data[n]!r}")
-        return cls(**{n: data[n] for n in names})
+        return cls(**{n: data[n] for n in names if n in data})
 
     def to_file(self, path) -> str:
         """Write the parameters as TOML (read back by :meth:`from_file`), whole or not at all."""
-        units = {"EI": "N m^2", "rho": "kg/m", "L": "m", "Im": "kg m^2", "m": "kg"}
         lines = ["# flexmodal plant parameters (SI units), docs/model.md Table 1"]
-        lines += [f"{k} = {float(v)!r}  # [{units[k]}]" for k, v in self.to_dict().items()]
+        lines += [f"{k} = {float(v)!r}  # [{UNITS[k]}]" for k, v in self.to_dict().items()]
         return write_text(path, "\n".join(lines) + "\n")
 
 

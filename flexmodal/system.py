@@ -30,7 +30,9 @@ import scipy.linalg as sla
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
+from flexmodal.damping import damped_modes, first_ratios, oscillatory
 from flexmodal.deferred import deferred
+from flexmodal.fields import DerivedField, FieldMap, PlainField, as_field_map
 from flexmodal.params import Manipulator, check_count, check_hub, check_names, check_positions
 from flexmodal.pymor_models import lti_model, second_order_model
 
@@ -76,70 +78,6 @@ class Output:
     cv: np.ndarray
     ca: np.ndarray | None = None
     du: np.ndarray | None = None
-
-
-class FieldMap:
-    r"""A model's field map: rows :math:`\Phi_d(x)` with :math:`\partial_x^d y(x) = \Phi_d(x)\,q`.
-
-    Subclasses implement :meth:`evaluate` and set :attr:`max_derivative`; calling the map checks
-    ``derivative`` first. ``nodes`` are the positions [m] between which the map is one polynomial
-    (the FD nodes, the FE element ends), or None for a smooth map (modal shapes).
-    """
-
-    #: Highest x-derivative the map evaluates (0..3).
-    max_derivative: int = 3
-
-    @property
-    def nodes(self) -> np.ndarray | None:
-        return None
-
-    def evaluate(self, x: np.ndarray, derivative: int) -> np.ndarray:  # pragma: no cover - abstract
-        raise NotImplementedError
-
-    def __call__(self, x, derivative: int = 0) -> np.ndarray:
-        """Rows (len(x), n) of the ``derivative``-th x-derivative of y at the positions ``x`` [m]."""
-        d = check_count("derivative", derivative, 0)
-        if d > self.max_derivative:
-            raise ValueError(
-                f"derivative must be <= {self.max_derivative} for the field map "
-                f"{type(self).__name__}, got {derivative!r}"
-            )
-        return self.evaluate(np.atleast_1d(np.asarray(x, dtype=float)), d)
-
-
-@dataclass(frozen=True)
-class PlainField(FieldMap):
-    """A callable ``fn(x) -> rows`` of the deflection alone, as a :class:`FieldMap` (no derivatives)."""
-
-    fn: Callable
-    max_derivative = 0
-
-    def evaluate(self, x, derivative):
-        return np.asarray(self.fn(x), dtype=float)
-
-
-class DerivedField(FieldMap):
-    """A field map built on another one, ``self.fmap``: it has the same derivatives and nodes."""
-
-    fmap: FieldMap
-
-    # a derived map's bound is its base map's, not a class constant
-    @property
-    def max_derivative(self) -> int:  # type: ignore[override]
-        return self.fmap.max_derivative
-
-    @property
-    def nodes(self):
-        return self.fmap.nodes
-
-
-def as_field_map(fmap) -> FieldMap | None:
-    """``fmap`` itself if it is a :class:`FieldMap` (or None), else :class:`PlainField` (fmap)."""
-    if fmap is None or isinstance(fmap, FieldMap):
-        return fmap
-    if not callable(fmap):
-        raise TypeError(f"a field map must be callable, got {type(fmap).__name__}")
-    return PlainField(fmap)
 
 
 def _dense(a) -> np.ndarray:
@@ -356,6 +294,15 @@ class FirstOrderSystem(_Signals):
         w = np.sort(np.abs(lam.imag[lam.imag > 0]))
         return w[:n]
 
+    def damping_ratios(self, n: int, hub: str = "free") -> np.ndarray:
+        """Damping ratios -Re lambda/|lambda| of the ``n`` lowest oscillatory eigenvalues of A
+        (:func:`flexmodal.damping.oscillatory`), lowest |lambda| first.
+        """
+        n = check_count("n", n, 1)
+        if check_hub(hub) != "free":
+            raise ValueError("a first-order model has no clamped-hub variant")
+        return first_ratios(oscillatory(np.linalg.eigvals(self.A))[1], n, self.name)
+
 
 @dataclass(frozen=True, eq=False)
 class SecondOrderSystem(_Signals):
@@ -436,26 +383,38 @@ class SecondOrderSystem(_Signals):
 
     # --- eigenstructure --------------------------------------------------------------------
     def _constrained(self, hub: str):
-        """(M, K) on the subspace theta = 0 for the clamped hub, else unchanged."""
+        """(M, D, K) on the subspace theta = 0 for the clamped hub, else unchanged."""
         if hub == "free":
-            return self.M, self.K
+            return self.M, self.D, self.K
         ctheta = self.outputs["theta"].cq
         nz = np.flatnonzero(ctheta)
         if len(nz) == 1:
             keep = np.setdiff1d(np.arange(self.n_dof), nz)
             sel = lambda a: a[keep][:, keep] if not sp.issparse(a) else sp.csr_matrix(a)[keep][:, keep]
-            return sel(self.M), sel(self.K)
+            return sel(self.M), sel(self.D), sel(self.K)
         T = sla.null_space(ctheta[None, :])
-        return T.T @ _dense(self.M) @ T, T.T @ _dense(self.K) @ T
+        return tuple(T.T @ _dense(a) @ T for a in (self.M, self.D, self.K))
+
+    def damping_ratios(self, n: int, hub: str = "free") -> np.ndarray:
+        """Damping ratios of the ``n`` lowest oscillatory modes (docs/model.md §5.5).
+
+        From the complex eigenvalues of the damped model (:func:`flexmodal.damping.damped_modes`),
+        ordered by their natural frequency |lambda|; real eigenvalues (the rigid mode, overdamped
+        modes) have none. ``hub="clamped"`` constrains theta = 0. Dense, n_dof <= 2000.
+        """
+        n = check_count("n", n, 1)
+        M, D, K = self._constrained(check_hub(hub))
+        return first_ratios(damped_modes(M, D, K)[1], n, self.name)
 
     def natural_frequencies(self, n: int, hub: str = "free") -> np.ndarray:
-        """The first ``n`` nonzero natural frequencies [rad/s] of the undamped model.
+        """The first ``n`` nonzero natural frequencies [rad/s] of the undamped model (K, M): D,
+        physical or numerical damping, is left out (:meth:`damping_ratios` gives its ratios).
 
         ``hub="clamped"`` constrains theta = 0. Dense ``eigh`` for small models, sparse
         shift-invert ``eigsh`` for large ones.
         """
         n = check_count("n", n, 1)
-        M, K = self._constrained(check_hub(hub))
+        M, _, K = self._constrained(check_hub(hub))
         ndof = M.shape[0]
         if n > ndof - (1 if hub == "free" else 0):
             raise ValueError(f"n = {n} exceeds the {ndof} degrees of freedom of {self.name!r}")

@@ -113,10 +113,14 @@ def test_zeros_of_the_tip_position_against_fem(inp):
     np.testing.assert_allclose(np.abs(PDE.transmission_zeros(inp, "yL", 3)), np.abs(z[:3]), rtol=1e-12)
 
 
-def _krylov_H(s, out):
-    """Tau -> out by hand in the unscaled Krylov basis (docs/model.md eq. (P1)), extended precision."""
+def _krylov_H(s, out, p=P, inp="tau"):
+    """Inp -> out by hand in the unscaled Krylov basis (docs/model.md eq. (P1)), extended precision.
+
+    The unknowns are the derivatives 1, 2, 3 of phi at 0 (phi(0) = 0): theta is one of them, not a
+    sum of basis values, whatever the hub's inertia.
+    """
     s = np.clongdouble(s)
-    EI, rho, L, Im, m = (np.longdouble(v) for v in (P.EI, P.rho, P.L, P.Im, P.m))
+    EI, rho, L, Im, m = (np.longdouble(v) for v in (p.EI, p.rho, p.L, p.Im, p.m))
     b4 = -rho * s**2 / EI
     b = b4 ** np.longdouble(0.25)
     ch, sh, c, sn = np.cosh(b * L), np.sinh(b * L), np.cos(b * L), np.sin(b * L)
@@ -134,7 +138,8 @@ def _krylov_H(s, out):
         ],
         dtype=np.clongdouble,
     )
-    a = np.linalg.solve(A.astype(complex), np.array([1, 0, 0], dtype=complex))
+    rhs = np.array([1, 0, 0] if inp == "tau" else [0, 0, 1], dtype=complex)
+    a = np.linalg.solve(A.astype(complex), rhs)
     if out == "theta":
         return a[0]
     return a[0] * complex(d(1, 0)) + a[1] * complex(d(2, 0)) + a[2] * complex(d(3, 0))
@@ -161,10 +166,66 @@ def test_frequency_response_against_fem_and_a_hand_solution():
 def test_frequency_response_reciprocity_up_to_1e4():
     w = np.logspace(2, 4, 200)
     H = PDE.frequency_response(w, ["tau", "F"], ["theta", "lL"])
-    np.testing.assert_allclose(H[0, 1], H[1, 0], rtol=1e-10)  # theta/F = lL/tau (symmetric system)
+    np.testing.assert_allclose(H[0, 1], H[1, 0], rtol=1e-13)  # theta/F = lL/tau (symmetric system)
     assert np.all(np.isfinite(H))
-    with pytest.raises(ValueError, match="output"):
+    with pytest.raises(KeyError, match="no measurement 'nope'"):
         PDE.frequency_response(w, ["tau"], ["nope"])
+
+
+# Reciprocity over the scaled hub inertia iota = Im/(rho L^3) and payload mu = m/(rho L). Before the
+# outputs were read through the boundary balances (boundary.response_rows), theta/F was phi'(0), a
+# sum of O(1) basis values cancelling to O(1/(iota lambda^3)): 0.05 % off (and complex) at
+# iota = 1e8, 3000 rad/s, 1.9 % at iota = 1e10; l(L)/tau likewise under a heavy payload.
+RATIOS = [1e-6, 1e-3, 1.0, 1e3, 1e6, 1e8, 1e10]
+
+
+@pytest.mark.parametrize("which", ["Im", "m"])
+def test_reciprocity_holds_to_round_off_for_any_hub_or_payload(which):
+    w = np.logspace(-1, 4.5, 40)  # 0.1 ... 3e4 rad/s: |lambda| = 0.16 ... 92, both bases
+    for q in RATIOS:
+        p = P.with_(Im=q * P.rho * P.L**3) if which == "Im" else P.with_(m=q * P.rho * P.L)
+        H = fm.pde_model(p).frequency_response(w, ["tau", "F"], ["theta", "lL"])
+        np.testing.assert_allclose(H[0, 1], H[1, 0], rtol=1e-13, err_msg=f"{which} ratio {q:g}")
+        # the undamped plant's H(j omega) is real on the position channels
+        assert np.all(np.abs(H.imag) <= 1e-13 * np.abs(H)), (which, q)
+
+
+@pytest.mark.parametrize("iota", [1e-6, 1.0, 1e4, 1e8, 1e10])
+def test_heavy_hub_responses_against_a_hand_solution(iota):
+    """Theta is an unknown of the hand solution, so it has no cancellation there for any iota."""
+    p = P.with_(Im=iota * P.rho * P.L**3)
+    wk = np.array([3.0, 30.0, 100.0, 300.0])
+    H = fm.pde_model(p).frequency_response(wk, ["tau", "F"], ["theta", "lL"])
+    for i, inp in enumerate(("tau", "F")):
+        for o, out in enumerate(("theta", "lL")):
+            ref = np.array([_krylov_H(1j * x, out, p, inp) for x in wk])
+            np.testing.assert_allclose(H[o, i], ref, rtol=1e-10, err_msg=f"{inp} -> {out}")
+
+
+def test_heavy_hub_tends_to_the_clamped_hub():
+    """Im s^2 theta/F -> the clamped hub's moment EI lxx_0/F as iota -> inf, at the rate 1/iota."""
+    w = np.array([30.0, 300.0, 3000.0])
+    previous = None
+    for iota in (1e8, 1e10, 1e12):
+        p = P.with_(Im=iota * P.rho * P.L**3)
+        H = fm.pde_model(p).frequency_response(w, ["F"], ["theta", "lxx_0"])
+        moment = p.Im * (1j * w) ** 2 * H[0, 0]
+        np.testing.assert_allclose(moment, p.EI * H[1, 0], rtol=1e-13)  # the hub's balance, tau = 0
+        if previous is not None:
+            np.testing.assert_allclose(moment, previous, rtol=10.0 / iota)
+        previous = moment
+
+
+@pytest.mark.parametrize(("channel", "which"), [(("F", "theta"), "Im"), (("tau", "lL"), "m")])
+def test_tip_zeros_under_a_heavy_hub_or_payload(channel, which):
+    """Tan y = -tanh y does not depend on Im or m; the zero rows read theta (l(L)) through the
+    balance of the kept boundary row (before: 0.4 relative error at iota = 1e10).
+    """
+    z = exact_tip_zeros(P, 6)
+    for q in (1e4, 1e8, 1e10):
+        p = P.with_(Im=q * P.rho * P.L**3) if which == "Im" else P.with_(m=q * P.rho * P.L)
+        zp = fm.pde_model(p).transmission_zeros(*channel, 12)
+        np.testing.assert_allclose(np.sort(np.abs(zp.real))[::2], z, rtol=1e-12, err_msg=f"{which} {q:g}")
 
 
 # --- closed loop --------------------------------------------------------------------------------
@@ -279,3 +340,40 @@ def test_high_frequency_damping_against_the_roots():
     assert PDE.high_frequency_damping(BoundaryPD(tip_rate_term=False)) == 0.0
     p0 = PDE.closed_loop_poles(BoundaryPD(tip_rate_term=False), n=60)
     assert np.all(np.diff(p0[np.abs(p0.imag) > 1e3].real[::2]) > 0)  # Re -> 0 from below
+
+
+# --- weak laws ----------------------------------------------------------------------------------
+# Gains near 0 split the rigid double root at 0 into a pair of modulus sqrt(kp/J), far below the
+# FE's round-off: with tolerances floored at |s| = 1 (and the pair's conjugate inside the
+# multiplicity circle) gains <= 1e-8 were refused ("the argument principle counts 2, Newton found
+# 4") and gains of 1e-30 came out as a spurious real double root +1.09e-15.
+@pytest.mark.parametrize("g", [1e-8, 1e-30, 1e-100, 1e-300])
+def test_weak_hub_law_against_the_rigid_body(g):
+    law = JointPD(kp=g, kd=g)
+    for n in (1, 2, 3, 4, 20):  # every n is counted complete
+        assert PDE.closed_loop_poles(law, n=n).size == n
+    lam = PDE.closed_loop_poles(law, n=6)
+    ref = np.roots([P.J, g, g])  # J s^2 + kd s + kp: the rigid body, elastic coupling ~ |s/omega_1|^2
+    np.testing.assert_allclose(_match(ref, lam[:2]), ref, rtol=1e-14 + 0.05 * g)
+    w = fm.exact_frequencies(P, 2)  # the elastic modes barely move
+    np.testing.assert_allclose(np.abs(lam[2:6]), np.repeat(w, 2), rtol=1e-13 + g)
+
+
+@pytest.mark.parametrize("g", [1e-6, 1e-8, 1e-10])
+def test_weak_boundary_law_against_fem(g):
+    law = BoundaryPD(kp=g, kd=g, k=g)
+    lam = PDE.closed_loop_poles(law, n=8)
+    # |s| of the rigid pair: sqrt(kp/J), up to the elastic coupling (measured 0.06 g relative)
+    np.testing.assert_allclose(np.abs(lam[:2]), np.sqrt(g / P.J), rtol=1e-13 + 0.2 * g)
+    pf = _match(lam, closed_loop_poles(fm.fem_model(P, 40), law))
+    # measured: 4.5e-6 on the rigid pair (the FE's round-off near its defective 0), <= 9e-7 else
+    np.testing.assert_allclose(pf, lam, rtol=2e-5)
+    if g == 1e-6:  # its damping, 1.2 % above (kd + k L^2)/(2J): fem:40 has it to 5.8e-6 with one BLAS
+        # thread and 4.4e-4 with several (the FE's round-off on a real part of 1.8e-3 |s|)
+        np.testing.assert_allclose(pf[:2].real, lam[:2].real, rtol=2e-3)
+        assert abs(lam[0].real / (-(g + g * P.L**2) / (2 * P.J)) - 1) > 0.01
+
+
+def test_gains_below_the_normal_range_are_refused():
+    with pytest.raises(ValueError, match="below the smallest normal double"):
+        PDE.closed_loop_poles(JointPD(kp=1e-310, kd=1.0), n=4)

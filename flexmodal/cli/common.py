@@ -4,29 +4,46 @@ from __future__ import annotations
 
 import argparse
 
-from flexmodal.params import PAPER, Manipulator
+from flexmodal.params import DAMPING, PAPER, UNITS, Manipulator
 from flexmodal.specs import parse_spec
 
 __all__ = ["add_params", "exclusive", "one_spec", "params_from", "spec_list"]
 
-_NAMES = ("EI", "rho", "L", "Im", "m")
+_NAMES = ("EI", "rho", "L", "Im", "m") + DAMPING
+
+#: What the damping flags set (docs/model.md §3), and their metavars.
+_DAMPING_HELP = {
+    "kelvin_voigt": ("Kelvin-Voigt damping time c", "C"),
+    "viscous": ("viscous (air) damping mu on the absolute velocity", "MU"),
+    "hub_damping": ("hub (joint) damping B", "B"),
+}
 
 
 def add_params(ap: argparse.ArgumentParser) -> None:
-    """Add ``--params FILE`` and ``--EI --rho --L --Im --m`` (default: Table 1).
+    """Add ``--params FILE``, ``--EI --rho --L --Im --m`` (default: Table 1) and the damping
+    ``--kelvin-voigt --viscous --hub-damping`` (default 0).
 
     The file (TOML, :meth:`Manipulator.from_file`) replaces Table 1; a flag replaces one value of
     either.
     """
-    g = ap.add_argument_group("parameters (default: Table 1)")
+    g = ap.add_argument_group("parameters (default: Table 1, undamped)")
     g.add_argument(
         "--params",
         metavar="FILE",
         default=None,
-        help="TOML file with EI, rho, L, Im, m (see Manipulator.to_file); flags override its values",
+        help="TOML file with EI, rho, L, Im, m and optionally kelvin_voigt, viscous, hub_damping "
+        "(see Manipulator.to_file); flags override its values",
     )
     for name in _NAMES:
-        g.add_argument(f"--{name}", type=float, default=None, help=f"{name} (default {getattr(PAPER, name):g})")
+        what, metavar = _DAMPING_HELP.get(name, (name, None))
+        g.add_argument(
+            "--" + name.replace("_", "-"),
+            dest=name,
+            metavar=metavar,
+            type=float,
+            default=None,
+            help=f"{what} [{UNITS[name]}] (default {getattr(PAPER, name):g})",
+        )
 
 
 def params_from(args) -> Manipulator:

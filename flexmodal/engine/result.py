@@ -15,7 +15,7 @@ import numpy as np
 
 from flexmodal.deferred import deferred
 from flexmodal.io import atomic_write, to_jsonable, write_npz
-from flexmodal.params import check_positions
+from flexmodal.params import DAMPING, check_positions
 from flexmodal.system import FirstOrderSystem
 
 plt = deferred("matplotlib.pyplot")  # for Result.plot only: imported on first use (flexmodal.deferred)
@@ -457,7 +457,10 @@ def _check_model(fo, meta: dict, states):
             f"model {fo.name!r} ({fo.n_states} states) is not the run's model "
             f"{run.get('name')!r} ({run.get('n_states')} states)"
         )
-    if fo.p.to_dict() != meta.get("parameters"):
+    params = meta.get("parameters")
+    if isinstance(params, dict):  # files written before the damping fields existed: undamped
+        params = {**dict.fromkeys(DAMPING, 0.0), **params}
+    if fo.p.to_dict() != params:
         raise ValueError(
             f"model {fo.name!r} has other parameters than the run: {fo.p.to_dict()} != {meta.get('parameters')}"
         )

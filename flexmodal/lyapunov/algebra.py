@@ -20,7 +20,7 @@ from functools import reduce
 
 import numpy as np
 
-from flexmodal.params import Manipulator, check_positive
+from flexmodal.params import DAMPING, Manipulator, check_positive
 
 __all__ = [
     "ALPHA1_MARGIN",
@@ -196,10 +196,18 @@ def get_variant(variant) -> Variant:
 # --------------------------------------------------------------------------------------------
 # input validation
 # --------------------------------------------------------------------------------------------
-def check_params(p) -> Manipulator:
-    """``p`` if it is a :class:`flexmodal.Manipulator`; TypeError otherwise."""
+def check_params(p, name: str = "p") -> Manipulator:
+    """``p`` if it is an undamped :class:`flexmodal.Manipulator`; TypeError for another type,
+    ValueError for a damped plant (the conditions are derived for the undamped beam).
+    """
     if not isinstance(p, Manipulator):
-        raise TypeError(f"p must be a flexmodal.Manipulator, got {type(p).__name__}")
+        raise TypeError(f"{name} must be a flexmodal.Manipulator, got {type(p).__name__}")
+    if p.damped:
+        given = ", ".join(f"{k} = {getattr(p, k):g}" for k in DAMPING if getattr(p, k) != 0.0)
+        hint = "; use p.undamped()" if name == "p" else ""
+        raise ValueError(
+            f"{name} is damped ({given}): the ε-conditions are derived for the undamped beam, docs/lyapunov.md{hint}"
+        )
     return p
 
 

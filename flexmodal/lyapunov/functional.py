@@ -20,7 +20,7 @@ from scipy.integrate import cumulative_simpson, cumulative_trapezoid
 from flexmodal.controllers import BoundaryPDRBF
 from flexmodal.engine.result import Result
 from flexmodal.io import to_jsonable
-from flexmodal.lyapunov.algebra import GAINS, get_variant
+from flexmodal.lyapunov.algebra import GAINS, check_params, get_variant
 from flexmodal.lyapunov.conditions import ConditionReport, conditions
 from flexmodal.params import Manipulator, check_count, check_positive
 
@@ -51,11 +51,14 @@ def check_result(result) -> Result:
 
 
 def run_parameters(result) -> Manipulator:
-    """The run's link parameters, from ``result.meta['parameters']``."""
+    """The run's link parameters, from ``result.meta['parameters']``; ValueError for a damped
+    plant (the functional, its certificate and the energy identity are the undamped beam's).
+    """
     try:
-        return Manipulator(**result.meta["parameters"])
+        p = Manipulator(**result.meta["parameters"])
     except (KeyError, TypeError) as exc:
         raise ValueError(f"result.meta has no usable 'parameters' ({exc})") from None
+    return check_params(p, "the run's plant")
 
 
 def run_gains(result, need=("kp",)) -> dict:

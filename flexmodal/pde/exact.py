@@ -38,7 +38,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.optimize import brentq
 
-from flexmodal.params import Manipulator, check_hub, check_manipulator, check_size
+from flexmodal.params import Manipulator, check_hub, check_manipulator, check_size, check_undamped
 
 __all__ = ["ExactModes", "exact_eigenvalues", "exact_frequencies", "exact_modes"]
 
@@ -114,7 +114,7 @@ def exact_eigenvalues(p: Manipulator, n: int, hub: str = "free") -> np.ndarray:
         If the mass ratios put the slowest mode below what double precision resolves (both
         :math:`\\mu` and :math:`\\iota` beyond about 1e300), or fewer than ``n`` roots are bracketed.
     """
-    p = check_manipulator(p)
+    p = check_undamped(check_manipulator(p), "the exact modes (characteristic equations (F1)/(F2))")
     n = check_size("n", n, MAX_ROOTS, 1, "about 2 s for 10000 roots")
     hub = check_hub(hub)
     mu, iota = p.mass_ratio, p.inertia_ratio
@@ -309,7 +309,7 @@ def exact_modes(p: Manipulator, n: int, hub: str = "free") -> ExactModes:
     -------
     ExactModes
     """
-    p = check_manipulator(p)
+    p = check_undamped(check_manipulator(p), "the exact modes (characteristic equations (F1)/(F2))")
     n = check_size("n", n, MAX_SHAPES, 1, "the normalization quadrature grows like n^3: 400 modes take about 3 s")
     hub = check_hub(hub)
     lam = exact_eigenvalues(p, n, hub)

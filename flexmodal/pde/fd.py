@@ -30,6 +30,12 @@ Measurements: ``lxxx_L`` (``tip_shear="flux"``, the default) is the payload's fo
 accurate at x = L (boundary-law closed loops converge at order 1 to the PDE's); ``lxx_0`` is
 :math:`\kappa_0 = 2y_1/\Delta x^2`, the moment the discrete beam exerts on the hub
 (:math:`\sum_i x_i (Kq)_i = EI\kappa_0`).
+
+Damping (docs/model.md §5.5): D is the viscosity's plus
+:math:`cK + (\mu/\rho)P^T\mathrm{diag}(\rho w)P + B e_0e_0^T`
+(:func:`flexmodal.damping.damping_matrix`); under Kelvin-Voigt damping ``lxx_0`` is
+:math:`\kappa_0 + c\dot\kappa_0` and the node shear :math:`-(Kq + cK\dot q)_N/EI` (force and
+moment over EI), the flux shear is that force by itself.
 """
 
 from __future__ import annotations
@@ -39,6 +45,7 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.sparse as sp
 
+from flexmodal.damping import damping_text, with_damping
 from flexmodal.outputs import input_matrix, mechanical_outputs, payload_balance_outputs
 from flexmodal.params import Manipulator, check_choice, check_manipulator, check_size
 from flexmodal.pde.viscosity import damping, viscosity_rate
@@ -105,12 +112,13 @@ def fd_model(p: Manipulator, n_segments: int = 100, tip_shear: str = "flux", vis
         ``lxxx_L_t``; closed loops converge at first order.
     viscosity : 0, "auto" or float
         Numerical viscosity on the top octave of the grid's spectrum (:mod:`flexmodal.pde.viscosity`,
-        docs/model.md §5.4): 0 (default, D = 0), ``"auto"`` (σ = 30 1/s) or σ [1/s].
+        docs/model.md §5.4): 0 (default, D = 0), ``"auto"`` (σ = 30 1/s) or σ [1/s]. The physical
+        damping of ``p`` (docs/model.md (D7), :mod:`flexmodal.damping`) is added to it.
 
     Returns
     -------
     SecondOrderSystem
-        q = (theta, y_1, ..., y_N); M, K sparse symmetric.
+        q = (theta, y_1, ..., y_N); M, K, D sparse symmetric.
     """
     p = check_manipulator(p)
     N = check_size(
@@ -160,10 +168,12 @@ def fd_model(p: Manipulator, n_segments: int = 100, tip_shear: str = "flux", vis
     lxx0 = G[0].toarray().ravel()
     b = p.L * theta + yL
     if tip_shear == "node":
-        outputs = mechanical_outputs(n, theta, yL, -K[N].toarray().ravel() / p.EI, lxx0, p.L)
+        node = -K[N].toarray().ravel() / p.EI
+        outputs = mechanical_outputs(n, theta, yL, node, lxx0, p.L, kelvin_voigt=p.kelvin_voigt)
     else:  # (D5): m l_tt(L) = EI l_xxx(L) + F + p2, the node's extra rho dx/2 left out
         outputs = payload_balance_outputs(n, theta, yL, lxx0, p, b)
     D, visc, visc_text = damping(M, K, sigma)
+    D = with_damping(D, p, M, K, b)  # (D7): c K + (mu/rho) P^T diag(rho w) P + B e0 e0^T
     return SecondOrderSystem(
         M=M,
         D=D,
@@ -173,7 +183,8 @@ def fd_model(p: Manipulator, n_segments: int = 100, tip_shear: str = "flux", vis
         p=p,
         name=f"fd:{N}" + ("" if tip_shear == "flux" else f"/{tip_shear}") + visc,
         description=f"finite differences, ghost-node closure, {N} segments (dx = {dx:g} m), tip shear: {tip_shear}"
-        + visc_text,
+        + visc_text
+        + damping_text(p),
         field_map=NodalField(p.L, N),
         tip_shear=tip_shear,
     )

@@ -24,6 +24,11 @@ Tip shear (``tip_shear``):
   choice: it destabilizes the boundary-controlled loop (docs/spillover.md).
 
 ``lxx_0`` is the second derivative of the first element at x = 0.
+
+Damping (docs/model.md §5.5): D is the viscosity's plus
+:math:`cK + (\mu/\rho)(M - I_m e_0e_0^T - m\,bb^T) + Be_0e_0^T` (:func:`flexmodal.damping.damping_matrix`);
+under Kelvin-Voigt damping the element shear and ``lxx_0`` get their stress rates
+(:math:`r(q + c\dot q)`), the flux shear is the force on the payload by itself.
 """
 
 from __future__ import annotations
@@ -33,6 +38,7 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.sparse as sp
 
+from flexmodal.damping import damping_text, with_damping
 from flexmodal.outputs import input_matrix, mechanical_outputs, payload_balance_outputs
 from flexmodal.params import Manipulator, check_choice, check_manipulator, check_size
 from flexmodal.pde.viscosity import damping, viscosity_rate
@@ -114,7 +120,8 @@ def fem_model(p: Manipulator, n_elements: int = 20, tip_shear: str = "flux", vis
         How ``lxxx_L`` is measured (module docstring).
     viscosity : 0, "auto" or float
         Numerical viscosity on the top octave of the grid's spectrum (:mod:`flexmodal.pde.viscosity`,
-        docs/model.md §5.4): 0 (default, D = 0), ``"auto"`` (σ = 30 1/s) or σ [1/s].
+        docs/model.md §5.4): 0 (default, D = 0), ``"auto"`` (σ = 30 1/s) or σ [1/s]. The physical
+        damping of ``p`` (docs/model.md (D7), :mod:`flexmodal.damping`) is added to it.
 
     Returns
     -------
@@ -199,10 +206,11 @@ def fem_model(p: Manipulator, n_elements: int = 20, tip_shear: str = "flux", vis
         for k, d in enumerate(_element_dofs(N - 1)):
             if d >= 0:
                 lxxx[d] += H3[k]
-        outputs = mechanical_outputs(n, theta, yL, lxxx, lxx0, p.L)
+        outputs = mechanical_outputs(n, theta, yL, lxxx, lxx0, p.L, kelvin_voigt=p.kelvin_voigt)
     else:
         outputs = payload_balance_outputs(n, theta, yL, lxx0, p, b_tip)
     D, visc, visc_text = damping(M, K, sigma)
+    D = with_damping(D, p, M, K, b_tip)  # (D7): c K + (mu/rho)(M - Im e0 e0^T - m b b^T) + B e0 e0^T
     return SecondOrderSystem(
         M=M,
         D=D,
@@ -211,7 +219,9 @@ def fem_model(p: Manipulator, n_elements: int = 20, tip_shear: str = "flux", vis
         outputs=outputs,
         p=p,
         name=f"fem:{N}" + ("" if tip_shear == "flux" else f"/{tip_shear}") + visc,
-        description=f"cubic Hermite FE, consistent mass, {N} elements, tip shear: {tip_shear}" + visc_text,
+        description=f"cubic Hermite FE, consistent mass, {N} elements, tip shear: {tip_shear}"
+        + visc_text
+        + damping_text(p),
         field_map=HermiteField(p.L, N),
         tip_shear=tip_shear,
     )

@@ -29,7 +29,15 @@ from flexmodal.controllers.base import Controller
 from flexmodal.controllers.linear import LinearizedLaw, linearize
 from flexmodal.engine.closed_loop import ClosedLoop
 from flexmodal.lti import abcd, check_omega, sort_complex, transmission_zeros
-from flexmodal.params import Manipulator, check_count, check_finite, check_range, check_size
+from flexmodal.params import (
+    Manipulator,
+    check_count,
+    check_finite,
+    check_names,
+    check_range,
+    check_size,
+    check_undamped,
+)
 from flexmodal.pde.boundary import (
     SIGNALS,
     basis_values,
@@ -40,7 +48,7 @@ from flexmodal.pde.boundary import (
     response_rows,
 )
 from flexmodal.pde.exact import exact_frequencies, exact_modes
-from flexmodal.pde.fem import fem_model
+from flexmodal.pde.fem import MAX_ELEMENTS, fem_model
 from flexmodal.pde.roots import (
     REAL_RTOL,
     distinct,
@@ -64,11 +72,11 @@ _BLOCK = 4096  # frequencies per block of frequency_response
 #: dense eigenproblem of 4n + 2 states, whose cost grows like n^3 (Table 1, one BLAS thread:
 #: n = 160, 320, 400, 640 took 0.5, 1.5, 4.0, 9.0 s).
 MAX_POLES = 400
-#: Largest n of transmission_zeros (n = 400 took 1.4-2.3 s on five channels); beyond about 440 the
+#: Largest n of transmission_zeros (n = 400 took 1.2-2.3 s on five channels); from n = 440 on the
 #: real-axis zeros of the non-collocated channels are not resolved in double precision (_LAM_REAL).
 MAX_ZEROS = 400
 #: Largest radius of count_poles, as |lambda| = sqrt(R / omega0): its circle takes 64 |lambda|
-#: samples or more (|lambda| = 2000, R = 4e6 omega0, holds about 1270 eigenvalues).
+#: samples or more (|lambda| = 2000, R = 4e6 omega0: 1276 eigenvalues of JointPD inside, about 1 s).
 MAX_COUNT_LAMBDA = 2000.0
 _LAM_REAL = 980.0  # |lambda| resolved on the real axis: e^(-lambda/sqrt 2) >= 1e-301
 
@@ -83,12 +91,24 @@ def _law(controller_or_law, p, theta_d) -> LinearizedLaw:
     return linearize(controller_or_law, p, theta_d)
 
 
-def _check_names(names, allowed, what):
-    names = tuple(allowed if names is None else ([names] if isinstance(names, str) else names))
+def _inputs(name, value):
+    """Input names (None: all), as check_names: ValueError for an unknown one."""
+    return check_names(name, PDE_INPUTS if value is None else value, PDE_INPUTS, "input")
+
+
+def _outputs(name, value):
+    """Measurement names (None: all); an unknown one is a KeyError, as in FirstOrderSystem.index."""
+    names = check_names(name, PDE_OUTPUTS if value is None else value, None, "output")
     for nm in names:
-        if nm not in allowed:
-            raise ValueError(f"unknown {what} {nm!r}; the PDE model has {allowed}")
+        if nm not in PDE_OUTPUTS:
+            raise KeyError(f"model 'pde' has no measurement {nm!r} (in {name}); it has {PDE_OUTPUTS}")
     return names
+
+
+def _one(names, name):
+    if len(names) != 1:
+        raise ValueError(f"{name} must be one name, got {names}")
+    return names[0]
 
 
 def _closed_conj(roots, rtol=REAL_RTOL):
@@ -117,16 +137,21 @@ def _block(p: Manipulator, law: LinearizedLaw, V, s) -> np.ndarray:
     return M
 
 
-def _fe_closed_loop(p: Manipulator, n_elements: int, law: Controller, theta_d) -> np.ndarray:
-    """The FE closed loop's matrix for starting guesses: flux tip shear (the tip-rate term folded),
-    or, where the engine cannot fold it (the feedthrough vanishes: a heavy payload, a massless
-    beam), the element shear, which measures the rate itself.
+def _fe_guesses(p: Manipulator, n_elements: int, law: Controller, theta_d) -> np.ndarray:
+    """Eigenvalues of the FE closed loop, starting guesses only: flux tip shear (the tip-rate term
+    folded), or, where the engine cannot fold it (the feedthrough vanishes: a heavy payload, a
+    massless beam), the element shear, which measures the rate itself. Empty where the FE model of
+    these parameters is not resolved in double precision (the count then decides on the others).
     """
     try:
-        cl = ClosedLoop(fem_model(p, n_elements), law, theta_d)
-    except ValueError:
-        cl = ClosedLoop(fem_model(p, n_elements, tip_shear="element"), law, theta_d)
-    return cl.affine()[0] if cl.is_linear else cl.jacobian(np.zeros(cl.n_z))
+        try:
+            cl = ClosedLoop(fem_model(p, n_elements), law, theta_d)
+        except ValueError:
+            cl = ClosedLoop(fem_model(p, n_elements, tip_shear="element"), law, theta_d)
+        J = cl.affine()[0] if cl.is_linear else cl.jacobian(np.zeros(cl.n_z))
+        return np.linalg.eigvals(J) if np.all(np.isfinite(J)) else np.zeros(0, dtype=complex)
+    except (ValueError, np.linalg.LinAlgError):
+        return np.zeros(0, dtype=complex)
 
 
 @dataclass(frozen=True)
@@ -159,12 +184,12 @@ class PDEModel:
         Solves :math:`P(s)a = e_{\text{row}}` in the scaled basis (rows equilibrated) and reads the
         outputs with :func:`~flexmodal.pde.boundary.response_rows` (each boundary quantity blended
         with its force balance): no truncation, accurate to round-off for every mass ratio
-        (reciprocity θ/F = l(L)/τ to ~1e-14 for ι = I_m/(ρL³) from 1e-6 to 1e10, docs/model.md
+        (reciprocity θ/F = l(L)/τ to 3e-15 for ι = I_m/(ρL³) from 1e-6 to 1e10, docs/model.md
         §6.5). ``omega`` must be real and finite (a scalar or 1-D); s = 0 (the rigid body's double
         pole) is rejected. Evaluated in blocks of 4096 frequencies (bounded memory).
         """
-        inputs = _check_names(inputs, PDE_INPUTS, "input")
-        outputs = _check_names(outputs, PDE_OUTPUTS, "output")
+        inputs = _inputs("inputs", inputs)
+        outputs = _outputs("outputs", outputs)
         omega = check_omega(omega)
         s = check_finite("sigma", sigma) + 1j * omega
         if np.any(s == 0):
@@ -217,8 +242,8 @@ class PDEModel:
         counts them like the poles (RuntimeError if any is missing); n = 400 (the limit,
         :data:`MAX_ZEROS`) takes about 2 s.
         """
-        (input,) = _check_names([input], PDE_INPUTS, "input")
-        (output,) = _check_names([output], PDE_OUTPUTS, "output")
+        input = _one(_inputs("input", input), "input")
+        output = _one(_outputs("output", output), "output")
         n = check_size(
             "n",
             n,
@@ -228,9 +253,11 @@ class PDEModel:
             "tau -> lL, F -> theta, tau -> lxxx_L and F -> lxx_0 are not resolved in double precision",
         )
         logf = self._zero_logf(input, output)
-        A, B, C, D = abcd(fem_model(self.p, 16), [input], [output])
-        z_fe = transmission_zeros(A, B, C, D)
-        z_fe = z_fe[np.isfinite(z_fe)]  # good for the lowest zeros only (see _zero_seeds)
+        try:  # the lowest FE zeros: extra guesses only (see _zero_seeds), dropped where FE fails
+            z_fe = transmission_zeros(*abcd(fem_model(self.p, 16), [input], [output]))
+        except (ValueError, np.linalg.LinAlgError):
+            z_fe = np.zeros(0, dtype=complex)
+        z_fe = z_fe[np.isfinite(z_fe)]
 
         def guesses(level):
             return np.concatenate([z_fe, self._zero_seeds(logf, n, level)])
@@ -323,7 +350,7 @@ class PDEModel:
         solve Δ(s) = 0 for the minimal K(s), refined by Newton to ~1e-14 relative, and the argument
         principle confirms that no eigenvalue of smaller modulus is missing (RuntimeError otherwise).
         Weak laws are resolved alike: the rigid pair of a hub law with gains of 1e-300 comes out to
-        1e-16 relative. ``n`` is at most 400 (:data:`MAX_POLES`, about 4 s).
+        2e-16 relative. ``n`` is at most 400 (:data:`MAX_POLES`, about 4 s).
 
         Raises
         ------
@@ -355,7 +382,9 @@ class PDEModel:
         lin = law.as_controller()
 
         def guesses(level):  # the FE closed loop of the same (affine) K(s): a starting guess only
-            g = sort_complex(np.linalg.eigvals(_fe_closed_loop(self.p, 2**level * max(16, n), lin, theta_d)))
+            g = sort_complex(_fe_guesses(self.p, min(2**level * max(16, n), MAX_ELEMENTS), lin, theta_d))
+            if g.size == 0:  # no FE guess: the open loop's own eigenvalues (weak laws move them little)
+                g = self.poles(n + 12)
             g = g[g.imag >= -1e-9 * np.abs(g)][: n + 12]
             # Newton stays on the real axis from a real guess: a real FE eigenvalue is also tried
             # off it (the rigid pair of a weak law is a complex pair below the FE's round-off,
@@ -449,4 +478,5 @@ def pde_model(p: Manipulator) -> PDEModel:
     """The PDE model (M1)-(M4) of ``p`` (docs/model.md §6)."""
     if not isinstance(p, Manipulator):
         raise TypeError(f"pde_model needs a Manipulator, got {type(p).__name__}")
+    check_undamped(p, "the transcendental PDE model of this release")
     return PDEModel(p)

@@ -70,7 +70,9 @@ def assumed_modes(p: Manipulator, n_modes: int, basis: str = "clamped-free") -> 
     -------
     SecondOrderSystem
         Named ``amm:n/basis``; ``field(q, x)`` gives :math:`y = \sum\phi_j(x)q_j`; ``tip_shear`` is
-        ``"basis"`` (:math:`\sum\phi_j'''(L)q_j`, identically 0 for ``clamped-free``).
+        ``"basis"`` (:math:`\sum\phi_j'''(L)q_j`, identically 0 for ``clamped-free``). A damped
+        ``p`` adds :math:`D\dot q` (docs/model.md (D7), from these M and K; the shapes stay the
+        undamped beam's).
 
     Raises
     ------

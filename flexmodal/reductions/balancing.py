@@ -10,7 +10,21 @@ coordinates :math:`q = V\eta` (all mass-normalized eigenvectors, :mod:`flexmodal
     \ddot\eta_k + 2\zeta\omega_k\dot\eta_k + \omega_k^2\eta_k = b_k^Tu \quad (k \ge 1), \tag{R8}
 
 with :math:`b_k^T = V_k^TB` and the modal damping :math:`\zeta` added to the elastic modes
-(``method="damped"``; the source models are undamped). The elastic part, in the energy
+(``method="damped"``). A source with physical damping (docs/model.md (D7)) keeps it: the modal
+equations carry :math:`V^TDV` and ``zeta`` adds :math:`2\zeta\omega_k` to its elastic diagonal
+(the two are additive; with a stiffness-proportional Kelvin-Voigt source the ratios add,
+:math:`c\omega_k/2 + \zeta`, and ``zeta = 0`` is allowed when the source's damping makes every
+elastic mode decay). If the source's damping acts on the rigid mode (viscous or hub damping), the
+rigid angle enters only its own rate; with :math:`w` the other states,
+:math:`\dot\eta_0 = c_ww`, :math:`\dot w = A_ww + B_wu`, and the shifted angle
+
+.. math::
+
+    \tilde\eta_0 = \eta_0 - c_wA_w^{-1}w,\qquad \dot{\tilde\eta}_0 = -c_wA_w^{-1}B_w\,u
+    \tag{R8b}
+
+is a single integrator kept exactly, while :math:`w` (the rigid rate, slowed to about
+:math:`-B/J`, with the elastic modes) is the stable part that is balanced. The elastic part, in the energy
 coordinates :math:`z_k = (\omega_k\eta_k, \dot\eta_k)` (which keep the Lyapunov equations well
 scaled), is :math:`\dot z = A_ez + B_eu`, :math:`y = C_ez + (\ldots)` with *every* named
 measurement as an output and all four inputs. Its Gramians
@@ -62,9 +76,11 @@ class ModalSplit:
     Attributes
     ----------
     A_rigid, B_rigid, C_rigid : numpy.ndarray
-        The rigid double integrator in :math:`(\eta_0, \dot\eta_0)`.
+        The rigid double integrator in :math:`(\eta_0, \dot\eta_0)`, or, when the source's damping
+        acts on the rigid mode, the single integrator :math:`\tilde\eta_0` of eq. (R8b).
     A, B, C : numpy.ndarray
-        The elastic part in :math:`z = (\omega\eta, \dot\eta)`.
+        The elastic part in :math:`z = (\omega\eta, \dot\eta)` (with the rigid rate
+        :math:`\dot\eta_0` in the single-integrator case).
     D : numpy.ndarray
         Feedthrough of the whole model (unchanged by the transformation).
     omega : numpy.ndarray
@@ -94,12 +110,17 @@ def check_zeta(zeta) -> float:
 def modal_split(model: SecondOrderSystem, zeta: float = 0.0) -> ModalSplit:
     """Modal decomposition of ``model`` with damping ``zeta`` added to its elastic modes.
 
+    The model's own damping :math:`V^TDV` is kept and ``zeta`` added to it (eq. (R8)). If that
+    damping acts on the rigid mode (viscous or hub damping), the rigid part is the single
+    integrator of eq. (R8b) instead of the double one.
+
     Raises
     ------
     TypeError
         If ``model`` is not a SecondOrderSystem.
     ValueError
-        If the model's own damping couples the rigid mode to the elastic ones.
+        If the model's damping acts on the rigid mode but leaves no simple integrator (the
+        remaining part is singular).
     """
     if not isinstance(model, SecondOrderSystem):
         raise TypeError(
@@ -110,21 +131,42 @@ def modal_split(model: SecondOrderSystem, zeta: float = 0.0) -> ModalSplit:
     modal = galerkin(model, model.n_dof - 1)
     omega = np.sqrt(np.diag(modal.K))
     Dm = np.asarray(modal.D, dtype=float) + np.diag(2.0 * zeta * omega)
-    if np.abs(Dm[0]).max() > 1e-12 * max(1.0, np.abs(Dm).max()):
-        raise ValueError(f"the damping of {model.name!r} acts on the rigid mode; it cannot be split off")
     fo = dataclasses.replace(modal, D=Dm, _cache={}).first_order()
     n = modal.n_dof
-    rigid = np.array([0, n])
-    elastic = np.r_[1:n, n + 1 : 2 * n]
-    s = np.r_[1.0 / omega[1:], np.ones(n - 1)]  # x_elastic = diag(s) z
-    A = fo.A[np.ix_(elastic, elastic)] * s[None, :] / s[:, None]
+    if np.abs(Dm[0]).max() <= 1e-12 * max(1.0, np.abs(Dm).max()):
+        rigid = np.array([0, n])
+        elastic = np.r_[1:n, n + 1 : 2 * n]
+        s = np.r_[1.0 / omega[1:], np.ones(n - 1)]  # x_elastic = diag(s) z
+        A = fo.A[np.ix_(elastic, elastic)] * s[None, :] / s[:, None]
+        return ModalSplit(
+            fo.A[np.ix_(rigid, rigid)],
+            fo.B[rigid],
+            fo.C[:, rigid],
+            A,
+            fo.B[elastic] / s[:, None],
+            fo.C[:, elastic] * s[None, :],
+            fo.D,
+            omega[1:],
+            fo.output_names,
+        )
+    # (R8b): eta_0 enters only its own rate, so with w = x[1:], eta_0' = c_w w and w' = A_w w + B_w u;
+    # the shifted angle eta_0 - c_w A_w^-1 w integrates r u, r = -c_w A_w^-1 B_w, and A_w is the rest
+    Aw, cw, Bw = fo.A[1:, 1:], fo.A[0, 1:], fo.B[1:]
+    try:
+        g = sla.solve(Aw.T, cw)  # c_w A_w^-1 as a row
+    except (np.linalg.LinAlgError, sla.LinAlgWarning):
+        raise ValueError(
+            f"the damping of {model.name!r} acts on the rigid mode without leaving it a simple integrator"
+        ) from None
+    s = np.r_[1.0 / omega[1:], np.ones(n)]  # w = diag(s) z: (eta_1.., eta_0', eta_1'..)
+    C0 = fo.C[:, :1]
     return ModalSplit(
-        fo.A[np.ix_(rigid, rigid)],
-        fo.B[rigid],
-        fo.C[:, rigid],
-        A,
-        fo.B[elastic] / s[:, None],
-        fo.C[:, elastic] * s[None, :],
+        np.zeros((1, 1)),
+        -(g @ Bw)[None, :],
+        C0,
+        Aw * s[None, :] / s[:, None],
+        Bw / s[:, None],
+        (fo.C[:, 1:] + C0 * g[None, :]) * s[None, :],
         fo.D,
         omega[1:],
         fo.output_names,
@@ -164,8 +206,9 @@ class BalancedTruncation:
     model : SecondOrderSystem
         Full model with one rigid mode (``fd_model``, ``fem_model``, ...).
     zeta : float
-        Modal damping ratio added to every elastic mode, in [0, 1). ``method="damped"`` needs
-        ``zeta > 0``.
+        Modal damping ratio added to every elastic mode, in [0, 1), on top of the model's own
+        damping. ``method="damped"`` needs ``zeta > 0``, unless the model's physical damping
+        makes every elastic mode decay.
     method : {"damped", "lqg"}
         Lyapunov (R9) or LQG (Riccati) balancing of the elastic part.
     backend : {"scipy", "slycot"}
@@ -198,13 +241,21 @@ class BalancedTruncation:
         if backend == "slycot" and method != "damped":
             raise ValueError("backend='slycot' implements method='damped' only")
         zeta = check_zeta(zeta)
-        if method == "damped" and zeta == 0.0:
+        undamped = not isinstance(model, SecondOrderSystem) or not model.p.damped
+        if method == "damped" and zeta == 0.0 and undamped:
             raise ValueError(
                 "method='damped' needs zeta > 0: undamped modes have infinite Hankel singular "
                 "values (use method='lqg' for zeta = 0)"
             )
         self.source, self.zeta, self.method, self.backend = model, zeta, method, backend
         self.split = modal_split(model, zeta)
+        if method == "damped" and zeta == 0.0:
+            lam = np.linalg.eigvals(self.split.A)
+            if lam.real.max() >= -1e-12 * np.abs(lam).max():
+                raise ValueError(
+                    f"method='damped' with zeta = 0 needs every elastic mode of {model.name!r} damped by its "
+                    f"own damping; the slowest decays at {-lam.real.max():.3g} 1/s (give zeta > 0 or use method='lqg')"
+                )
         self._weights = self._output_weights(output_scale)
         Cw = self._weights[:, None] * self.split.C
         if backend == "slycot":
@@ -283,14 +334,19 @@ class BalancedTruncation:
         return Tl @ sp_.A @ Tr, Tl @ sp_.B, sp_.C @ Tr
 
     def reduce(self, n_states: int) -> FirstOrderSystem:
-        """The rigid pair plus ``n_states`` balanced elastic states, as a FirstOrderSystem."""
+        """The rigid pair (one integrator under rigid damping, eq. (R8b)) plus ``n_states`` balanced
+        states, as a FirstOrderSystem.
+        """
         Ar, Br, Cr = self.elastic_reduced(n_states)
         sp_ = self.split
+        own = self.source.p.damped
         damping = (
-            f"modal damping zeta = {self.zeta:g} added to the elastic modes of the undamped source"
+            f"modal damping zeta = {self.zeta:g} added to the elastic modes of the "
+            + ("source, on top of its physical damping" if own else "undamped source")
             if self.zeta > 0
-            else "no damping added"
+            else ("the source's physical damping, no damping added" if own else "no damping added")
         )
+        rigid = ("rigid", "rigid_t")[: sp_.A_rigid.shape[0]]
         return FirstOrderSystem(
             A=sla.block_diag(sp_.A_rigid, Ar),
             B=np.vstack([sp_.B_rigid, Br]),
@@ -305,7 +361,7 @@ class BalancedTruncation:
             ),
             field_rows=None,
             energy_matrix=None,
-            state_names=("rigid", "rigid_t") + tuple(f"b{i + 1}" for i in range(n_states)),
+            state_names=rigid + tuple(f"b{i + 1}" for i in range(n_states)),
         )
 
 
@@ -325,10 +381,12 @@ def balanced(
         Full model (``fem_model(p, 40)``, ``fd_model(p, 100)``, ...).
     n_states : int
         Number of **elastic** states kept, >= 1 (a lightly damped mode takes two). The returned
-        system has ``n_states + 2`` states: the rigid pair :math:`(\eta_0, \dot\eta_0)` first.
+        system has ``n_states + 2`` states: the rigid pair :math:`(\eta_0, \dot\eta_0)` first
+        (``n_states + 1`` if the source's damping acts on the rigid mode: its single integrator,
+        eq. (R8b)).
     zeta : float
         Modal damping ratio added to the elastic modes (default 0.005; stated in the model's
-        description).
+        description), on top of the source's own physical damping.
     method, backend, output_scale
         See :class:`BalancedTruncation`.
 

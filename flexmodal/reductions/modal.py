@@ -132,7 +132,7 @@ def _galerkin_system(model: SecondOrderSystem, n: int) -> SecondOrderSystem:
 
 
 def _galerkin_exact(p: Manipulator, n: int) -> SecondOrderSystem:
-    modes = exact_modes(p, n, hub="free")
+    modes = exact_modes(p.undamped(), n, hub="free")  # the undamped modes; the damping enters through D
     return ritz_system(
         p,
         modes,
@@ -144,7 +144,7 @@ def _galerkin_exact(p: Manipulator, n: int) -> SecondOrderSystem:
 
 
 def _galerkin_pinned_free(p: Manipulator, n: int) -> SecondOrderSystem:
-    modes = exact_modes(p.with_(Im=0.0, m=0.0), n, hub="free")
+    modes = exact_modes(p.undamped().with_(Im=0.0, m=0.0), n, hub="free")
     M, K = ritz_matrices(p, modes, default_quadrature(n + 1))
     return ritz_system(
         p,
@@ -181,7 +181,9 @@ def galerkin(source, n_modes: int, basis: str = "exact") -> SecondOrderSystem:
     -------
     SecondOrderSystem
         Same inputs and measurements as the source (for a system source its measurement rows are
-        projected, feedthroughs kept); ``field`` is the source's field composed with V.
+        projected, feedthroughs kept); ``field`` is the source's field composed with V. The damping
+        is the source's projected, :math:`V^TDV`, or for a damped Manipulator (D7) of
+        docs/model.md on the undamped modes.
 
     Raises
     ------

@@ -14,6 +14,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.polynomial import legendre as leg
 
+from flexmodal.damping import damping_text, with_damping
 from flexmodal.outputs import input_matrix, mechanical_outputs
 from flexmodal.params import Manipulator, check_count
 from flexmodal.pde.exact import ExactModes, exact_modes
@@ -129,7 +130,8 @@ def _unit_l2(basis_values_at_quad: np.ndarray, w: np.ndarray, L: float) -> np.nd
 
 def _exact_basis(p: Manipulator, n: int, payload: bool) -> ExactShapeBasis:
     """Clamped-hub exact modes, with (``clamped-mass``) or without (``clamped-free``) the payload."""
-    modes = exact_modes(p if payload else p.with_(m=0.0), n, hub="clamped")
+    base = p.undamped()  # the shapes are the undamped beam's; the damping enters through D
+    modes = exact_modes(base if payload else base.with_(m=0.0), n, hub="clamped")
     x, w = gauss_legendre(p.L, default_quadrature(n))
     return ExactShapeBasis(modes, _unit_l2(modes.deflection(x), w, p.L))
 
@@ -214,20 +216,23 @@ def ritz_system(p: Manipulator, shapes, M, K, name: str, description: str) -> Se
     B and the measurements are read off the shapes at the boundary: a hub torque works on
     :math:`\theta = \sum\psi_k'(0)\eta_k`, a tip force on :math:`l(L) = \sum\psi_k(L)\eta_k`;
     ``lxxx_L`` :math:`= \sum\psi_k'''(L)\eta_k` and ``lxx_0`` :math:`= \sum\psi_k''(0)\eta_k` are
-    the basis' own boundary derivatives.
+    the basis' own boundary derivatives (under Kelvin-Voigt damping with their stress rates,
+    :math:`r(\eta + c\dot\eta)`). D is the physical damping of ``p``
+    (:func:`flexmodal.damping.damping_matrix` with these rows of theta and l(L); 0 undamped).
     """
     n = M.shape[0]
     theta, lL = shapes(0.0, 1)[:, 0], shapes(p.L)[:, 0]
-    outputs = mechanical_outputs(n, theta, lL - p.L * theta, shapes(p.L, 3)[:, 0], shapes(0.0, 2)[:, 0], p.L)
+    lxxx, lxx0 = shapes(p.L, 3)[:, 0], shapes(0.0, 2)[:, 0]
+    outputs = mechanical_outputs(n, theta, lL - p.L * theta, lxxx, lxx0, p.L, kelvin_voigt=p.kelvin_voigt)
     return SecondOrderSystem(
         M=M,
-        D=np.zeros((n, n)),
+        D=with_damping(np.zeros((n, n)), p, M, K, lL, theta),
         K=K,
         B=input_matrix(n, theta, lL),
         outputs=outputs,
         p=p,
         name=name,
-        description=description,
+        description=description + damping_text(p),
         field_map=InertialField(shapes),
         tip_shear="basis",
     )
