@@ -16,6 +16,7 @@ option, one given twice, or two options that set the same thing (``fd:20/node/fl
 
 from __future__ import annotations
 
+import inspect
 from dataclasses import dataclass
 from types import MappingProxyType
 
@@ -48,8 +49,20 @@ SPEC_OPTIONS = MappingProxyType(
     }
 )
 
-#: The builders' defaults: an option word that names one is accepted and left out of the canonical spec.
-_DEFAULTS = {"fd": "flux", "fem": "flux", "amm": "clamped-free", "galerkin": "exact"}
+
+def _default(builder, keyword: str) -> str:
+    """The default of ``keyword`` in ``builder``'s signature."""
+    return inspect.signature(builder).parameters[keyword].default
+
+
+#: The builders' defaults (read from their signatures): an option word that names one is accepted and
+#: left out of the canonical spec.
+_DEFAULTS = {
+    "fd": _default(fd_model, "tip_shear"),
+    "fem": _default(fem_model, "tip_shear"),
+    "amm": _default(assumed_modes, "basis"),
+    "galerkin": _default(galerkin, "basis"),
+}
 
 _EXAMPLES = "'pde', 'fd:100', 'fd:100/node', 'fem:40/element', 'amm:4/clamped-mass', 'galerkin:6' or 'balanced:12'"
 
