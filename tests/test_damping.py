@@ -378,16 +378,17 @@ def test_adaptive_law_on_a_kelvin_voigt_configuration_shear_is_refused_clearly()
 @pytest.mark.parametrize(
     "call",
     [
-        lambda p: flexmodal.pde_model(p),
         lambda p: flexmodal.exact_frequencies(p, 3),
         lambda p: flexmodal.exact_modes(p, 3),
-        lambda p: flexmodal.build_model("pde", p),
+        lambda p: flexmodal.pde_model(p).high_frequency_damping(flexmodal.controllers.BoundaryPD()),
     ],
-    ids=["pde_model", "exact_frequencies", "exact_modes", "spec pde"],
+    ids=["exact_frequencies", "exact_modes", "pde high_frequency_damping"],
 )
 @pytest.mark.parametrize("field", ["kelvin_voigt", "viscous", "hub_damping"])
 def test_the_undamped_truths_refuse_a_damped_plant(call, field):
-    """The exact modes and the transcendental PDE are the undamped beam's: no silent undamped answer."""
+    """The exact modes (F1)/(F2) and the undamped branch of docs/model.md §6.4 are the undamped beam's:
+    no silent undamped answer (the PDE model itself carries the damping, tests/test_pde_damped.py).
+    """
     with pytest.raises(
         ValueError, match=rf"derived for the undamped beam, and this plant is damped \(.*{field} = 0.01"
     ):

@@ -228,8 +228,8 @@ def test_every_crossing_of_a_dense_scan_is_found(spec, name, gains):
 
 def test_arguments_are_checked():
     model, law = build_model("fd:6/node", P), build_controller("BoundaryPD")
-    with pytest.raises(TypeError, match="not for the PDE model yet"):
-        delay_margin(fm.pde_model(P), law)
+    pde = delay_margin(fm.pde_model(P), law)  # the PDE answers with its own exact margin
+    assert pde.delay == 0.0 and "no material damping" in pde.mechanism
     with pytest.raises(ValueError, match="theta_d"):
         delay_margin(model, law, theta_d=float("nan"))
     for bad in (0.0, -1.0, float("inf")):

@@ -221,9 +221,9 @@ def test_hidden_free_estimate_is_kept_but_not_counted():
 
 def test_arguments_are_checked():
     model, law = build_model("fd:6/node", P), build_controller("BoundaryPD")
-    with pytest.raises(TypeError, match="not for the PDE model yet"):
+    with pytest.raises(TypeError, match="converged_sample_time"):
         sampled_poles(fm.pde_model(P), law, 1e-3)
-    with pytest.raises(TypeError, match="not for the PDE model yet"):
+    with pytest.raises(TypeError, match="converged_sample_time"):
         max_sample_time(fm.pde_model(P), law)
     for bad in (0.0, -1e-3, float("nan"), float("inf"), "1e-3"):
         with pytest.raises(ValueError, match="sample_time"):

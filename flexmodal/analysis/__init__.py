@@ -1,7 +1,7 @@
 """Analyses that run on any flexmodal model: eigenstructure, zeros, frequency responses, convergence,
 closed-loop eigenvalues, delay margins and sampled-loop poles.
 
-See docs/reductions.md §4 and docs/spillover.md ("Delay and sampling on the ODE models").
+See docs/reductions.md §4 and docs/spillover.md §9-§10 (delay and sampling on the ODE models and the PDE).
 """
 
 from flexmodal.analysis.delay import DelayMargin, delay_margin
@@ -21,8 +21,10 @@ from flexmodal.analysis.modal import (
     transmission_zeros,
 )
 from flexmodal.analysis.sampled import SampledPoles, max_sample_time, sampled_poles
+from flexmodal.analysis.sampled_limit import ConvergedSampleTime, converged_sample_time
 
 __all__ = [
+    "ConvergedSampleTime",
     "ConvergenceStudy",
     "DelayMargin",
     "FrequencyTable",
@@ -30,6 +32,7 @@ __all__ = [
     "bode_compare",
     "closed_loop_matrix",
     "closed_loop_poles",
+    "converged_sample_time",
     "convergence_plot",
     "convergence_study",
     "delay_margin",

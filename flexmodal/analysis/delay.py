@@ -60,7 +60,6 @@ beyond it no eigenvalue of L reaches the unit circle.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
 
 import numpy as np
 from scipy.optimize import brentq, minimize_scalar
@@ -69,6 +68,7 @@ from flexmodal.analysis.linearize import closed_loop_poles, max_real
 from flexmodal.analysis.sampled import Loop, check_ode_model, loop_of
 from flexmodal.controllers.base import Controller
 from flexmodal.lti import equilibrate
+from flexmodal.margins import Crossing, DelayMargin, crossing_function, eig2
 from flexmodal.params import check_finite, check_positive
 
 __all__ = ["Crossing", "DelayMargin", "Loop", "delay_margin", "loop_delay_margin", "loop_of", "undelayed_matrix"]
@@ -77,82 +77,14 @@ __all__ = ["Crossing", "DelayMargin", "Loop", "delay_margin", "loop_delay_margin
 ACCURACY_LIMIT = 1e-4
 
 
-@dataclass(frozen=True)
-class Crossing:
-    """One frequency where an eigenvalue μ of L(iω) has |μ| = 1.
-
-    Attributes
-    ----------
-    omega : float
-        [rad/s].
-    delay : float
-        Smallest h >= 0 with a root at iω [s]; the next ones are ``delay + j * period``.
-    period : float
-        2π/ω [s].
-    destabilizing : bool
-        Whether the root moves into Re s > 0 as h grows (|μ| decreasing through 1).
-    mu : complex
-    """
-
-    omega: float
-    delay: float
-    period: float
-    destabilizing: bool
-    mu: complex
-
-
-@dataclass(frozen=True)
-class DelayMargin:
-    """Result of :func:`delay_margin`.
-
-    Attributes
-    ----------
-    delay : float
-        The largest h [s] such that every delay in [0, h) keeps the loop's roots in Re s < 0;
-        ``inf`` when no crossing exists (stable for every delay), 0.0 for the high-frequency
-        mechanisms.
-    omega : float
-        The crossing frequency that sets it [rad/s] (``inf`` for the high-frequency mechanisms,
-        NaN when there is no crossing).
-    mechanism : str
-        A sentence: the finite-frequency crossing or the high-frequency reason.
-    crossings : tuple of Crossing
-        Every crossing found, by frequency.
-    gain_at_infinity : float
-        Spectral radius of L(∞) (``inf`` for a loop that grows like s).
-    omega_range : tuple
-        The scanned (ω_lo, ω_hi) [rad/s]; (0, 0) when the high-frequency limit decides.
-    n_frequencies : int
-        Size of the frequency grid.
-    accuracy : float
-        Largest relative difference of the modal G(iω) against direct solves at test frequencies.
-    max_real_undelayed : float
-        max Re λ of the loop at h = 0 [1/s].
-    unresolved : tuple of float
-        Resonances [rad/s] whose residue in L and damping are both below the round-off of the
-        plant's eigenvalues (:attr:`Loop.eigenvalue_noise`): a root stays within that of the axis
-        and its crossing, if any, is not resolved; the margin is that of the other modes.
-    """
-
-    delay: float
-    omega: float
-    mechanism: str
-    crossings: tuple
-    gain_at_infinity: float
-    omega_range: tuple
-    n_frequencies: int
-    accuracy: float
-    max_real_undelayed: float
-    unresolved: tuple = ()
-
-
 def delay_margin(model, law: Controller, theta_d: float = 0.5, omega_max=None) -> DelayMargin:
     """Delay margin of ``law`` on an ODE ``model``: both outputs τ and F delayed by the same h.
 
     Parameters
     ----------
-    model : SecondOrderSystem or FirstOrderSystem
-        An ODE model (the PDE model is refused: not for the PDE model yet).
+    model : SecondOrderSystem, FirstOrderSystem or PDEModel
+        Any model; the PDE model answers with its own exact ``delay_margin``
+        (:mod:`flexmodal.pde.delayed`).
     law : Controller
         Any law; linearized at rest at ``theta_d`` (exact for the linear laws).
     theta_d : float
@@ -171,10 +103,12 @@ def delay_margin(model, law: Controller, theta_d: float = 0.5, omega_max=None) -
         If the loop is not stable at h = 0 (max Re λ >= 0, an exactly-zero hidden pole of the law
         excepted), or the modal evaluation is not accurate in double precision.
     """
-    model = check_ode_model(model)
     theta_d = check_finite("theta_d", theta_d)
     if omega_max is not None:
         omega_max = check_positive("omega_max", omega_max)
+    if callable(getattr(model, "delay_margin", None)):  # the PDE answers exactly (docs/spillover.md §10)
+        return model.delay_margin(law, theta_d, omega_max)
+    model = check_ode_model(model)
     loop = loop_of(model, law, theta_d)
     poles = closed_loop_poles(model, law, theta_d)
     return loop_delay_margin(loop, omega_max=omega_max, poles0=poles)
@@ -402,41 +336,6 @@ def _accuracy(loop: Loop, omega) -> float:
     return err
 
 
-def _eig2(L, dL=None):
-    """Both eigenvalues of 2×2 matrices (…, 2, 2), the larger by the quadratic formula and the
-    smaller as det/larger (no cancellation next to a resonance); with dL also their derivatives.
-    """
-    tr = L[..., 0, 0] + L[..., 1, 1]
-    det = L[..., 0, 0] * L[..., 1, 1] - L[..., 0, 1] * L[..., 1, 0]
-    r = np.sqrt(tr * tr / 4 - det)
-    sgn = np.where(np.abs(tr / 2 + r) >= np.abs(tr / 2 - r), 1.0, -1.0)
-    big = tr / 2 + sgn * r
-    with np.errstate(divide="ignore", invalid="ignore"):
-        small = np.where(big != 0, det / np.where(big != 0, big, 1.0), 0.0)
-        mu = np.stack([big, small], axis=-1)
-        if dL is None:
-            return mu
-        dtr = dL[..., 0, 0] + dL[..., 1, 1]
-        ddet = dL[..., 0, 0] * L[..., 1, 1] + L[..., 0, 0] * dL[..., 1, 1] - dL[..., 0, 1] * L[..., 1, 0]
-        ddet = ddet - L[..., 0, 1] * dL[..., 1, 0]
-        dbig = dtr / 2 + sgn * (tr * dtr / 2 - ddet) / (2 * r)
-        dsmall = np.where(big != 0, (ddet * big - det * dbig) / np.where(big != 0, big, 1.0) ** 2, 0.0)
-    return mu, np.stack([dbig, dsmall], axis=-1)
-
-
-def _f(mu, dmu=None):
-    """prod_k tanh(ln|mu_k|) = prod_k (|mu_k|² - 1)/(|mu_k|² + 1): zero iff some |mu_k| = 1;
-    with dmu = dmu/dω also df/dω (NaN where the two eigenvalues meet).
-    """
-    a = np.abs(mu) ** 2
-    with np.errstate(over="ignore", invalid="ignore"):
-        t = np.where(np.isfinite(a), (a - 1.0) / (a + 1.0), 1.0)
-        if dmu is None:
-            return np.prod(t, axis=-1)
-        dt = np.where(np.isfinite(a), 4.0 * np.real(np.conj(mu) * dmu) / (a + 1.0) ** 2, 0.0)
-    return np.prod(t, axis=-1), dt[..., 0] * t[..., 1] + t[..., 0] * dt[..., 1]
-
-
 def _crossings(loop: Loop, x, pole, w0) -> list:
     """Crossings on the sorted grid x (ω, or δ = ω - w0 near the pole k = ``pole``): sign changes
     of f between grid points, and pairs hidden between two of them (|f| has a local minimum
@@ -449,7 +348,7 @@ def _crossings(loop: Loop, x, pole, w0) -> list:
             r = loop.transfer(1j * x_, derivative)
         else:
             r = loop.transfer(None, derivative, pole, x_)
-        return _f(*_eig2(r[0], 1j * r[1])) if derivative else _f(_eig2(r))
+        return crossing_function(*eig2(r[0], 1j * r[1])) if derivative else crossing_function(eig2(r))
 
     fv, fp = np.empty(x.size), np.empty(x.size)
     for i0 in range(0, x.size, 4096):
@@ -481,7 +380,7 @@ def _crossings(loop: Loop, x, pole, w0) -> list:
     for a, b, fa in brackets:
         xr = brentq(f, a, b, xtol=1e-15 * max(abs(a), abs(b)), rtol=4 * np.finfo(float).eps, maxiter=200)
         L = loop.transfer(1j * xr) if pole is None else loop.transfer(None, False, pole, xr)
-        mu = _eig2(L)[0]
+        mu = eig2(L)[0]
         w = float(xr + w0)
         j = int(np.argmin(np.abs(np.abs(mu) - 1.0)))
         if not abs(abs(mu[j]) - 1.0) < 1e-6:  # a jump of the computed f (round-off), not a root

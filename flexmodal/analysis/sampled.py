@@ -80,9 +80,10 @@ def check_ode_model(model):
     """``model`` if it is a finite (ODE) flexmodal model; the PDE model is refused by name."""
     if callable(getattr(model, "closed_loop_poles", None)) and not callable(getattr(model, "first_order", None)):
         raise TypeError(
-            "the delay and sampling analyses here are for the ODE models (fd, fem, amm, galerkin, balanced); "
-            "not for the PDE model yet: its exact delayed spectrum is to come as "
-            "flexmodal.pde_model(p).closed_loop_poles(law, delay=...)"
+            "the sampled-data lifting needs a finite state (fd, fem, amm, galerkin, balanced); the PDE's "
+            "sample-time limit is the converged limit over finite-element refinement: "
+            "flexmodal.analysis.converged_sample_time(p, law); its delayed spectrum is "
+            "flexmodal.pde_model(p).closed_loop_poles(law, delay=h, box=(re_min, omega_max))"
         )
     return check_model(model)
 
@@ -433,7 +434,7 @@ def sampled_poles(
     Parameters
     ----------
     model : SecondOrderSystem or FirstOrderSystem
-        An ODE model (the PDE model is refused: not for the PDE model yet).
+        An ODE model (the PDE model is refused: use :func:`converged_sample_time`).
     law : Controller
         Linearized at rest at ``theta_d``; its dynamics discretized as the ZOH equivalent of its
         state equation (emulation).

@@ -1,4 +1,4 @@
-"""The ``flexmodal`` command line: ``flexmodal modes | eig | lyapunov | spillover | reproduce``.
+"""The ``flexmodal`` command line: ``flexmodal modes | eig | lyapunov | spillover | loop | reproduce``.
 
 One module per command, each with ``add_arguments(parser)`` and ``run(args) -> exit status``; the
 library modules hold no argparse.
@@ -9,7 +9,7 @@ from __future__ import annotations
 import argparse
 import sys
 
-from flexmodal.cli import eig, lyapunov, modes, reproduce, spillover
+from flexmodal.cli import eig, loop, lyapunov, modes, reproduce, spillover
 from flexmodal.sweep import Interrupted, SweepFailed, interruptible
 
 __all__ = ["COMMANDS", "build_parser", "main"]
@@ -20,6 +20,7 @@ COMMANDS = (
     ("eig", eig, "open-loop eigenvalues, convergence and Bode figures of several models"),
     ("lyapunov", lyapunov, "Lyapunov gain conditions eps1-eps5 (printed and corrected)"),
     ("spillover", spillover, "spillover studies, closed-loop eigenvalues, decay against grid size"),
+    ("loop", loop, "the loop as built: each law's PDE delay margin and largest sample time against Kelvin-Voigt c"),
     ("reproduce", reproduce, "the paper reproduction: Figs. 3-7 and Table 2, full and reduced models"),
 )
 

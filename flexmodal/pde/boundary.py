@@ -39,11 +39,14 @@ __all__ = [
     "SIGNALS",
     "balance_weights",
     "basis_values",
+    "closed_loop_block",
+    "hub_inertia",
     "lam_of",
     "log_det",
     "measurement_rows",
     "plant_rows",
     "response_rows",
+    "stress_factor",
 ]
 
 #: |lambda| below which the Krylov power series is used.
@@ -56,8 +59,31 @@ _BASE = {"theta": (0, 1), "lL": (1, 0), "lxxx_L": (1, 3), "lxx_0": (0, 2)}
 
 
 def lam_of(p: Manipulator, s) -> np.ndarray:
-    """Lambda = sqrt(-i s / omega0) (principal branch), complex array."""
-    return np.sqrt(-1j * np.asarray(s, dtype=complex) / p.omega0)
+    r"""Lambda with :math:`\lambda^4 = -(s^2 + (\mu/\rho)s)/(\omega_0^2(1 + cs))`, complex array (eq. (P1d)).
+
+    Undamped: :math:`\lambda = \sqrt{-is/\omega_0}` (principal branch). Damped (Kelvin–Voigt c,
+    viscous μ): a fourth root of that; every Krylov-normalised determinant depends on
+    :math:`\lambda^4` only, so the branch does not matter. :math:`s = -1/c` is the Kelvin–Voigt
+    beam's singular point (:math:`\lambda^4 = \infty`), where the spectrum accumulates.
+    """
+    s = np.asarray(s, dtype=complex)
+    if p.kelvin_voigt == 0.0 and p.viscous == 0.0:
+        return np.sqrt(-1j * s / p.omega0)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        q = np.sqrt(s * (s + p.viscous / p.rho)) / np.sqrt(1.0 + p.kelvin_voigt * s)
+    return np.sqrt(-1j * q / p.omega0)
+
+
+def stress_factor(p: Manipulator, s) -> np.ndarray:
+    """1 + c s: the Kelvin–Voigt beam's EI(1 + cs) in the Laplace domain (1 when undamped)."""
+    s = np.atleast_1d(np.asarray(s, dtype=complex))
+    return 1.0 + p.kelvin_voigt * s if p.kelvin_voigt else np.ones(s.shape, dtype=complex)
+
+
+def hub_inertia(p: Manipulator, s) -> np.ndarray:
+    """I_m s² + B s: the hub row's coefficient of θ (joint friction B)."""
+    s = np.atleast_1d(np.asarray(s, dtype=complex))
+    return p.Im * s**2 + p.hub_damping * s if p.hub_damping else p.Im * s**2
 
 
 def basis_values(lam):
@@ -115,12 +141,14 @@ def basis_values(lam):
 def measurement_rows(p: Manipulator, V, s, names) -> np.ndarray:
     """Rows y = R a of the named measurements on the basis coefficients a [m]: (n, len(names), 4).
 
-    theta = φ'(0), l(L) = φ(L), y(L) = φ(L) − Lφ'(0), l_xxx(L) = φ'''(L), l_xx(0) = φ''(0);
-    a ``_t`` name is s times its base (docs/model.md §1).
+    theta = φ'(0), l(L) = φ(L), y(L) = φ(L) − Lφ'(0), l_xxx(L) = φ'''(L), l_xx(0) = φ''(0) (under
+    Kelvin–Voigt damping (1 + cs) times these two: the force/EI and the moment/EI the beam exerts,
+    as on every model, docs/model.md §5.5); a ``_t`` name is s times its base (docs/model.md §1).
     """
     s = np.atleast_1d(np.asarray(s, dtype=complex))
     L = p.L
     rows = np.empty((s.size, len(names), 4), dtype=complex)
+    kv = stress_factor(p, s)[:, None] if p.kelvin_voigt else None
     for k, nm in enumerate(names):
         base, rate = (nm[:-2], True) if nm.endswith("_t") else (nm, False)
         if base == "yL":
@@ -128,6 +156,8 @@ def measurement_rows(p: Manipulator, V, s, names) -> np.ndarray:
         elif base in _BASE:
             e, d = _BASE[base]
             r = V[:, e, d] / L**d
+            if kv is not None and d >= 2:  # Kelvin-Voigt: moment/EI and force/EI (docs/model.md §5.5)
+                r = r * kv
         else:
             raise ValueError(f"unknown measurement {nm!r}; the PDE model measures {SIGNALS}")
         rows[:, k] = r * s[:, None] if rate else r
@@ -138,16 +168,50 @@ def plant_rows(p: Manipulator, V, s) -> np.ndarray:
     r"""The four boundary rows (M2)-(M4) acting on a, physical units: (n, 4, 4).
 
     Row 0: φ(0) = 0; row 1: I_m s²φ'(0) − EIφ''(0) (= τ + p1); row 2: φ''(L) = 0;
-    row 3: m s²φ(L) − EIφ'''(L) (= F + p2).
+    row 3: m s²φ(L) − EIφ'''(L) (= F + p2). Damped ((M1d)-(M4d), eq. (P1d)): I_m s² + B s in
+    row 1 and EI(1 + cs) in rows 1 and 3; row 2 is (1 + cs)φ''(L) = 0, kept as φ''(L) = 0 (the
+    factor would add a root at s = −1/c).
     """
     s = np.atleast_1d(np.asarray(s, dtype=complex))[:, None]
     L, EI = p.L, p.EI
     P = np.empty((V.shape[0], 4, 4), dtype=complex)
     P[:, 0] = V[:, 0, 0]
+    if p.damped:
+        EIs = EI * stress_factor(p, s[:, 0])[:, None]
+        P[:, 1] = hub_inertia(p, s[:, 0])[:, None] * V[:, 0, 1] / L - EIs * V[:, 0, 2] / L**2
+        P[:, 2] = V[:, 1, 2]
+        P[:, 3] = p.m * s**2 * V[:, 1, 0] - EIs * V[:, 1, 3] / L**3
+        return P
     P[:, 1] = p.Im * s**2 * V[:, 0, 1] / L - EI * V[:, 0, 2] / L**2
     P[:, 2] = V[:, 1, 2]
     P[:, 3] = p.m * s**2 * V[:, 1, 0] - EI * V[:, 1, 3] / L**3
     return P
+
+
+_E = np.zeros((4, 2))  # (tau, F) -> hub and tip rows
+_E[1, 0] = _E[3, 1] = 1.0
+
+
+def closed_loop_block(p: Manipulator, law, V, s, gain=None) -> np.ndarray:
+    """The closed-loop matrix of eq. (P3) at the points s: (n, 4 + n_K, 4 + n_K).
+
+    ``law`` is a :class:`~flexmodal.controllers.linear.LinearizedLaw` (A, B, C, D, signals,
+    n_states); ``gain`` (n,), if given, multiplies the law's outputs (τ, F): e^{−sh} for a loop
+    delay h (eq. (P5)).
+    """
+    nk = law.n_states
+    P = plant_rows(p, V, s)
+    Y = measurement_rows(p, V, s, law.signals) if law.signals else np.zeros((s.size, 0, 4))
+    M = np.zeros((s.size, 4 + nk, 4 + nk), dtype=complex)
+    if gain is None:
+        M[:, :4, :4] = P - _E @ (law.D @ Y)
+    else:
+        M[:, :4, :4] = P - gain[:, None, None] * (_E @ (law.D @ Y))
+    if nk:
+        M[:, :4, 4:] = -_E @ law.C if gain is None else -gain[:, None, None] * (_E @ law.C)
+        M[:, 4:, :4] = -law.B @ Y
+        M[:, 4:, 4:] = s[:, None, None] * np.eye(nk) - law.A
+    return M
 
 
 def _share(q):
@@ -186,6 +250,32 @@ def balance_weights(p: Manipulator, lam):
         return _share(p.inertia_ratio * qh)[1], _share(p.mass_ratio * qt)[1]
 
 
+def _damped_blend(p: Manipulator, lam, s):
+    r"""The blend coefficients of :func:`response_rows` on a damped plant.
+
+    The hub balance is :math:`h(s)\theta - EI\,M_0 = u_h` with :math:`h = I_m s^2 + Bs` and
+    :math:`M_0 = (1 + cs)\varphi''(0)` (moment/EI), the tip's :math:`m s^2 l(L) - EI\,S_L = u_t`
+    with :math:`S_L = (1 + cs)\varphi'''(L)` (force/EI). The inertia shares are those of
+    :func:`balance_weights` with the damped terms, :math:`q_h = |h|L/(EI|1 + cs|\max(1, |\lambda|))`
+    and :math:`q_t = m|s|^2L^3/(EI|1 + cs|\max(1, |\lambda|)^3)`.
+
+    Returns
+    -------
+    tuple
+        w_h, w_t, and c = w/h, d = (1 − w)h/EI for the hub, then the same for the tip.
+    """
+    EI, L = p.EI, p.L
+    a = np.maximum(np.abs(np.atleast_1d(lam)), 1.0)
+    h, t = hub_inertia(p, s), p.m * s**2
+    with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
+        e = EI * np.abs(stress_factor(p, s))
+        wh0, w_h = _share(np.abs(h) * L / (e * a))
+        wt0, w_t = _share(np.abs(t) * L**3 / (e * a**3))
+        c_h = np.where(h == 0, 0.0, w_h / h)
+        c_t = np.where(t == 0, 0.0, w_t / t)
+    return w_h, w_t, c_h, wh0 * h / EI, c_t, wt0 * t / EI
+
+
 def response_rows(p: Manipulator, V, lam, s, names):
     r"""Rows :math:`y = R a + G u_b` of the named measurements on a *solution* a of (P1).
 
@@ -209,16 +299,22 @@ def response_rows(p: Manipulator, V, lam, s, names):
     """
     s = np.atleast_1d(np.asarray(s, dtype=complex))
     n, L, EI = s.size, p.L, p.EI
-    qh, qt = _ratio_powers(lam)
-    w_h, w_t = balance_weights(p, lam)
-    with np.errstate(over="ignore", invalid="ignore"):
-        c_h = qh / (1.0 + p.inertia_ratio * qh) / (p.rho * L**3 * s**2)  # w_h / (I_m s^2)
-        d_h = _over_one_plus(p.inertia_ratio, qh) * p.rho * L**3 * s**2 / EI  # (1 - w_h) I_m s^2 / EI
-        c_t = qt / (1.0 + p.mass_ratio * qt) / (p.rho * L * s**2)  # w_t / (m s^2)
-        d_t = _over_one_plus(p.mass_ratio, qt) * p.rho * L * s**2 / EI  # (1 - w_t) m s^2 / EI
+    if p.damped:
+        w_h, w_t, c_h, d_h, c_t, d_t = _damped_blend(p, lam, s)
+    else:
+        qh, qt = _ratio_powers(lam)
+        w_h, w_t = balance_weights(p, lam)
+        with np.errstate(over="ignore", invalid="ignore"):
+            c_h = qh / (1.0 + p.inertia_ratio * qh) / (p.rho * L**3 * s**2)  # w_h / (I_m s^2)
+            d_h = _over_one_plus(p.inertia_ratio, qh) * p.rho * L**3 * s**2 / EI  # (1 - w_h) I_m s^2 / EI
+            c_t = qt / (1.0 + p.mass_ratio * qt) / (p.rho * L * s**2)  # w_t / (m s^2)
+            d_t = _over_one_plus(p.mass_ratio, qt) * p.rho * L * s**2 / EI  # (1 - w_t) m s^2 / EI
     c_h[s == 0], c_t[s == 0] = 0.0, 0.0  # s = 0: w = 0, no inertia term, the balance reads nothing
     theta, curv = V[:, 0, 1] / L, V[:, 0, 2] / L**2  # theta = phi'(0), lxx_0 = phi''(0), direct
     tip, shear = V[:, 1, 0], V[:, 1, 3] / L**3  # lL = phi(L), lxxx_L = phi'''(L), direct
+    if p.kelvin_voigt:  # the moment/EI and force/EI: (1 + cs) times the curvature and the shear
+        kv = stress_factor(p, s)[:, None]
+        curv, shear = curv * kv, shear * kv
     zero = np.zeros(n)
     base = {  # name: (R (n, 4), G (n, 2))
         "theta": ((1 - w_h)[:, None] * theta + (EI * c_h)[:, None] * curv, np.stack([c_h, zero], 1)),

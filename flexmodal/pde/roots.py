@@ -30,6 +30,7 @@ __all__ = [
     "newton_distinct",
     "ray_seeds",
     "winding_number",
+    "winding_rectangle",
     "with_multiplicity",
 ]
 
@@ -168,6 +169,27 @@ def _phases(logf, t, center, radius):
     return logf(center + radius * np.exp(1j * t)).imag
 
 
+def _wind(phase, t, max_step, max_points, where, hint):
+    """Total phase change / 2π of ``phase(t)`` over the sorted samples t, bisecting every interval
+    whose increment exceeds ``max_step`` (ValueError if not finite or not resolved).
+    """
+    ph = phase(t)
+    while True:
+        if not np.all(np.isfinite(ph)):
+            raise ValueError(f"the function vanishes or is not resolved in double precision on {where}; {hint}")
+        d = np.angle(np.exp(1j * np.diff(ph)))
+        coarse = np.abs(d) > max_step
+        if not np.any(coarse):
+            return int(np.rint(d.sum() / (2 * np.pi)))
+        if t.size > max_points:
+            raise ValueError(f"argument principle: phase not resolved with {t.size} points on {where}")
+        idx = np.nonzero(coarse)[0]
+        tm = 0.5 * (t[idx] + t[idx + 1])
+        pm = phase(tm)
+        t = np.insert(t, idx + 1, tm)
+        ph = np.insert(ph, idx + 1, pm)
+
+
 def winding_number(logf, radius, center=0.0, n_start=1024, max_step=0.5, max_points=2_000_000):
     """Number of zeros of f inside |s - center| < radius (argument principle).
 
@@ -180,24 +202,63 @@ def winding_number(logf, radius, center=0.0, n_start=1024, max_step=0.5, max_poi
     if not radius > 0:
         raise ValueError(f"radius must be > 0, got {radius!r}")
     t = np.linspace(0.0, 2 * np.pi, n_start + 1)
-    ph = _phases(logf, t, center, radius)
-    while True:
-        if not np.all(np.isfinite(ph)):
-            raise ValueError(
-                f"the function vanishes or is not resolved in double precision on the circle "
-                f"|s - {center}| = {radius}; choose another radius"
-            )
-        d = np.angle(np.exp(1j * np.diff(ph)))
-        coarse = np.abs(d) > max_step
-        if not np.any(coarse):
-            return int(np.rint(d.sum() / (2 * np.pi)))
-        if t.size > max_points:
-            raise ValueError(f"argument principle: phase not resolved with {t.size} points on |s| = {radius}")
-        idx = np.nonzero(coarse)[0]
-        tm = 0.5 * (t[idx] + t[idx + 1])
-        pm = _phases(logf, tm, center, radius)
-        t = np.insert(t, idx + 1, tm)
-        ph = np.insert(ph, idx + 1, pm)
+    return _wind(
+        lambda tt: _phases(logf, tt, center, radius),
+        t,
+        max_step,
+        max_points,
+        f"the circle |s - {center}| = {radius}",
+        "choose another radius",
+    )
+
+
+def _side_samples(a, b, n_min, rate):
+    """Points t in [0, 1) on the segment a -> b, at least n_min, and dense enough that the phase
+    rate bound ``rate(s)`` [rad per unit |ds|] turns by at most 0.25 rad between neighbours.
+    """
+    if rate is None:
+        return np.linspace(0.0, 1.0, n_min, endpoint=False)
+    u = np.linspace(0.0, 1.0, 4097)
+    dens = rate(a + u * (b - a)) * abs(b - a) / 0.25  # samples per unit u
+    cum = np.concatenate([[0.0], np.cumsum(0.5 * (dens[1:] + dens[:-1]) * np.diff(u))])
+    n = max(n_min, int(np.ceil(cum[-1])))
+    return np.interp(np.arange(n) * cum[-1] / n, cum, u)
+
+
+def winding_rectangle(
+    logf, re_min, re_max, im_min, im_max, n_start=4096, max_step=0.5, max_points=4_000_000, rate=None
+):
+    """Number of zeros of f inside the rectangle re_min < Re s < re_max, im_min < Im s < im_max
+    (argument principle on its boundary, sampled as :func:`winding_number` samples a circle).
+
+    ``n_start`` samples are spread over the perimeter by length (at least 64 per side). The
+    bisection only sees phase steps modulo 2π, so the first samples must be dense enough that no
+    step exceeds π: ``rate(s)`` (vectorized), a bound on |d arg f/ds|, makes them at most 0.25 rad
+    apart (e.g. h + dλ/d|s| for a delayed beam).
+    """
+    if not (re_max > re_min and im_max > im_min):
+        raise ValueError(f"empty rectangle [{re_min}, {re_max}] x [{im_min}, {im_max}]")
+    corners = np.array(
+        [
+            complex(re_min, im_min),
+            complex(re_max, im_min),
+            complex(re_max, im_max),
+            complex(re_min, im_max),
+            complex(re_min, im_min),
+        ]
+    )
+    sides = np.abs(np.diff(corners))
+
+    def path(tt):  # t in [0, 4]: side k for t in [k, k + 1]
+        k = np.minimum(np.floor(tt).astype(int), 3)
+        return corners[k] + (tt - k) * (corners[k + 1] - corners[k])
+
+    n_min = [max(64, int(n_start * sides[k] / sides.sum())) for k in range(4)]
+    t = np.concatenate(
+        [k + _side_samples(corners[k], corners[k + 1], n_min[k], rate) for k in range(4)] + [np.array([4.0])]
+    )
+    where = f"the boundary of the rectangle [{re_min:.6g}, {re_max:.6g}] x [{im_min:.6g}, {im_max:.6g}]"
+    return _wind(lambda tt: logf(path(tt)).imag, t, max_step, max_points, where, "move an edge")
 
 
 def distinct(roots, rtol=1e-7) -> np.ndarray:

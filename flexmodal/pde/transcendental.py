@@ -25,14 +25,17 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from flexmodal.controllers.base import Controller
+from flexmodal.controllers.base import Controller, OpenLoop
 from flexmodal.controllers.linear import LinearizedLaw, linearize
+from flexmodal.damping import first_ratios, oscillatory
 from flexmodal.engine.closed_loop import ClosedLoop
 from flexmodal.lti import abcd, check_omega, sort_complex, transmission_zeros
+from flexmodal.margins import DelayMargin
 from flexmodal.params import (
     Manipulator,
     check_count,
     check_finite,
+    check_hub,
     check_names,
     check_range,
     check_size,
@@ -41,12 +44,15 @@ from flexmodal.params import (
 from flexmodal.pde.boundary import (
     SIGNALS,
     basis_values,
+    closed_loop_block,
     lam_of,
     log_det,
-    measurement_rows,
     plant_rows,
     response_rows,
 )
+from flexmodal.pde.branch import branch_damping
+from flexmodal.pde.delayed import box_poles, check_box
+from flexmodal.pde.delayed import delay_margin as pde_delay_margin
 from flexmodal.pde.exact import exact_frequencies, exact_modes
 from flexmodal.pde.fem import MAX_ELEMENTS, fem_model
 from flexmodal.pde.roots import (
@@ -65,8 +71,6 @@ __all__ = ["PDE_INPUTS", "PDE_OUTPUTS", "PDEModel", "pde_model"]
 PDE_INPUTS = ("tau", "F", "p1", "p2")
 PDE_OUTPUTS = SIGNALS
 _ROW = {"tau": 1, "p1": 1, "F": 3, "p2": 3}  # boundary row each input enters
-_E = np.zeros((4, 2))  # (tau, F) -> hub and tip rows
-_E[1, 0] = _E[3, 1] = 1.0
 _BLOCK = 4096  # frequencies per block of frequency_response
 #: Largest n of closed_loop_poles: its finite-element starting guess (max(16, n) elements) is a
 #: dense eigenproblem of 4n + 2 states, whose cost grows like n^3 (Table 1, one BLAS thread:
@@ -123,20 +127,6 @@ def _closed_conj(roots, rtol=REAL_RTOL):
     return out[np.lexsort((-out.imag, out.real, np.abs(out)))] if out.size else out
 
 
-def _block(p: Manipulator, law: LinearizedLaw, V, s) -> np.ndarray:
-    """The closed-loop matrix of eq. (P3) at the points s: (n, 4 + n_K, 4 + n_K)."""
-    nk = law.n_states
-    P = plant_rows(p, V, s)
-    Y = measurement_rows(p, V, s, law.signals) if law.signals else np.zeros((s.size, 0, 4))
-    M = np.zeros((s.size, 4 + nk, 4 + nk), dtype=complex)
-    M[:, :4, :4] = P - _E @ (law.D @ Y)
-    if nk:
-        M[:, :4, 4:] = -_E @ law.C
-        M[:, 4:, :4] = -law.B @ Y
-        M[:, 4:, 4:] = s[:, None, None] * np.eye(nk) - law.A
-    return M
-
-
 def _fe_guesses(p: Manipulator, n_elements: int, law: Controller, theta_d) -> np.ndarray:
     """Eigenvalues of the FE closed loop, starting guesses only: flux tip shear (the tip-rate term
     folded), or, where the engine cannot fold it (the feedthrough vanishes: a heavy payload, a
@@ -175,8 +165,26 @@ class PDEModel:
 
     # --- open loop ---------------------------------------------------------------------------
     def natural_frequencies(self, n: int, hub: str = "free") -> np.ndarray:
-        """The first n nonzero natural frequencies [rad/s], (F1)/(F2) (docs/model.md §4.1)."""
-        return exact_frequencies(self.p, n, hub)
+        """The first n nonzero natural frequencies [rad/s], (F1)/(F2) (docs/model.md §4.1).
+
+        Those of the undamped beam, as on every model (its damping is left out;
+        :meth:`damping_ratios` gives the damped modes' ratios).
+        """
+        return exact_frequencies(self.p.undamped(), n, hub)
+
+    def damping_ratios(self, n: int, hub: str = "free") -> np.ndarray:
+        """Damping ratios −Re s/|s| of the n lowest oscillatory open-loop eigenvalues, exact.
+
+        The eigenvalues are the roots of the damped boundary determinant (eq. (P1d), hub free, or
+        θ ≡ 0 with ``hub="clamped"``), ordered by |s|; real ones (the rigid mode, overdamped
+        modes) have no ratio (docs/model.md §6.6). Zeros for the undamped beam.
+        """
+        n = check_count("n", n, 1)
+        if check_hub(hub) == "free":
+            lam = self.poles(2 * n + 4)
+        else:
+            lam = self.transmission_zeros("F", "theta", 2 * n + 4)  # theta == 0: the clamped hub's modes
+        return first_ratios(oscillatory(lam)[1], n, f"pde (first {2 * n + 4} roots)")
 
     def frequency_response(self, omega, inputs=None, outputs=None, sigma: float = 0.0) -> np.ndarray:
         r"""Exact :math:`H(s)`, :math:`s = \sigma + j\omega`: complex (n_outputs, n_inputs, len(omega)).
@@ -194,6 +202,21 @@ class PDEModel:
         s = check_finite("sigma", sigma) + 1j * omega
         if np.any(s == 0):
             raise ValueError("frequency_response: s = 0 is the rigid body's pole; use omega != 0 or sigma != 0")
+        return self.transfer(s, inputs, outputs)
+
+    def transfer(self, s, inputs=None, outputs=None) -> np.ndarray:
+        """Exact H(s) at complex points s (any real parts): (n_outputs, n_inputs, len(s)).
+
+        As :meth:`frequency_response` (the same rows and blend), at arbitrary s ≠ 0 (and
+        s ≠ −1/c, the Kelvin–Voigt singular point); evaluated in blocks of 4096 points.
+        """
+        inputs = _inputs("inputs", inputs)
+        outputs = _outputs("outputs", outputs)
+        s = np.atleast_1d(np.asarray(s, dtype=complex))
+        if s.ndim != 1 or not np.all(np.isfinite(s)):
+            raise ValueError("transfer: s must be a finite scalar or 1-D array")
+        if np.any(s == 0):
+            raise ValueError("transfer: s = 0 is the rigid body's pole")
         H = np.empty((len(outputs), len(inputs), s.size), dtype=complex)
         for k in range(0, s.size, _BLOCK):
             H[:, :, k : k + _BLOCK] = self._response(s[k : k + _BLOCK], inputs, outputs)
@@ -287,8 +310,14 @@ class PDEModel:
         return np.concatenate([np.zeros(1, dtype=complex)] + rays)
 
     def poles(self, n: int = 40) -> np.ndarray:
-        """The n open-loop eigenvalues of smallest modulus: the rigid double 0, then ±iω_k ((F2))."""
+        """The n open-loop eigenvalues of smallest modulus: the rigid double 0, then ±iω_k ((F2)).
+
+        Damped: the roots of the open loop's boundary determinant (eq. (P1d)), found and counted
+        as :meth:`closed_loop_poles` does with the zero law.
+        """
         n = check_count("n", n, 1)
+        if self.p.damped:
+            return self.closed_loop_poles(OpenLoop(), n)
         w = self.natural_frequencies(n)
         return np.concatenate([[0.0, 0.0], np.ravel(np.column_stack([1j * w, -1j * w]))])[:n].astype(complex)
 
@@ -326,7 +355,7 @@ class PDEModel:
         def logf(s):
             s = np.atleast_1d(np.asarray(s, dtype=complex))
             V, lf = basis_values(lam_of(self.p, s))
-            return log_det(_block(self.p, law, V, s), lf)
+            return log_det(closed_loop_block(self.p, law, V, s), lf)
 
         return logf
 
@@ -339,11 +368,21 @@ class PDEModel:
         """
         r_max = MAX_COUNT_LAMBDA**2 * self.p.omega0
         radius = check_range("radius", radius, 0.0, r_max, lo_open=True)
+        self._check_circle(radius)
         logf = self.characteristic(controller, theta_d)
         return winding_number(logf, radius, n_start=max(1024, int(64 * np.sqrt(radius / self.p.omega0))))
 
-    def closed_loop_poles(self, controller, n: int = 20, theta_d: float = 0.5) -> np.ndarray:
-        """The n closed-loop eigenvalues of smallest modulus [1/s], complex, sorted by modulus.
+    def closed_loop_poles(self, controller, n: int = 20, theta_d: float = 0.5, delay: float = 0.0, box=None):
+        """The n closed-loop eigenvalues of smallest modulus [1/s], complex, sorted by modulus; or,
+        with ``box = (re_min, omega_max)``, every root in re_min < Re s, |Im s| < omega_max.
+
+        ``delay`` h [s] delays both law outputs (τ, F): the loop's K(s) becomes e^{−sh}K(s)
+        (eq. (P5)). With a delay a box is required (the delay adds root chains far to the left, so
+        "the n smallest" is no useful set): its roots are counted by the argument principle on the
+        rectangle up to a proven right bound on Re s (:mod:`flexmodal.pde.delayed`), rightmost
+        first. Without a delay a box is answered from the counted circle of the n smallest
+        (n doubled until the circle holds the box). ``delay=0`` without a box is the
+        undelayed result, unchanged.
 
         Each member of a conjugate pair is counted. The law's hidden modes (those its linearization
         neither excites nor reads, :meth:`LinearizedLaw.minimal`) are eigenvalues exactly; the others
@@ -368,6 +407,9 @@ class PDEModel:
         )
         if not isinstance(controller, Controller):
             raise TypeError(f"controller must be a flexmodal.controllers.Controller, got {type(controller).__name__}")
+        delay = check_range("delay", delay, 0.0, 1.0)
+        if box is not None or delay:
+            return box_poles(self, controller, theta_d, delay, check_box(box, delay), MAX_POLES)
         law, hidden = linearize(controller, self.p, theta_d).minimal()
         gains = np.abs(np.concatenate([m.ravel() for m in (law.A, law.B, law.C, law.D)]))
         sub = gains[(gains > 0) & (gains < np.finfo(float).tiny)]
@@ -392,11 +434,29 @@ class PDEModel:
             flat = g[np.abs(g.imag) <= np.abs(g.real)]
             # a cluster far below the PDE's scale (weak gains near the rigid double root) is below
             # the FE's resolution too: it is searched from a fan of seeds instead
-            tiny = np.any(np.abs(g) < 1e-6 * self.p.omega0)
+            tiny = np.any((g != 0) & (np.abs(g) < 1e-6 * self.p.omega0))  # (an exact 0 is seeded as is)
             fan = fan_seeds(logf, 1e-6 * self.p.omega0) if tiny else np.zeros(0, dtype=complex)
             return np.concatenate([g, flat * np.exp(0.25j * np.pi), fan, [0.0]])
 
         return self._roots(logf, guesses, n, what="closed-loop eigenvalues", known=hidden)
+
+    def delay_margin(self, controller, theta_d: float = 0.5, omega_max=None) -> DelayMargin:
+        """The delay margin of ``controller`` on the PDE: the largest h such that every delay in
+        [0, h) of both law outputs keeps every root in Re s < 0 (docs/spillover.md §10).
+
+        0.0 with the mechanism stated when no delay is tolerated: the undamped beam's resonances on
+        the imaginary axis, or a high-frequency chain (|μ(iω)| ≥ 1 for the loop's eigenvalues μ as
+        ω → ∞). Otherwise the smallest destabilizing crossing |μ(iω)| = 1 of a scan that covers the
+        resonances (damped open-loop roots) and runs to ``omega_max`` (default
+        max(1e8, 1e5/c) rad/s, the asymptotic regime), where the trend of max |μ| over the top
+        decade is reported. ValueError if the undelayed loop is not stable (a hidden mode of the
+        law exactly at 0 excepted, as in ``analysis.delay_margin``).
+        """
+        if not isinstance(controller, Controller):
+            raise TypeError(f"controller must be a flexmodal.controllers.Controller, got {type(controller).__name__}")
+        if omega_max is not None:
+            omega_max = check_range("omega_max", omega_max, 0.0, 1e14, lo_open=True)
+        return pde_delay_margin(self, controller, theta_d, omega_max)
 
     def _roots(self, logf, guesses, n, what, known=()):
         """N roots of smallest modulus: Newton from guesses(level), level = 0, 1, 2 (each finer or
@@ -418,6 +478,7 @@ class PDEModel:
             R = gap_radius(np.abs(allr), n)
             if R is None:
                 continue
+            self._check_circle(R, n)
             inside = int(np.sum(np.abs(found) < R))
             count = winding_number(logf, R, n_start=max(1024, int(64 * np.sqrt(R / self.p.omega0))))
             last = (count, inside, R)
@@ -429,6 +490,19 @@ class PDEModel:
             f"PDE {what}: the argument principle counts {last[0]} inside |s| < {last[2]:.6g}, Newton found {last[1]}"
         )
 
+    def _check_circle(self, radius: float, n=None) -> None:
+        """ValueError if a counting circle would enclose the Kelvin–Voigt beam's accumulation point
+        s = −1/c (infinitely many roots there: the argument principle does not apply).
+        """
+        c = self.p.kelvin_voigt
+        if c and radius >= 0.5 / c:
+            what = f"the {n} roots of smallest modulus reach" if n else f"the circle |s| = {radius:.4g} reaches"
+            raise ValueError(
+                f"{what} half-way to s = -1/c = {-1.0 / c:.4g} 1/s, where the Kelvin-Voigt beam's spectrum "
+                f"accumulates (kelvin_voigt = {c:g} s): ask for fewer roots, or count in a box that keeps "
+                "clear of it: closed_loop_poles(law, box=(re_min, omega_max)) with re_min > -1/c"
+            )
+
     def high_frequency_damping(self, controller, theta_d: float = 0.5) -> float:
         r"""Lim Re(s) along the high-frequency branch [1/s] (docs/model.md §6.4).
 
@@ -438,45 +512,15 @@ class PDEModel:
         :math:`\mathrm{Re}\,s = 2\omega_0\lambda\log|z(\lambda)| + O(\lambda^{-1})`. That is
         evaluated at λ = 1000, 2000, 4000, 8000 and extrapolated (Richardson, cubic in 1/λ); the
         least damped root family is returned, 0 when its limit is within 1e-6 ω0 of 0 (no uniform
-        decay).
+        decay). The undamped beam's branch only (ValueError for a damped plant, whose upper
+        spectrum is its own damping's: Re s → −∞ along the Kelvin–Voigt branch, docs/model.md §6.6).
         """
-        law = _law(controller, self.p, theta_d)
-        lams = 1000.0 * 2.0 ** np.arange(4)
-        r = np.array([self._branch_real_parts(law, lam) for lam in lams])  # (4, 2)
-        for k in range(1, 4):  # eliminate the 1/lam^k term
-            r = (2**k * r[1:] - r[:-1]) / (2**k - 1)
-        val = float(np.max(r[0]))
-        return 0.0 if abs(val) <= 1e-6 * self.p.omega0 else val
-
-    def _branch_real_parts(self, law: LinearizedLaw, lam: float) -> np.ndarray:
-        """2 ω0 λ log|z| for both roots z of A z² + C z + B = 0 at real λ."""
-        p = self.p
-        s = np.array([1j * p.omega0 * lam**2])
-        vals = []
-        for zt in (1.0, -1.0, 1j):
-            kap = lam * np.array([1, 1j, -1, -1j])
-            V = np.zeros((1, 2, 4, 4), dtype=complex)
-            ends = np.array([[0.0, 1.0, 1.0, 1.0], [1.0, zt, 0.0, 1.0 / zt]], dtype=complex)  # psi at 0, 1
-            for e in (0, 1):
-                for d in range(4):
-                    V[0, e, d] = kap**d * ends[e]
-            M = _block(p, law, V, s)
-            scale = np.abs(M[0]).max(axis=1)
-            vals.append(np.linalg.det(M[0] / scale[:, None]))
-        d1, dm1, di = vals
-        C = 0.5 * (d1 + dm1)
-        ApB = 0.5 * (d1 - dm1)
-        AmB = (di - C) / 1j
-        A, B = 0.5 * (ApB + AmB), 0.5 * (ApB - AmB)
-        z = np.roots([A, C, B]) if abs(A) > 0 else np.array([0.0])
-        if z.size < 2:
-            z = np.concatenate([z, z])
-        return 2 * p.omega0 * lam * np.log(np.abs(z))
+        check_undamped(self.p, "the high-frequency branch of docs/model.md §6.4")
+        return branch_damping(self.p, _law(controller, self.p, theta_d))
 
 
 def pde_model(p: Manipulator) -> PDEModel:
     """The PDE model (M1)-(M4) of ``p`` (docs/model.md §6)."""
     if not isinstance(p, Manipulator):
         raise TypeError(f"pde_model needs a Manipulator, got {type(p).__name__}")
-    check_undamped(p, "the transcendental PDE model of this release")
     return PDEModel(p)

@@ -10,6 +10,7 @@ as the model measures what the law assumes.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 from functools import partial
 
@@ -152,12 +153,30 @@ class SpilloverStudy:
         return {"records": self.records}
 
 
+def pde_spectrum(pde, controller, n):
+    """(the n lowest closed-loop roots, the high-frequency branch's limit Re s) of the PDE model.
+
+    Undamped: the branch of docs/model.md §6.4 bounds the rest of the spectrum. Damped: the upper
+    spectrum is the beam's own damping (Re s → −∞ along the Kelvin–Voigt branch, docs/model.md
+    §6.6) and there is no branch limit (None); the Kelvin–Voigt beam allows counting circles up to
+    |s| < 1/(2c) only, so n is halved until the roots can be counted (at least 4).
+    """
+    if not pde.p.damped:
+        return closed_loop_poles(pde, controller, n=n), pde.high_frequency_damping(controller)
+    while True:
+        try:
+            return closed_loop_poles(pde, controller, n=n), None
+        except ValueError:
+            if n <= 4:
+                raise
+            n = max(4, n // 2)
+
+
 def _record(design_model, truth, controller, label, inputs, outputs, n_residual, keep_poles=True):
     pd = closed_loop_poles(design_model, controller)
     hf = None
     if hasattr(truth, "high_frequency_damping"):  # infinitely many eigenvalues: the lowest, and the branch
-        pt = closed_loop_poles(truth, controller, n=TRUTH_POLES + len(pd))
-        hf = truth.high_frequency_damping(controller)
+        pt, hf = pde_spectrum(truth, controller, TRUTH_POLES + len(pd))
     else:
         pt = closed_loop_poles(truth, controller)
     mrd, mrt = max_real(pd), max_real(pt)
@@ -305,9 +324,9 @@ def _decay_point(args):
     law = BoundaryPD(60, 30, 20, tip_rate_term=tip_rate)
     parsed = parse_spec(spec)
     if hasattr(model, "high_frequency_damping"):  # infinitely many eigenvalues: the lowest, and the branch
-        poles = closed_loop_poles(model, law, n=PDE_DECAY_POLES)
-        top = 0.0 - model.high_frequency_damping(law)
-        mr = max(max_real(poles), -top)  # the spectral abscissa: the branch's limit bounds the rest
+        poles, hf = pde_spectrum(model, law, PDE_DECAY_POLES)
+        top = math.nan if hf is None else 0.0 - hf
+        mr = max_real(poles) if hf is None else max(max_real(poles), hf)  # the branch's limit bounds the rest
     else:
         poles = closed_loop_poles(model, law)
         top, mr = top_decay(poles), max_real(poles)
