@@ -23,6 +23,7 @@ import spillover as spillover_study  # noqa: E402  (studies/spillover.py, not fl
 def test_every_study_is_tested():
     tested = {
         "eigen_plots",
+        "implementation",
         "lyapunov_gains",
         "mode_convergence",
         "reproduce_paper",

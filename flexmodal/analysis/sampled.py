@@ -463,8 +463,9 @@ def sampled_poles(
 def max_sample_time(model, law: Controller, delay=0.0, theta_d=0.5, hold="zoh", tip_rate="measured") -> float:
     r"""The largest T [s] of the first stable interval of sample times, searched from small T up.
 
-    The scan starts at :math:`T_0 = 10^{-3}/\max|\lambda|` (the undelayed closed loop's and
-    the plant's spectral radius; with a delay, at least ``delay / SCAN_DELAY_SAMPLES``), grows T
+    The scan starts at :math:`T_0 = 10^{-3}/\max|\lambda|` over the oscillatory eigenvalues of
+    the undelayed closed loop and the plant (real ones do not alias; with a delay, at least
+    ``delay / SCAN_DELAY_SAMPLES``), grows T
     by factors of 1.25 until a sampled pole leaves the unit disk, and bisects between the last
     stable and the first unstable T to a relative 1e-6. The stability region in T need not be an
     interval (a mode can lose its aliasing resonance at larger T); the answer is the first loss
@@ -484,7 +485,11 @@ def max_sample_time(model, law: Controller, delay=0.0, theta_d=0.5, hold="zoh", 
     mod = np.abs(lam)
     rho = float(mod.max())
     slow = float(mod[mod > 1e-9 * rho].min(initial=rho))
-    T = 1e-3 / rho
+    # the scan starts a thousandth of the fastest oscillation's period below: real eigenvalues do not
+    # alias, and a stiff real one (a Kelvin-Voigt beam's overdamped top modes, -c omega^2) would put
+    # T_0 where the lifted map is 1 to round-off (an undecidable or spurious verdict)
+    osc = mod[np.abs(lam.imag) > 1e-6 * mod]
+    T = 1e-3 / (float(osc.max()) if osc.size else rho)
     if h > 0:
         T = max(T, h / SCAN_DELAY_SAMPLES)
     T_cap = 1e3 * 2 * np.pi / slow

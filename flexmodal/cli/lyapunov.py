@@ -8,6 +8,7 @@ import sys
 
 from flexmodal.cli.common import add_params, params_from
 from flexmodal.lyapunov import VARIANTS, ConditionReport, DecayOptimum, best_decay, compare_table, conditions
+from flexmodal.lyapunov.algebra import check_params, damping_refusal, get_variant
 
 __all__ = ["add_arguments", "run"]
 
@@ -51,18 +52,27 @@ def run(args) -> int:
     """Run ``flexmodal lyapunov``; 0 if certified, 1 if not, 2 for bad input.
 
     With no ``--variant`` the paper's printed conditions decide the exit status and the corrected
-    ones are printed beside them. With no ``--alpha`` the best alpha is used (:func:`best_decay`).
+    ones are printed beside them. The printed set is the undamped beam's: for a plant with
+    viscous or hub damping it does not apply (said so, and in the JSON as ``{"applies": false,
+    "reason": ...}``), and the corrected set decides (docs/lyapunov.md §1.2). With no ``--alpha``
+    the best alpha is used (:func:`best_decay`).
     """
     try:
-        p = params_from(args)
-        variants = (args.variant,) if args.variant else VARIANTS
+        p = check_params(params_from(args))
+        variants: tuple[str, ...] = (args.variant,) if args.variant else VARIANTS
+        skipped: dict[str, str] = {}
+        if args.variant is None:
+            skipped = {v: why for v in variants if (why := damping_refusal(get_variant(v), p)) is not None}
+            variants = tuple(v for v in variants if v not in skipped)
         results = {v: _cli_one(p, args, v) for v in variants}
     except ValueError as exc:
         print(f"flexmodal lyapunov: error: {exc}", file=sys.stderr)
         return 2
     primary = _cli_report(results[variants[0]])
     if args.json:
-        print(json.dumps({v: r.to_dict() for v, r in results.items()}, indent=2))
+        out = {v: r.to_dict() for v, r in results.items()}
+        out.update({v: {"applies": False, "reason": why} for v, why in skipped.items()})
+        print(json.dumps(out, indent=2))
     else:
         for r in results.values():
             print(r)
@@ -70,6 +80,8 @@ def run(args) -> int:
         if len(results) > 1:
             print(compare_table([_cli_report(r) for r in results.values()]))
             print()
+        for v, why in skipped.items():
+            print(f"{v} variant: does not apply: {why}")
         verdict = (
             "certified"
             if primary.feasible

@@ -8,12 +8,17 @@ casadi program of :mod:`flexmodal.lyapunov.optimize`, numbers through :func:`eva
 (19)–(34); docs/lyapunov.md eq. (L4)–(L7)). All numbers are SI; the inequalities mix units (E5),
 so the certificate is a statement about SI numbers.
 
+The corrected set also takes viscous damping mu and hub friction B (docs/lyapunov.md §1.2, the
+damped identity (L2d)); the printed set and Kelvin-Voigt damping refuse a damped plant
+(:func:`damping_refusal`, :func:`check_params`).
+
 These names are the algebra the modules of :mod:`flexmodal.lyapunov` share; they are not part of
 the package's ``__all__``.
 """
 
 from __future__ import annotations
 
+import dataclasses
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from functools import reduce
@@ -28,14 +33,18 @@ __all__ = [
     "CHECKS",
     "FREE",
     "GAINS",
+    "KELVIN_VOIGT_REASON",
     "VARIANTS",
     "Term",
     "Variant",
     "alpha_max_of",
     "check_params",
     "checks",
+    "damping_refusal",
+    "delta4_of",
     "eta1_of",
     "evaluate",
+    "formulas_of",
     "get_variant",
     "margins",
     "numeric_total",
@@ -72,6 +81,8 @@ class Term:
 _TIP_YOUNG = "Young bound of the tip cross term"
 _HUB_YOUNG = "Young bound of the hub cross term alpha*kd*e*e_t"
 _E2 = "printed without a derivation, E2"
+_VISC_YOUNG = "Young bound of the viscous cross term alpha*mu*int(x l_t l_ex)"
+_HUB_FRICTION_YOUNG = "Young bound of the hub-friction cross term alpha*B*e*e_t"
 
 
 def _paper_terms(p: Manipulator, kp, kd, k, a, d1, d2) -> dict:
@@ -106,22 +117,72 @@ def _paper_terms(p: Manipulator, kp, kd, k, a, d1, d2) -> dict:
     }
 
 
+def delta4_of(p: Manipulator) -> float:
+    """delta4 = (L/2)*sqrt(rho/EI) [s/m], the Young weight of the viscous cross term (docs/lyapunov.md §1.2).
+
+    In -alpha*mu*int(x l_t l_ex) <= alpha*mu*L*(delta4*int(l_t^2) + int(l_ex^2)/(4*delta4)) it
+    balances the two rate losses, 2*alpha*mu*L*delta4/rho in 2*eps2 and
+    2*alpha*mu*L^3/(4*delta4*EI) in 2*eps1 (their sum is least there). It does not depend on
+    alpha, so eps1 ... eps4 stay affine in alpha (feasible_alpha).
+    """
+    return 0.5 * p.L * float(np.sqrt(p.rho / p.EI))
+
+
+def _damping_terms(p: Manipulator, a, d2) -> dict:
+    """The terms viscous damping mu and hub friction B add to the corrected set (docs/lyapunov.md §1.2).
+
+    Only the nonzero dampings contribute terms, so an undamped plant's report is unchanged.
+    B enters like kd: -B*e_t^2 - alpha*B*e*e_t, bounded with the hub weight delta2 (the common
+    weight of alpha*(kd + B)*e*e_t, which is Pareto-optimal). mu enters through
+    -mu*int(l_t^2) - alpha*mu*int(x l_t l_ex), bounded with delta4 (:func:`delta4_of`) and
+    int(l_ex^2) <= 2*L*e^2 + L^2*int(y_xx^2).
+    """
+    EI, rho, L = p.EI, p.rho, p.L
+    mu, B = p.viscous, p.hub_damping
+    T = Term
+    out: dict = {"eps1": (), "eps2": (), "eps3": (), "eps4": ()}
+    if mu > 0:
+        d4 = delta4_of(p)
+        out["eps1"] = (T("-alpha*mu*L^3/(4*delta4*EI)", -a * mu * L**3 / (4 * d4 * EI), _VISC_YOUNG),)
+        out["eps2"] = (
+            T("mu/rho", mu / rho, "viscous dissipation -mu*int(l_t^2)"),
+            T("-alpha*mu*L*delta4/rho", -a * mu * L * d4 / rho, _VISC_YOUNG),
+        )
+        out["eps4"] = (T("-alpha*mu*L^2/(2*delta4)", -a * mu * L**2 / (2 * d4), _VISC_YOUNG),)
+    if B > 0:
+        out["eps3"] = (
+            T("B", B, "hub friction dissipation -B*e_t^2"),
+            T("-alpha*B/(4*delta2)", -a * B / (4 * d2), _HUB_FRICTION_YOUNG),
+        )
+        out["eps4"] = (*out["eps4"], T("-alpha*B*delta2", -a * B * d2, _HUB_FRICTION_YOUNG))
+    return out
+
+
 def _corrected_terms(p: Manipulator, kp, kd, k, a, d1, d2) -> dict:
-    """Terms of the corrected set (docs/lyapunov.md §2): weighted Young with ``d1`` [1/m^2] and ``d2`` [-]."""
+    """Terms of the corrected set (docs/lyapunov.md §2): weighted Young with ``d1`` [1/m^2] and ``d2`` [-],
+    and the viscous and hub damping of a damped plant (§1.2).
+    """
     EI, rho, L, Im = p.EI, p.rho, p.L, p.Im
     T = Term
+    damp = _damping_terms(p, a, d2)
     return {
-        "eps1": (T("3/2*alpha", 1.5 * a, "from (Walpha1)_t"), T("-2*alpha*delta1*L^2", -2 * a * d1 * L**2, _TIP_YOUNG)),
-        "eps2": (T("alpha/2", 0.5 * a, "from (Walpha2)_t"),),
+        "eps1": (
+            T("3/2*alpha", 1.5 * a, "from (Walpha1)_t"),
+            T("-2*alpha*delta1*L^2", -2 * a * d1 * L**2, _TIP_YOUNG),
+            *damp["eps1"],
+        ),
+        "eps2": (T("alpha/2", 0.5 * a, "from (Walpha2)_t"), *damp["eps2"]),
         "eps3": (
             T("kd", kd, "hub damping"),
             T("-alpha*Im", -a * Im, "from (Walpha3)_t"),
             T("-alpha*kd/(4*delta2)", -a * kd / (4 * d2), _HUB_YOUNG),
+            *damp["eps3"],
         ),
         "eps4": (
             T("alpha*kp", a * kp, "from (Walpha3)_t"),
             T("-alpha*kd*delta2", -a * kd * d2, _HUB_YOUNG),
             T("-2*alpha*EI*L*delta1", -2 * a * EI * L * d1, _TIP_YOUNG),
+            *damp["eps4"],
         ),
         "eta2": (T("EI", EI, "tip shear dissipation"), T("-alpha*EI*L/(4*delta1)", -a * EI * L / (4 * d1), _TIP_YOUNG)),
         "alpha1": (
@@ -142,6 +203,10 @@ class Variant:
     terms: Callable[..., dict]
     formulas: Mapping[str, str]
     uses_delta: bool
+    #: The dampings (fields of :data:`flexmodal.params.DAMPING`) the set is derived for.
+    damping: tuple = ()
+    #: Formulas that replace ``formulas`` for a plant with viscous or hub damping.
+    damped_formulas: Mapping[str, str] = dataclasses.field(default_factory=dict)
 
 
 _SHARED_FORMULAS = {
@@ -181,8 +246,23 @@ _VARIANT_TABLE = {
             "eta2": "EI*(1 - alpha*L/(4*delta1))",
         },
         uses_delta=True,
+        damping=("viscous", "hub_damping"),
+        damped_formulas={
+            "eps1": "alpha*(3/2 - 2*delta1*L^2 - mu*L^3/(4*delta4*EI))",
+            "eps2": "alpha/2 + (mu/rho)*(1 - alpha*L*delta4)",
+            "eps3": "kd + B - alpha*Im - alpha*(kd + B)/(4*delta2)",
+            "eps4": "alpha*(kp - (kd + B)*delta2 - 2*EI*L*delta1 - mu*L^2/(2*delta4))",
+        },
     ),
 }
+
+
+def formulas_of(var: Variant, p: Manipulator) -> dict:
+    """The printed formulas of ``var`` for the plant ``p``: those with mu, B and delta4 =
+    (L/2)*sqrt(rho/EI) when ``p`` has viscous or hub damping (docs/lyapunov.md §1.2).
+    """
+    damped = p.viscous != 0.0 or p.hub_damping != 0.0
+    return {**var.formulas, **(var.damped_formulas if damped else {})}
 
 
 def get_variant(variant) -> Variant:
@@ -196,23 +276,80 @@ def get_variant(variant) -> Variant:
 # --------------------------------------------------------------------------------------------
 # input validation
 # --------------------------------------------------------------------------------------------
-def check_params(p, name: str = "p") -> Manipulator:
-    """``p`` if it is an undamped :class:`flexmodal.Manipulator`; TypeError for another type,
-    ValueError for a damped plant (the conditions are derived for the undamped beam).
+#: Why Kelvin-Voigt damping has no certificate here (docs/lyapunov.md §1.2).
+KELVIN_VOIGT_REASON = (
+    "with c > 0 the derivative of H holds alpha*c*EI*int(x y_xx y_xxxt dx) (and "
+    "alpha*EI*L*y_xx(L)^2/2, y_xx(L) = -c*y_xxt(L)), and no term of H or of the dissipation "
+    "-c*EI*int(y_xxt^2) controls y_xxxt: a Kelvin-Voigt certificate needs a modified multiplier"
+)
+
+
+def check_params(p, name: str = "p", damping: bool = True) -> Manipulator:
+    """``p`` if it is a :class:`flexmodal.Manipulator` the ε-conditions speak about.
+
+    Parameters
+    ----------
+    p : Manipulator
+    name : str
+        How the messages call ``p``.
+    damping : bool
+        Accept viscous damping ``viscous`` and hub friction ``hub_damping`` (the corrected set of
+        docs/lyapunov.md §1.2; :func:`scalar_inputs` refuses them for the printed set). The run
+        diagnostics of §9 pass False: they use the undamped energy identity (L9).
+
+    Raises
+    ------
+    TypeError
+        For another type.
+    ValueError
+        For Kelvin-Voigt damping (``kelvin_voigt`` > 0, :data:`KELVIN_VOIGT_REASON`), and for
+        any damping when ``damping`` is False.
     """
     if not isinstance(p, Manipulator):
         raise TypeError(f"{name} must be a flexmodal.Manipulator, got {type(p).__name__}")
-    if p.damped:
-        given = ", ".join(f"{k} = {getattr(p, k):g}" for k in DAMPING if getattr(p, k) != 0.0)
-        hint = "; use p.undamped()" if name == "p" else ""
+    if not p.damped:
+        return p
+    given = ", ".join(f"{k} = {getattr(p, k):g}" for k in DAMPING if getattr(p, k) != 0.0)
+    hint = "; use p.undamped()" if name == "p" else ""
+    if not damping:
         raise ValueError(
             f"{name} is damped ({given}): the ε-conditions are derived for the undamped beam, docs/lyapunov.md{hint}"
+        )
+    if p.kelvin_voigt != 0.0:
+        raise ValueError(
+            f"{name} has Kelvin-Voigt damping (kelvin_voigt = {p.kelvin_voigt:g} s): the ε-conditions are "
+            "derived for the undamped beam and, in the corrected variant, for viscous and hub damping "
+            f"only (docs/lyapunov.md §1.2): {KELVIN_VOIGT_REASON}; use p.with_(kelvin_voigt=0.0) for "
+            "the plant without it"
         )
     return p
 
 
+def damping_refusal(var: Variant, p: Manipulator) -> str | None:
+    """Why the variant ``var`` does not apply to the damped plant ``p``, or None if it does.
+
+    The printed set is the undamped beam's; the corrected set takes viscous and hub damping
+    (docs/lyapunov.md §1.2). Kelvin-Voigt damping is refused before, by :func:`check_params`.
+    """
+    undone = [nm for nm in DAMPING if getattr(p, nm) != 0.0 and nm not in var.damping]
+    if not undone:
+        return None
+    given = ", ".join(f"{nm} = {getattr(p, nm):g}" for nm in undone)
+    return (
+        f"p is damped ({given}): the {var.name} ε-conditions ({var.section}) are derived for "
+        "the undamped beam, docs/lyapunov.md §1.2; use variant='corrected' (viscous and hub "
+        "damping) or p.undamped()"
+    )
+
+
 def scalar_inputs(var: Variant, p: Manipulator, kp, kd, k, alpha, delta1, delta2) -> dict:
-    """Validated scalar inputs; ``alpha=None`` is kept (best_decay chooses it)."""
+    """Validated scalar inputs; ``alpha=None`` is kept (best_decay chooses it).
+
+    ValueError for a damped ``p`` the variant is not derived for (the printed set: any damping).
+    """
+    why = damping_refusal(var, p)
+    if why is not None:
+        raise ValueError(why)
     x = {name: check_positive(name, v) for name, v in (("kp", kp), ("kd", kd), ("k", k))}
     x["alpha"] = None if alpha is None else check_positive("alpha", alpha)
     if var.uses_delta:

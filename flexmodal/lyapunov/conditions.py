@@ -20,7 +20,9 @@ from flexmodal.lyapunov.algebra import (
     Variant,
     check_params,
     checks,
+    delta4_of,
     evaluate,
+    formulas_of,
     get_variant,
     rates,
     scalar_inputs,
@@ -68,9 +70,9 @@ def _describe_alpha1(terms, ev, x) -> str:
     )
 
 
-def _describe(var: Variant, name: str, terms, ev, x) -> str:
+def _describe(var: Variant, p: Manipulator, name: str, terms, ev, x) -> str:
     """Readable description of one failing condition."""
-    f = var.formulas
+    f = formulas_of(var, p)
     if name == "alpha1<1":
         return _describe_alpha1(terms, ev, x)
     if name == "eta2>eta1":
@@ -90,7 +92,7 @@ def _describe(var: Variant, name: str, terms, ev, x) -> str:
         )
         return f"{head}: {_why(t)}"
     tail = ""
-    if name in ("eps1", "eps2", "eps4"):
+    if name in ("eps1", "eps4") or (name == "eps2" and p.viscous == 0.0):  # proportional to alpha
         tail = f"; {name}/alpha = {_fmt(value / x['alpha'])} for every alpha > 0"
     return f"{head}: {_why(terms[name])}{tail}"
 
@@ -202,7 +204,7 @@ class ConditionReport:
         return cls.from_dict(json.loads(s))
 
     def __str__(self) -> str:
-        f = get_variant(self.variant).formulas
+        f = formulas_of(get_variant(self.variant), self.params)
         status = dict(zip(CHECKS, ["ok"] * len(CHECKS), strict=True))
         for name in self.failing_names:
             status[name] = "FAIL"
@@ -227,6 +229,14 @@ class ConditionReport:
             f"Lyapunov conditions, {self.variant} variant ({get_variant(self.variant).section})",
             f"  EI = {p.EI:g} N m^2, rho = {p.rho:g} kg/m, L = {p.L:g} m, Im = {p.Im:g} kg m^2, "
             f"m = {p.m:g} kg; kp = {self.kp:g}, kd = {self.kd:g}, k = {self.k:g}",
+        ]
+        if p.viscous != 0.0 or p.hub_damping != 0.0:
+            out.append(
+                f"  damped plant (docs/lyapunov.md §1.2): mu = {p.viscous:g} N s/m^2, B = {p.hub_damping:g} "
+                f"N m s/rad; delta4 = (L/2)*sqrt(rho/EI) = {delta4_of(p):.6g} s/m, the hub friction "
+                "shares delta2"
+            )
+        out += [
             f"  alpha = {self.alpha:.6g} 1/s (alpha_max = {self.alpha_max:.6g}){delta}",
             f"  {'quantity':<8} {'formula':<{w}} {'value':>11}  {'needs':<7}",
         ]
@@ -245,7 +255,8 @@ def conditions(p: Manipulator, kp, kd, k, alpha, variant="paper", delta1=None, d
     Parameters
     ----------
     p : Manipulator
-        Link parameters (SI).
+        Link parameters (SI), with viscous damping mu and hub friction B for the corrected
+        variant.
     kp, kd, k : float
         Gains of tau = -kp e - kd e_t [N m/rad, N m s/rad] and M = -k u_alpha + m l_xxxt(L), > 0.
     alpha : float
@@ -263,7 +274,10 @@ def conditions(p: Manipulator, kp, kd, k, alpha, variant="paper", delta1=None, d
     Raises
     ------
     ValueError
-        For non-positive or non-finite gains, alpha, delta, or an unknown variant.
+        For non-positive or non-finite gains, alpha, delta, or an unknown variant; for a damped
+        plant with the paper variant (derived for the undamped beam), and for Kelvin-Voigt
+        damping with either (docs/lyapunov.md §1.2). The corrected variant takes viscous damping
+        ``p.viscous`` and hub friction ``p.hub_damping``.
 
     Examples
     --------
@@ -280,7 +294,7 @@ def conditions(p: Manipulator, kp, kd, k, alpha, variant="paper", delta1=None, d
     terms = variant_terms(var, p, x)
     ev = {name: float(v) for name, v in evaluate(terms, p, x).items()}
     names = tuple(name for name, v in checks(ev).items() if not v > 0)
-    failing = tuple(_describe(var, name, terms, ev, x) for name in names)
+    failing = tuple(_describe(var, p, name, terms, ev, x) for name in names)
     a1 = ev["alpha1"]
     return ConditionReport(
         variant=var.name,

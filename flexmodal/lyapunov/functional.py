@@ -58,7 +58,7 @@ def run_parameters(result) -> Manipulator:
         p = Manipulator(**result.meta["parameters"])
     except (KeyError, TypeError) as exc:
         raise ValueError(f"result.meta has no usable 'parameters' ({exc})") from None
-    return check_params(p, "the run's plant")
+    return check_params(p, "the run's plant", damping=False)
 
 
 def run_gains(result, need=("kp",)) -> dict:
