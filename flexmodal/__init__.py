@@ -15,6 +15,7 @@ from flexmodal import controllers, disturbances, reference
 from flexmodal._version import __version__
 from flexmodal.engine import ClosedLoop, Result, SimulationDiverged, load_result, simulate
 from flexmodal.iosys import to_iosystem
+from flexmodal.loop import Loop
 from flexmodal.params import PAPER, Manipulator
 from flexmodal.pde import ExactModes, PDEModel, exact_frequencies, exact_modes, fd_model, fem_model, pde_model
 from flexmodal.pymor_bridge import from_pymor, pymor_reduce
@@ -29,6 +30,7 @@ __all__ = [
     "ClosedLoop",
     "ExactModes",
     "FirstOrderSystem",
+    "Loop",
     "Manipulator",
     "PDEModel",
     "Result",

@@ -18,6 +18,7 @@ from flexmodal.engine.adaptive import check_rtol
 from flexmodal.engine.closed_loop import ClosedLoop
 from flexmodal.engine.integrate import METHODS
 from flexmodal.engine.run import MAX_THETA_D, simulate
+from flexmodal.loop import Loop
 from flexmodal.params import PAPER, Manipulator, check_callable, check_choice, check_count, check_positive, check_range
 from flexmodal.reference import as_reference
 from flexmodal.specs import build_model
@@ -240,6 +241,7 @@ def simulate_many(
     method="auto",
     rtol=None,
     on_result=None,
+    loop=None,
 ) -> list:
     """Run one law on many plants (or many gain sets) through :func:`run_sweep`; per-run metrics.
 
@@ -258,6 +260,10 @@ def simulate_many(
     t_final, dt, theta_d, disturbance, method, rtol
         As :func:`flexmodal.simulate`. ``dt`` is the output grid (default 2e-3 s: the adaptive
         method's accuracy does not depend on it; the response time is resolved to dt).
+    loop : flexmodal.Loop, optional
+        The law's implementation, as :func:`flexmodal.simulate`; a loop with noise needs a
+        ``seed`` (each run then draws the same noise sequence: reproducible, and comparable
+        across plants).
 
     Returns
     -------
@@ -307,7 +313,12 @@ def simulate_many(
     check_range("theta_d", as_reference(theta_d).final, -MAX_THETA_D, MAX_THETA_D)
     model = build_model(model_spec, Manipulator(**plants[0]))  # a bad spec fails here, not in every worker
     ClosedLoop(model, controller, theta_d)  # a law reading what the model lacks, a reference it cannot take
-    kw = dict(t_final=t_final, dt=dt, theta_d=theta_d, disturbance=disturbance, method=method, rtol=rtol)
+    if loop is not None:
+        if not isinstance(loop, Loop):
+            raise TypeError(f"loop must be a flexmodal.Loop, got {type(loop).__name__}")
+        if loop.limits["noise"] and loop.seed is None:
+            raise ValueError("a Loop with noise in a sweep needs a seed (Loop(..., seed=N)): runs must be reproducible")
+    kw = dict(t_final=t_final, dt=dt, theta_d=theta_d, disturbance=disturbance, method=method, rtol=rtol, loop=loop)
     jobs = [(model_spec, controller, p, g, kw) for p, g in zip(plants, gains, strict=True)]
     out = run_sweep(_simulate_point, jobs, workers=workers, scheduler=scheduler, on_result=on_result)
     if all("error" in r for r in out):

@@ -28,9 +28,11 @@ from flexmodal.engine.lazy import LazySignals
 from flexmodal.engine.modal import ModalForm
 from flexmodal.engine.provenance import versions
 from flexmodal.engine.result import ControllerRecord, Result
+from flexmodal.engine.sampled import run_sampled
 from flexmodal.engine.split import affine_split, can_split
 from flexmodal.engine.trbdf2a import DEFAULT_RTOL_TRBDF2, AdaptiveTRBDF2
 from flexmodal.engine.trbdf2a_kernel import trbdf2a_kernel
+from flexmodal.loop import Loop
 from flexmodal.params import (
     check_array,
     check_bool,
@@ -120,6 +122,7 @@ def simulate(
     x0=None,
     n_field=51,
     rtol=None,
+    loop=None,
 ) -> Result:
     r"""Run ``controller`` on ``model`` from rest at theta = 0 towards the set-point ``theta_d``.
 
@@ -151,6 +154,11 @@ def simulate(
     rtol : float, optional
         Relative tolerance of the adaptive methods on every signal and controller state (default
         3e-7 for ``"etdrk4"``, 5e-7 for ``"trbdf2a"``); only for those.
+    loop : flexmodal.Loop, optional
+        The law's implementation (sampling, delay, actuator limits, sensors; docs/simulation.md
+        §7). None or ``Loop()`` is the ideal loop (this function unchanged, bit for bit); any
+        other loop runs the sampled-data engine (:mod:`flexmodal.engine.sampled`, exact between
+        events; ``method`` and ``rtol`` do not apply and are refused).
 
     Returns
     -------
@@ -181,6 +189,14 @@ def simulate(
         rtol = check_rtol(rtol)
     if rtol is not None and method in FIXED_STEP:
         raise ValueError(f"rtol applies to the adaptive methods 'etdrk4' and 'trbdf2a', not to method={method!r}")
+    if loop is not None and not isinstance(loop, Loop):
+        raise TypeError(f"loop must be a flexmodal.Loop, got {type(loop).__name__}")
+    sampled = loop is not None and not loop.is_ideal
+    if sampled and (method != "auto" or rtol is not None):
+        raise ValueError(
+            "a non-ideal Loop runs the sampled-data engine, exact between samples: method and rtol do not apply "
+            f"(got method={method!r}, rtol={rtol!r})"
+        )
     dist = as_disturbance(disturbance)
     cl = ClosedLoop(model, controller, reference)
     if x0 is not None:
@@ -197,6 +213,13 @@ def simulate(
     t = np.linspace(0.0, n_steps * dt, n_steps + 1)
     _check_sampling(reference, method, dt)
     z0 = cl.initial_state(x0)
+    if loop is not None and sampled:
+        if loop.sample_time is not None and loop.sample_time > t_final:
+            raise ValueError(f"Loop sample_time = {loop.sample_time:g} s exceeds t_final = {t_final:g} s")
+        sig, xi, X, stats = run_sampled(cl, z0, t, dist, loop, dt)
+        Q = cl.fo.energy_matrix
+        energy = None if Q is None else 0.5 * np.sum((X @ Q) * X, axis=1)
+        return _make_result(cl, t, sig, xi, X[_frame_index(t)], energy, dist, "sampled", dt, n_field, stats, False)
     try:
         return _run(cl, z0, t, dist, method, rtol, dt, n_field, progress)
     except SimulationDiverged as exc:
@@ -324,7 +347,7 @@ def _adaptive_signals(cl, ig, t, dist):
     return sig, xi, frames, (energy if Q is not None else None)
 
 
-def _make_result(cl, t, sig, xi_states, frames, energy, dist, method, dt, n_field, stats=None):
+def _make_result(cl, t, sig, xi_states, frames, energy, dist, method, dt, n_field, stats=None, shifted=True):
     fo = cl.fo
     signals = {k: np.broadcast_to(np.asarray(v, dtype=float), t.shape).copy() for k, v in sig.items()}
     ctrl = cl.controller
@@ -332,11 +355,12 @@ def _make_result(cl, t, sig, xi_states, frames, energy, dist, method, dt, n_fiel
         signals[nm] = np.ascontiguousarray(xi_states[:, j])
     ref = cl.reference_signals(t)
     th = ref.pop("theta_d", cl.theta_d)
-    if cl.moving:  # the engine drove the linear part's reference term as a disturbance shift
-        du = cl.reference_shift(t)
-        for k, (u_name, p_name) in enumerate((("tau", "p1"), ("F", "p2"))):
-            signals[u_name] = signals[u_name] + du[k]
-            signals[p_name] = signals[p_name] - du[k]
+    if cl.moving:
+        if shifted:  # the engine drove the linear part's reference term as a disturbance shift
+            du = cl.reference_shift(t)
+            for k, (u_name, p_name) in enumerate((("tau", "p1"), ("F", "p2"))):
+                signals[u_name] = signals[u_name] + du[k]
+                signals[p_name] = signals[p_name] - du[k]
         signals["theta_d"] = np.asarray(th, dtype=float)
     lazy = {}
     if hasattr(ctrl, "estimates"):  # the law's estimates p1_hat, p2_hat: computed on first use
