@@ -12,7 +12,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-__all__ = ["Crossing", "DelayMargin", "crossing_function", "eig2"]
+__all__ = ["Crossing", "DelayMargin", "crossing_function", "eig2", "first_crossing_margin"]
 
 
 @dataclass(frozen=True)
@@ -118,3 +118,21 @@ def crossing_function(mu, dmu=None):
             return np.prod(t, axis=-1)
         dt = np.where(np.isfinite(a), 4.0 * np.real(np.conj(mu) * dmu) / (a + 1.0) ** 2, 0.0)
     return np.prod(t, axis=-1), dt[..., 0] * t[..., 1] + t[..., 0] * dt[..., 1]
+
+
+def first_crossing_margin(crossings, who: str, note: str = "", **fields) -> DelayMargin:
+    """The margin of the smallest crossing delay (which must be destabilizing: the undelayed loop
+    is stable, so its first crossing moves a root to the right; RuntimeError otherwise, a crossing
+    was missed). ``note`` ends the mechanism sentence; ``fields`` are DelayMargin's other fields.
+    """
+    first = min(crossings, key=lambda c: c.delay)
+    if not first.destabilizing:
+        raise RuntimeError(
+            f"{who}: the first crossing (omega = {first.omega:.6g} rad/s, h = {first.delay:.6g} s) "
+            "moves a root to the left although the undelayed loop is stable: a crossing was missed"
+        )
+    mechanism = (
+        f"finite-frequency crossing at omega = {first.omega:.6g} rad/s (|mu| = 1, arg mu = "
+        f"{np.angle(first.mu):.4f} rad): a root enters Re s > 0 at h = {first.delay:.6g} s" + note
+    )
+    return DelayMargin(first.delay, first.omega, mechanism, tuple(crossings), **fields)

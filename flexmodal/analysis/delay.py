@@ -68,7 +68,7 @@ from flexmodal.analysis.linearize import closed_loop_poles, max_real
 from flexmodal.analysis.sampled import Loop, check_ode_model, loop_of
 from flexmodal.controllers.base import Controller
 from flexmodal.lti import equilibrate
-from flexmodal.margins import Crossing, DelayMargin, crossing_function, eig2
+from flexmodal.margins import Crossing, DelayMargin, crossing_function, eig2, first_crossing_margin
 from flexmodal.params import check_finite, check_positive
 
 __all__ = ["Crossing", "DelayMargin", "Loop", "delay_margin", "loop_delay_margin", "loop_of", "undelayed_matrix"]
@@ -199,22 +199,14 @@ def loop_delay_margin(loop: Loop, omega_max=None, poles0=None) -> DelayMargin:
             accuracy,
             **common,
         )
-    first = min(crossings, key=lambda c: c.delay)
-    if not first.destabilizing:
-        raise RuntimeError(
-            f"{loop.name}: the first crossing (omega = {first.omega:.6g} rad/s, h = {first.delay:.6g} s) "
-            "moves a root to the left although the undelayed loop is stable: a crossing was missed"
-        )
-    return DelayMargin(
-        first.delay,
-        first.omega,
-        f"finite-frequency crossing at omega = {first.omega:.6g} rad/s (|mu| = 1, arg mu = "
-        f"{np.angle(first.mu):.4f} rad): a root enters Re s > 0 at h = {first.delay:.6g} s" + note,
-        tuple(crossings),
-        rho_inf,
-        (lo, hi),
-        n_w,
-        accuracy,
+    return first_crossing_margin(
+        crossings,
+        loop.name,
+        note,
+        gain_at_infinity=rho_inf,
+        omega_range=(lo, hi),
+        n_frequencies=n_w,
+        accuracy=accuracy,
         **common,
     )
 

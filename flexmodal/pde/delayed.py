@@ -38,12 +38,13 @@ from __future__ import annotations
 
 import itertools
 import math
+from typing import Any
 
 import numpy as np
 from scipy.optimize import brentq
 
 from flexmodal.controllers.linear import linearize
-from flexmodal.margins import Crossing, DelayMargin, crossing_function
+from flexmodal.margins import Crossing, DelayMargin, crossing_function, first_crossing_margin
 from flexmodal.params import check_finite, check_range
 from flexmodal.pde.boundary import basis_values, closed_loop_block, lam_of, log_det
 from flexmodal.pde.roots import REAL_RTOL, distinct, newton, winding_rectangle, with_multiplicity
@@ -457,6 +458,7 @@ def _margin(model, law, poles0, omega_hi=None) -> DelayMargin:
     top, slope = _tail(w, mu, omega_hi)
     crossings = _crossing_list(model, law, w, mu)
     rng = (float(w[0]), float(w[-1]))
+    common: dict[str, Any] = dict(omega_range=rng, n_frequencies=int(w.size), accuracy=0.0, max_real_undelayed=mr)
     if top >= -1e-3:
         return DelayMargin(
             0.0,
@@ -467,10 +469,7 @@ def _margin(model, law, poles0, omega_hi=None) -> DelayMargin:
             "high-frequency gain is not contractive; Logemann, Rebarber & Weiss 1996)",
             tuple(crossings),
             math.exp(top),
-            rng,
-            int(w.size),
-            0.0,
-            mr,
+            **common,
         )
     if not crossings:
         return DelayMargin(
@@ -480,30 +479,10 @@ def _margin(model, law, poles0, omega_hi=None) -> DelayMargin:
             f"at its top, falling like omega^{slope:.3g}: stable for every delay",
             (),
             math.exp(top),
-            rng,
-            int(w.size),
-            0.0,
-            mr,
+            **common,
         )
-    first = min(crossings, key=lambda c: c.delay)
-    if not first.destabilizing:
-        raise RuntimeError(
-            f"PDE: the first crossing (omega = {first.omega:.6g} rad/s, h = {first.delay:.6g} s) moves a root "
-            "to the left although the undelayed loop is stable: a crossing was missed"
-        )
-    return DelayMargin(
-        first.delay,
-        first.omega,
-        f"finite-frequency crossing at omega = {first.omega:.6g} rad/s (|mu| = 1, arg mu = "
-        f"{np.angle(first.mu):.4f} rad): a root enters Re s > 0 at h = {first.delay:.6g} s; above the scan "
-        f"(to {rng[1]:.3g} rad/s) |mu| <= {math.exp(top):.3g}, falling like omega^{slope:.3g}",
-        tuple(crossings),
-        math.exp(top),
-        rng,
-        int(w.size),
-        0.0,
-        mr,
-    )
+    note = f"; above the scan (to {rng[1]:.3g} rad/s) |mu| <= {math.exp(top):.3g}, falling like omega^{slope:.3g}"
+    return first_crossing_margin(crossings, "PDE", note, gain_at_infinity=math.exp(top), **common)
 
 
 def check_box(box, delay):
