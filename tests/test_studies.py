@@ -24,6 +24,7 @@ def test_every_study_is_tested():
     tested = {
         "eigen_plots",
         "implementation",
+        "loop_figures",
         "lyapunov_gains",
         "mode_convergence",
         "reproduce_paper",

@@ -466,7 +466,9 @@ def max_sample_time(model, law: Controller, delay=0.0, theta_d=0.5, hold="zoh", 
     The scan starts at :math:`T_0 = 10^{-3}/\max|\lambda|` over the oscillatory eigenvalues of
     the undelayed closed loop and the plant (real ones do not alias; with a delay, at least
     ``delay / SCAN_DELAY_SAMPLES``), grows T
-    by factors of 1.25 until a sampled pole leaves the unit disk, and bisects between the last
+    by factors of 1.25 until a sampled pole leaves the unit disk (checking as well, in between, the
+    aliasing sample times kπ/|Im s_j| of the weakly damped closed-loop modes, where an unstable
+    window narrower than the factor opens), and bisects between the last
     stable and the first unstable T to a relative 1e-6. The stability region in T need not be an
     interval (a mode can lose its aliasing resonance at larger T); the answer is the first loss
     of stability from small T: every T in the scanned grid below it is stable. Returns 0.0 if
@@ -507,10 +509,25 @@ def max_sample_time(model, law: Controller, delay=0.0, theta_d=0.5, hold="zoh", 
         )
     if not first.stable:
         return 0.0
+    # aliasing: a weakly damped closed-loop mode s_j folds onto its mirror where |Im s_j| T = k pi,
+    # and an unstable window of T opens around there, possibly narrower than the factor 1.25; those
+    # T (of the modes with |Re s_j| T < 1 there) are scanned as well
+    cl_osc = lam[(lam.imag > 1e-6 * mod)]
     while True:
         T_next = 1.25 * T
         if T_next > T_cap:
             return math.inf
+        k_lo, k_hi = np.ceil(cl_osc.imag * T / np.pi), np.floor(cl_osc.imag * T_next / np.pi)
+        alias = [
+            k * np.pi / w
+            for w, a_, lo, hi in zip(cl_osc.imag, -cl_osc.real, k_lo, k_hi, strict=True)
+            for k in np.arange(max(lo, 1.0), hi + 1.0)
+            if a_ * k * np.pi / w < 1.0
+        ]
+        bad = next((ta for ta in sorted(alias) if T < ta < T_next and not stable(ta)), None)
+        if bad is not None:
+            T_next = bad
+            break
         if not stable(T_next):
             break
         T = T_next
