@@ -11,7 +11,7 @@ FE), ``reductions/`` (assumed modes, Galerkin, balancing), ``engine/`` (closed l
 ``cli/``.
 """
 
-from flexmodal import controllers, disturbances, reference
+from flexmodal import controllers, disturbances, presets, reference
 from flexmodal._version import __version__
 from flexmodal.engine import ClosedLoop, Result, SimulationDiverged, load_result, simulate
 from flexmodal.iosys import to_iosystem
@@ -50,6 +50,7 @@ __all__ = [
     "galerkin",
     "load_result",
     "pde_model",
+    "presets",
     "pymor_reduce",
     "reference",
     "simulate",

@@ -14,12 +14,13 @@ reference is any object with
   quintic, the time constant of a filter): ``simulate`` starts the adaptive methods with a step
   below it and warns when a fixed step is too coarse to sample it.
 
-The three shapes here also have ``symbolic(t)``: the same triple as casadi expressions of a
+The shapes here also have ``symbolic(t)``: the same triple as casadi expressions of a
 symbol ``t`` (the same formulas, on the casadi backend of :mod:`flexmodal.controllers.backend`),
 so that the adaptive integrator can evaluate the whole step in one compiled function
 (docs/simulation.md §3); a reference without it runs on the numpy path.
 
-Three shapes (eq. (C8a)–(C8c) of docs/controllers.md):
+Three set-point shapes (eq. (C8a)–(C8c) of docs/controllers.md), and one cycle out and back
+(:class:`OutBack`, the motion of the paper's experiment, docs/reproduction.md §9):
 
 .. math::
 
@@ -28,7 +29,15 @@ Three shapes (eq. (C8a)–(C8c) of docs/controllers.md):
 
     \text{filtered (order } n\text{):}\quad \theta_d = \theta_f\Big(1 - e^{-t/T}\sum_{k=0}^{n-1}\frac{(t/T)^k}{k!}\Big),
 
-the last one the step response of :math:`1/(Ts + 1)^n`.
+the last one the step response of :math:`1/(Ts + 1)^n`; with :math:`q(\sigma) = 10\sigma^3 -
+15\sigma^4 + 6\sigma^5`,
+
+.. math::
+
+    \text{out and back:}\quad \theta_d = A\,\big(q(\sigma_1) - q(\sigma_2)\big),\quad
+    \sigma_1 = \mathrm{clip}(t/T_o, 0, 1),\ \sigma_2 = \mathrm{clip}((t - T_o - T_h)/T_b, 0, 1),
+
+out to A in :math:`T_o`, a hold of :math:`T_h`, back to 0 in :math:`T_b`.
 """
 
 from __future__ import annotations
@@ -42,19 +51,26 @@ from flexmodal.controllers.backend import CASADI, NUMPY
 from flexmodal.params import check_count, check_finite, check_positive
 
 __all__ = [
+    "OUTBACK_FORM",
     "REFERENCE_KINDS",
     "Filtered",
+    "OutBack",
     "Quintic",
     "Step",
     "as_reference",
     "filtered",
+    "out_and_back",
+    "parse_outback",
     "parse_reference",
     "quintic",
     "step",
 ]
 
-#: The shapes accepted by :func:`parse_reference` (``flexmodal reproduce --reference``).
+#: The shapes accepted by :func:`parse_reference` (``flexmodal reproduce --reference``): set-points
+#: to a given final angle. The out-and-back cycle has its own string form, :func:`parse_outback`.
 REFERENCE_KINDS = ("step", "quintic", "filtered")
+#: The string form of :class:`OutBack` (``flexmodal reproduce --experiment --reference``).
+OUTBACK_FORM = "outback:A,T_out,T_hold,T_back"
 
 
 def _t(t) -> np.ndarray:
@@ -171,6 +187,98 @@ class Filtered:
         return f"step to {self.final:g} rad through 1/({self.time_constant:g} s + 1)^{self.order}"
 
 
+class _Scalar:
+    """The one operation :class:`OutBack` needs, on floats."""
+
+    @staticmethod
+    def clip(x, lo, hi):
+        return min(max(x, lo), hi)
+
+
+_SCALAR = _Scalar()
+
+
+def _q(s, xp):
+    """The quintic q(s) = 10s³ − 15s⁴ + 6s⁵ and its first two derivatives in s."""
+    return s**3 * (10 - 15 * s + 6 * s**2), 30 * s**2 * (1 - s) ** 2, 60 * s * (1 - s) * (1 - 2 * s)
+
+
+@dataclass(frozen=True)
+class OutBack:
+    r"""One cycle out and back: from rest at 0 to ``amplitude`` in ``out`` seconds, held for
+    ``hold`` seconds, back to 0 in ``back`` seconds, each leg a rest-to-rest quintic (eq. (C8b));
+    velocity and acceleration are zero at 0 and at both ends of every leg.
+
+    Parameters
+    ----------
+    amplitude : float
+        A [rad], the angle of the far end (nonzero).
+    out, back : float
+        Durations of the two legs [s], > 0.
+    hold : float
+        Time at A between the legs [s], >= 0.
+
+    Notes
+    -----
+    ``final`` is 0 (the set-point it comes back to: linearizations and closed-loop poles are taken
+    there), ``settle_time`` is ``out + hold + back`` and ``transition_time`` the shorter leg.
+    """
+
+    amplitude: float
+    out: float
+    hold: float
+    back: float
+
+    def __post_init__(self):
+        a = check_finite("amplitude", self.amplitude)
+        if a == 0:
+            raise ValueError("amplitude must be nonzero (an out-and-back of 0 rad does not move)")
+        object.__setattr__(self, "amplitude", a)
+        object.__setattr__(self, "out", check_positive("out", self.out))
+        object.__setattr__(self, "hold", check_positive("hold", self.hold, allow_zero=True))
+        object.__setattr__(self, "back", check_positive("back", self.back))
+
+    final = 0.0
+
+    @property
+    def settle_time(self) -> float:
+        return self.out + self.hold + self.back
+
+    @property
+    def transition_time(self) -> float:
+        return min(self.out, self.back)
+
+    @property
+    def back_start(self) -> float:
+        """When the back leg starts [s]: ``out + hold``."""
+        return self.out + self.hold
+
+    def __call__(self, t):
+        if np.ndim(t) == 0:  # one instant (a sampled loop asks once per sample): plain floats
+            return tuple(np.float64(v) for v in self._shape(float(t), _SCALAR))
+        return self._shape(_t(t), NUMPY)
+
+    def symbolic(self, t):
+        """(theta_d, theta_d_t, theta_d_tt) as casadi expressions of t."""
+        return self._shape(t, CASADI)
+
+    def _shape(self, t, xp):
+        # q' and q'' vanish at s = 0 and 1, so the clipped forms need no masks
+        q1, d1, dd1 = _q(xp.clip(t / self.out, 0.0, 1.0), xp)
+        q2, d2, dd2 = _q(xp.clip((t - self.back_start) / self.back, 0.0, 1.0), xp)
+        A = self.amplitude
+        th = A * (q1 - q2)
+        th_t = A * (d1 / self.out - d2 / self.back)
+        th_tt = A * (dd1 / self.out**2 - dd2 / self.back**2)
+        return th, th_t, th_tt
+
+    def describe(self) -> str:
+        return (
+            f"out and back: 0 to {self.amplitude:g} rad in {self.out:g} s, hold {self.hold:g} s, back to 0 in "
+            f"{self.back:g} s (quintic legs)"
+        )
+
+
 def step(final: float) -> Step:
     """A step to ``final`` [rad] at t = 0 (today's default reading of the paper)."""
     return Step(final)
@@ -186,9 +294,14 @@ def filtered(final: float, time_constant: float, order: int = 2) -> Filtered:
     return Filtered(final, time_constant, order)
 
 
+def out_and_back(amplitude: float, out: float, hold: float, back: float) -> OutBack:
+    """0 to ``amplitude`` [rad] in ``out`` [s], held ``hold`` [s], back to 0 in ``back`` [s]."""
+    return OutBack(amplitude, out, hold, back)
+
+
 def as_reference(theta_d):
     """A float becomes :class:`Step`; an object with ``final`` and ``__call__`` is returned as is."""
-    if isinstance(theta_d, (Step, Quintic, Filtered)):
+    if isinstance(theta_d, (Step, Quintic, Filtered, OutBack)):
         return theta_d
     if callable(theta_d) and hasattr(theta_d, "final"):
         check_finite("theta_d.final", theta_d.final)
@@ -196,16 +309,25 @@ def as_reference(theta_d):
     if callable(theta_d):
         raise ValueError(
             "a reference trajectory must give (theta_d, theta_d_t, theta_d_tt) at t and have a "
-            "'final' set-point; use flexmodal.reference.step/quintic/filtered"
+            "'final' set-point; use flexmodal.reference.step/quintic/filtered/out_and_back"
         )
     return Step(theta_d)
 
 
 def parse_reference(text: str, final: float):
-    """``"step"``, ``"quintic:T"`` or ``"filtered:T"`` (T in seconds) to a reference to ``final``."""
+    """``"step"``, ``"quintic:T"`` or ``"filtered:T"`` (T in seconds) to a reference to ``final``.
+
+    The out-and-back cycle is not a set-point to ``final``: its string form is read by
+    :func:`parse_outback`.
+    """
     if not isinstance(text, str):
         raise ValueError(f"reference must be 'step', 'quintic:T' or 'filtered:T', got {text!r}")
     kind, _, arg = text.strip().partition(":")
+    if kind == "outback":
+        raise ValueError(
+            f"reference must be 'step', 'quintic:T' or 'filtered:T', got {text!r}: an out-and-back cycle "
+            f"({OUTBACK_FORM!r}) returns to 0, it is not a set-point to {final:g} rad (read it with parse_outback)"
+        )
     if kind not in REFERENCE_KINDS:
         raise ValueError(f"reference must be 'step', 'quintic:T' or 'filtered:T', got {text!r}")
     if kind == "step":
@@ -217,3 +339,19 @@ def parse_reference(text: str, final: float):
     except ValueError:
         raise ValueError(f"reference {text!r}: the duration after ':' must be a number of seconds") from None
     return Quintic(final, T) if kind == "quintic" else Filtered(final, T)
+
+
+def parse_outback(text: str) -> OutBack:
+    """``"outback:A,T_out,T_hold,T_back"`` (A in rad, the times in s) to an :class:`OutBack`."""
+    if not isinstance(text, str) or text.strip().partition(":")[0] != "outback":
+        raise ValueError(f"an out-and-back reference is {OUTBACK_FORM!r}, got {text!r}")
+    parts = text.strip().partition(":")[2].split(",")
+    if len(parts) != 4:
+        raise ValueError(f"reference {text!r}: give four numbers, {OUTBACK_FORM!r}")
+    try:
+        a, t_out, t_hold, t_back = (float(v) for v in parts)
+    except ValueError:
+        raise ValueError(
+            f"reference {text!r}: A, T_out, T_hold and T_back must be numbers ({OUTBACK_FORM!r})"
+        ) from None
+    return OutBack(a, t_out, t_hold, t_back)

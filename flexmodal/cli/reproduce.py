@@ -9,13 +9,23 @@ from flexmodal.io import check_out_dir
 from flexmodal.reproduce import DEFAULT_REFERENCE
 from flexmodal.reproduce import run as reproduce
 from flexmodal.reproduce.audit_report import AuditFailed, run_audit
+from flexmodal.reproduce.experiment import experiment_scenario, run_experiment
 from flexmodal.reproduce.runs import FULL_MODELS, QUICK_MODELS, QUICK_SETTLE
 
-__all__ = ["AUDIT_REFUSES", "DEFAULT_REFERENCE", "add_arguments", "run"]
+__all__ = ["AUDIT_REFUSES", "DEFAULT_REFERENCE", "EXPERIMENT_REFUSES", "add_arguments", "run"]
 
 #: Options of the reproduction that ``--audit`` does not use (it searches the reference and the
 #: disturbance itself and runs on its own models): given with ``--audit`` they are refused.
 AUDIT_REFUSES = (("grid", "--grid"), ("disturbance", "--disturbance"), ("reference", "--reference"))
+#: Options of the reproduction that ``--experiment`` does not use (it runs its own motion, loop,
+#: model and length, without a disturbance): given with ``--experiment`` they are refused, and so
+#: is ``--kelvin-voigt`` (the experiment sweeps the damping itself).
+EXPERIMENT_REFUSES = (
+    ("grid", "--grid"),
+    ("disturbance", "--disturbance"),
+    ("t_final", "--t-final"),
+    ("kelvin_voigt", "--kelvin-voigt"),
+)
 
 
 def add_arguments(rp) -> None:
@@ -50,7 +60,8 @@ def add_arguments(rp) -> None:
         "--reference",
         default=None,
         help=f"hub reference to 0.5 rad: step, quintic:T or filtered:T, T in s (default {DEFAULT_REFERENCE}; "
-        "docs/reproduction.md §5)",
+        "docs/reproduction.md §5); with --experiment the cycle outback:A,T_out,T_hold,T_back (default "
+        "outback:0.5,6.6,3,6.6)",
     )
     rp.add_argument(
         "--audit",
@@ -58,10 +69,20 @@ def add_arguments(rp) -> None:
         help="search the paper's unknowns against Table 2 instead (writes audit.json, audit.md, figures); "
         "uses --out, --quick, --t-final, --workers and the plant options, and refuses the others",
     )
+    rp.add_argument(
+        "--experiment",
+        action="store_true",
+        help="the paper's experiment (its §5, Fig. 9, Table 3) instead: one cycle out and back through a sampled "
+        "loop (T = 1 ... 20 ms, latency T, encoder, torque limit) on the undamped and damped beam (writes "
+        "report.md, experiment.json, fig9_torque.png; docs/reproduction.md §9); uses --out, --quick, --workers, "
+        "--reference (outback:...) and the plant options except --kelvin-voigt, and refuses the others",
+    )
     add_params(rp)
 
 
 def run(args) -> int:
+    if getattr(args, "experiment", False):
+        return _experiment(args)
     if args.audit:
         given = [flag for name, flag in AUDIT_REFUSES if getattr(args, name) is not None]
         if given:
@@ -76,6 +97,11 @@ def run(args) -> int:
             print(f"flexmodal reproduce --audit: failed: {exc}", file=sys.stderr)
             return 1
         return 0
+    if args.reference is not None and args.reference.strip().partition(":")[0] == "outback":
+        raise ValueError(
+            f"--reference {args.reference!r}: an out-and-back cycle is the motion of --experiment; the Table 2 "
+            "reproduction runs step, quintic:T or filtered:T to 0.5 rad"
+        )
     check_out_dir(args.out)
     res = reproduce(
         args.out,
@@ -97,4 +123,26 @@ def run(args) -> int:
             file=sys.stderr,
         )
         return 1
+    return 0
+
+
+def _experiment(args) -> int:
+    """``--experiment``: the flags it refuses first, then the scenario (checked before any work)."""
+    if args.audit:
+        raise ValueError("--experiment and --audit are two different runs: give one of them")
+    given = [flag for name, flag in EXPERIMENT_REFUSES if getattr(args, name, None) is not None]
+    if given:
+        raise ValueError(
+            f"--experiment does not use {', '.join(given)}: it runs its own motion, loop, model and length, "
+            "without a disturbance, and sweeps the Kelvin-Voigt damping itself (docs/reproduction.md §9)"
+        )
+    if args.reference is not None and args.reference.strip().partition(":")[0] != "outback":
+        raise ValueError(
+            f"--experiment runs one cycle out and back: --reference must be outback:A,T_out,T_hold,T_back, "
+            f"got {args.reference!r}"
+        )
+    p = params_from(args)
+    experiment_scenario(args.quick, args.reference, p)  # every check before any work
+    check_out_dir(args.out)
+    run_experiment(args.out, quick=args.quick, workers=args.workers, p=p, reference=args.reference)
     return 0
