@@ -9,6 +9,7 @@ import re
 import casadi as ca
 import numpy as np
 import pytest
+from test_reference import assert_derivatives_match_central_differences
 
 import flexmodal as fm
 from flexmodal import reference as ref
@@ -23,14 +24,7 @@ CYCLES = [ref.out_and_back(0.5, 6.6, 3.0, 6.6), ref.out_and_back(-1.2, 1.0, 0.0,
 
 @pytest.mark.parametrize("r", CYCLES, ids=lambda r: r.describe())
 def test_outback_derivatives_match_central_differences(r):
-    t = np.linspace(0.013, r.settle_time + 1.0, 700)
-    h = 1e-5
-    _th, th_t, th_tt = r(t)
-    fd1 = (r(t + h)[0] - r(t - h)[0]) / (2 * h)
-    fd2 = (r(t + h)[1] - r(t - h)[1]) / (2 * h)
-    scale = max(1.0, np.abs(th_tt).max())
-    assert np.abs(fd1 - th_t).max() < 1e-7 * scale
-    assert np.abs(fd2 - th_tt).max() < 1e-6 * scale
+    assert_derivatives_match_central_differences(r, np.linspace(0.013, r.settle_time + 1.0, 700))
 
 
 @pytest.mark.parametrize("r", CYCLES, ids=lambda r: r.describe())

@@ -21,9 +21,8 @@ SHAPES = [
 ]
 
 
-@pytest.mark.parametrize("r", SHAPES, ids=lambda r: r.describe())
-def test_derivatives_match_central_differences(r):
-    t = np.linspace(0.05, 7.9, 400)
+def assert_derivatives_match_central_differences(r, t):
+    """theta_d_t and theta_d_tt of reference r against central differences of its own values on t."""
     h = 1e-5
     _th, th_t, th_tt = r(t)
     fd1 = (r(t + h)[0] - r(t - h)[0]) / (2 * h)
@@ -31,6 +30,11 @@ def test_derivatives_match_central_differences(r):
     scale = max(1.0, np.abs(th_tt).max())
     assert np.abs(fd1 - th_t).max() < 1e-7 * scale
     assert np.abs(fd2 - th_tt).max() < 1e-6 * scale
+
+
+@pytest.mark.parametrize("r", SHAPES, ids=lambda r: r.describe())
+def test_derivatives_match_central_differences(r):
+    assert_derivatives_match_central_differences(r, np.linspace(0.05, 7.9, 400))
 
 
 @given(final=st.floats(-3, 3).filter(lambda v: abs(v) > 1e-3), T=st.floats(0.1, 20))

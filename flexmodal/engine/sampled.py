@@ -60,9 +60,23 @@ class _Propagator:
         return got
 
 
+def _n_samples(t_end: float, T: float) -> int:
+    """The samples 0, T, ..., (K-1)T of a run to t_end: K."""
+    return math.floor(t_end / T * (1 + 1e-12)) + 1
+
+
+def _offsets(t: np.ndarray, T: float):
+    """For each output time: the last sample k at or before it, the offset t - kT, and that offset
+    as an integer key (in units of 1e-9 T: the offsets of commensurate grids coincide).
+    """
+    k = np.minimum(np.floor(t / T * (1 + 1e-12) + 1e-9).astype(int), _n_samples(float(t[-1]), T) - 1)
+    off = t - k * T
+    return k, off, np.round(off / T * 1e9).astype(np.int64)
+
+
 def _events(t_end: float, T: float, h: float, t_out: np.ndarray):
     """Sorted event times with flags (sample k or -1, apply k or -1, output j or -1)."""
-    n_s = math.floor(t_end / T * (1 + 1e-12)) + 1
+    n_s = _n_samples(t_end, T)
     ks = np.arange(n_s)
     ts = ks * T
     ta = ts + h
@@ -209,9 +223,7 @@ def run_sampled(cl, z0, t, dist, loop, dt):
     smp = _Sampler(cl, loop, T, z0)
     x0 = np.array(z0[: fo.n_states], dtype=float)
     scale = DIVERGED * (1.0 + float(np.abs(x0).max(initial=0.0)) + abs(cl.theta_d))
-    k_out = np.floor(t / T * (1 + 1e-12) + 1e-9).astype(int)
-    offsets = np.round((t - k_out * T) / T * 1e9) / 1e9 * T
-    fast = loop.hold == "zoh" and np.unique(offsets).size <= 256
+    fast = loop.hold == "zoh" and np.unique(_offsets(t, T)[2]).size <= 256
     run = _run_zoh if fast else _run_events
     X, U, MEAS, CMD, XI = run(cl, x0, t, dist, loop, T, h, smp, scale)
     D = fo.D
@@ -282,7 +294,7 @@ def _run_zoh(cl, x, t, dist, loop, T, h, smp, scale):
     Pb = prop(T - dlt)
     Gb = Pb[1] @ Bw
     Ga = Pb[0] @ prop(dlt)[1] @ Bw if dlt else np.zeros((n, 4))
-    K = math.floor(float(t[-1]) / T * (1 + 1e-12)) + 1  # samples at 0, T, ..., (K-1)T
+    K = _n_samples(float(t[-1]), T)  # samples at 0, T, ..., (K-1)T
     mids = np.concatenate([np.arange(K) * T + 0.5 * dlt, np.arange(K) * T + 0.5 * (dlt + T)])
     Dm = on_grid(dist, mids)
     Da, Db = Dm[:, :K].T, Dm[:, K:].T
@@ -304,9 +316,7 @@ def _run_zoh(cl, x, t, dist, loop, T, h, smp, scale):
         x = PhiT @ x + Gu @ np.concatenate((ua, ub)) + Pd[k]
         u_before = ub
     X, U, MEAS, CMD, XI = _arrays(t.size, n, smp)
-    k_out = np.minimum(np.floor(t / T * (1 + 1e-12) + 1e-9).astype(int), K - 1)
-    off = t - k_out * T
-    keys = np.round(off / T * 1e9).astype(np.int64)
+    k_out, off, keys = _offsets(t, T)
     Wa = np.hstack([UA, Da])
     Wb = np.hstack([UB, Db])
     for key in np.unique(keys):

@@ -47,7 +47,7 @@ from flexmodal.controllers.linear import linearize
 from flexmodal.margins import Crossing, DelayMargin, crossing_function, first_crossing_margin
 from flexmodal.params import check_finite, check_range
 from flexmodal.pde.boundary import basis_values, closed_loop_block, lam_of, log_det
-from flexmodal.pde.roots import REAL_RTOL, distinct, newton, winding_rectangle, with_multiplicity
+from flexmodal.pde.roots import distinct, newton, winding_rectangle, with_conjugates, with_multiplicity
 
 __all__ = [
     "MAX_BOX_ROOTS",
@@ -96,8 +96,8 @@ def _norm2(L):
 
 def right_bound(model, law, h: float, omega_max: float) -> float:
     """σ_R with no root of Δ_h in Re s ≥ σ_R, |Im s| ≤ ω_max (module docstring)."""
-    floor = max(0.0, max((float(np.max(np.linalg.eigvals(law.A).real)) if law.n_states else 0.0), 0.0))
-    floor += 1.0 / h * 1e-3
+    law_poles = np.linalg.eigvals(law.A).real if law.n_states else np.zeros(0)
+    floor = max(0.0, float(law_poles.max(initial=0.0))) + 1e-3 / h
 
     def worst(sig):
         w = np.linspace(0.0, omega_max, int(min(20000, max(65, 4 * omega_max / sig, 64 + 1))))
@@ -200,7 +200,7 @@ def box_roots(model, law, h: float, box, undelayed=(), known=()) -> np.ndarray:
             new = _fill_deficits(logf, rect, found, level - 2, rate)
         new = new[_inside(new, rect)]
         pool = distinct(np.concatenate([pool, new.real + 1j * np.abs(new.imag)]))
-        found = _conj(with_multiplicity(logf, pool, conjugates=True))
+        found = with_conjugates(with_multiplicity(logf, pool, conjugates=True))
         found = found[_inside(found, rect)]
         if found.size == count:
             allr = np.concatenate([found, known])
@@ -281,16 +281,6 @@ def _deflate(logf, roots):
             return logf(s) - np.log(s[:, None] - roots[None, :]).sum(axis=1)
 
     return defl
-
-
-def _conj(roots):
-    both = []
-    for z in roots:
-        if abs(z.imag) <= REAL_RTOL * abs(z):
-            both.append(complex(z.real, 0.0))
-        else:
-            both += [complex(z.real, abs(z.imag)), complex(z.real, -abs(z.imag))]
-    return np.array(both, dtype=complex)
 
 
 def no_margin(mechanism: str, max_real: float, gain=math.inf) -> DelayMargin:
@@ -398,13 +388,11 @@ def delay_margin(model, controller, theta_d: float = 0.5, omega_hi=None) -> Dela
 
 
 def _lowest(model, controller, theta_d):
-    """The undelayed loop's lowest roots (as many as the circle count allows: 40, 20, 10 or 4), or None."""
-    for n in (40, 20, 10, 4):
-        try:
-            return model.closed_loop_poles(controller, n, theta_d)
-        except (ValueError, RuntimeError):
-            continue
-    return None
+    """The undelayed loop's lowest roots (:meth:`PDEModel.countable_poles`, up to 40), or None."""
+    try:
+        return model.countable_poles(controller, 40, theta_d)
+    except (ValueError, RuntimeError):
+        return None
 
 
 def box_poles(model, controller, theta_d, delay, box, max_poles):

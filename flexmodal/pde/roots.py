@@ -31,6 +31,7 @@ __all__ = [
     "ray_seeds",
     "winding_number",
     "winding_rectangle",
+    "with_conjugates",
     "with_multiplicity",
 ]
 
@@ -259,6 +260,19 @@ def winding_rectangle(
     )
     where = f"the boundary of the rectangle [{re_min:.6g}, {re_max:.6g}] x [{im_min:.6g}, {im_max:.6g}]"
     return _wind(lambda tt: logf(path(tt)).imag, t, max_step, max_points, where, "move an edge")
+
+
+def with_conjugates(roots, rtol=REAL_RTOL) -> np.ndarray:
+    """Upper-half-plane roots -> all roots: real ones (|Im| <= rtol |s|) once, the others with their
+    conjugates (in the order given).
+    """
+    both: list[complex] = []
+    for z in roots:
+        if abs(z.imag) <= rtol * abs(z):
+            both.append(complex(z.real, 0.0))
+        else:
+            both += [complex(z.real, abs(z.imag)), complex(z.real, -abs(z.imag))]
+    return np.array(both, dtype=complex)
 
 
 def distinct(roots, rtol=1e-7) -> np.ndarray:

@@ -56,13 +56,13 @@ from flexmodal.pde.delayed import delay_margin as pde_delay_margin
 from flexmodal.pde.exact import exact_frequencies, exact_modes
 from flexmodal.pde.fem import MAX_ELEMENTS, fem_model
 from flexmodal.pde.roots import (
-    REAL_RTOL,
     distinct,
     fan_seeds,
     gap_radius,
     newton_distinct,
     ray_seeds,
     winding_number,
+    with_conjugates,
     with_multiplicity,
 )
 
@@ -115,15 +115,9 @@ def _one(names, name):
     return names[0]
 
 
-def _closed_conj(roots, rtol=REAL_RTOL):
-    """Upper-half-plane roots -> all roots: real ones (|Im| <= rtol |s|) once, the others with conjugates."""
-    both: list[complex] = []
-    for z in roots:
-        if abs(z.imag) <= rtol * abs(z):
-            both.append(complex(z.real, 0.0))
-        else:
-            both += [complex(z.real, abs(z.imag)), complex(z.real, -abs(z.imag))]
-    out = np.array(both, dtype=complex)
+def _closed_conj(roots):
+    """All roots from the upper-half-plane ones (:func:`with_conjugates`), by modulus."""
+    out = with_conjugates(roots)
     return out[np.lexsort((-out.imag, out.real, np.abs(out)))] if out.size else out
 
 
@@ -489,6 +483,19 @@ class PDEModel:
         raise RuntimeError(
             f"PDE {what}: the argument principle counts {last[0]} inside |s| < {last[2]:.6g}, Newton found {last[1]}"
         )
+
+    def countable_poles(self, controller, n: int = 40, theta_d: float = 0.5) -> np.ndarray:
+        """The n lowest closed-loop roots, or as many as can be counted: where the circle around 0
+        would reach the Kelvin–Voigt point s = −1/c (or the count fails), n is halved, down to 4,
+        and the last error is raised there (docs/model.md §6.6).
+        """
+        while True:
+            try:
+                return self.closed_loop_poles(controller, n, theta_d)
+            except (ValueError, RuntimeError):
+                if n <= 4:
+                    raise
+                n = max(4, n // 2)
 
     def _check_circle(self, radius: float, n=None) -> None:
         """ValueError if a counting circle would enclose the Kelvin–Voigt beam's accumulation point

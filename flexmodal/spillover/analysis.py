@@ -159,17 +159,11 @@ def pde_spectrum(pde, controller, n):
     Undamped: the branch of docs/model.md §6.4 bounds the rest of the spectrum. Damped: the upper
     spectrum is the beam's own damping (Re s → −∞ along the Kelvin–Voigt branch, docs/model.md
     §6.6) and there is no branch limit (None); the Kelvin–Voigt beam allows counting circles up to
-    |s| < 1/(2c) only, so n is halved until the roots can be counted (at least 4).
+    |s| < 1/(2c) only: the roots that can be counted (``PDEModel.countable_poles``).
     """
     if not pde.p.damped:
         return closed_loop_poles(pde, controller, n=n), pde.high_frequency_damping(controller)
-    while True:
-        try:
-            return closed_loop_poles(pde, controller, n=n), None
-        except ValueError:
-            if n <= 4:
-                raise
-            n = max(4, n // 2)
+    return pde.countable_poles(controller, n), None
 
 
 def _record(design_model, truth, controller, label, inputs, outputs, n_residual, keep_poles=True):
